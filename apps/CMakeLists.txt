@@ -1,0 +1,1 @@
+# One pugs_<verb> program per pipeline stage (see docs/architecture.md).

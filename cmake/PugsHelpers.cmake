@@ -1,0 +1,73 @@
+# One helper per kind of target, like PCL_SUBSYS_* / COLMAP_ADD_LIBRARY.
+include(CMakeParseArguments)
+
+# pugs_add_module(NAME core SRCS src/a.cpp ... [PUBLIC_LINK ...] [PRIVATE_LINK ...])
+# Creates static library pugs_<name> with alias pugs::<name>; public headers in include/.
+function(pugs_add_module)
+  cmake_parse_arguments(M "" "NAME" "SRCS;PUBLIC_LINK;PRIVATE_LINK" ${ARGN})
+  add_library(pugs_${M_NAME} STATIC ${M_SRCS})
+  add_library(pugs::${M_NAME} ALIAS pugs_${M_NAME})
+  target_include_directories(pugs_${M_NAME} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+  target_link_libraries(pugs_${M_NAME} PUBLIC ${M_PUBLIC_LINK} PRIVATE ${M_PRIVATE_LINK})
+endfunction()
+
+# pugs_add_simd_sources(TARGET t LEVEL avx2|avx512 SRCS ...)
+# Adds kernel sources compiled for a wider ISA. Such files must not include Eigen or PCL
+# headers (Eigen's alignment would change and break the ABI with Debian's PCL); callers
+# select them at run time by CPU features.
+function(pugs_add_simd_sources)
+  cmake_parse_arguments(S "" "TARGET;LEVEL" "SRCS" ${ARGN})
+  if(S_LEVEL STREQUAL "avx2")
+    set(flags -mavx2 -mfma -mf16c)
+  elseif(S_LEVEL STREQUAL "avx512")
+    set(flags -mavx2 -mfma -mf16c -mavx512f -mavx512dq -mavx512bw -mavx512vl)
+  else()
+    message(FATAL_ERROR "pugs_add_simd_sources: unknown LEVEL ${S_LEVEL}")
+  endif()
+  target_sources(${S_TARGET} PRIVATE ${S_SRCS})
+  set_source_files_properties(${S_SRCS} PROPERTIES COMPILE_OPTIONS "${flags}")
+endfunction()
+
+# pugs_add_test(NAME io_ply_test SRCS ... [LINK ...] [LABELS slow ...] [TIMEOUT s])
+# A GoogleTest executable; each TEST becomes a ctest test. PUGS_SOURCE_DIR points at the
+# source tree so tests can find shipped fixtures in tests/data and samples/.
+function(pugs_add_test)
+  if(NOT PUGS_BUILD_TESTS)
+    return()
+  endif()
+  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SRCS;LINK;LABELS" ${ARGN})
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 300)
+  endif()
+  add_executable(${T_NAME} ${T_SRCS})
+  target_link_libraries(${T_NAME} PRIVATE ${T_LINK} GTest::gtest_main GTest::gmock)
+  target_compile_definitions(${T_NAME} PRIVATE
+    PUGS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PUGS_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  set(labels ${T_LABELS})
+  if(NOT labels)
+    set(labels unit)
+  endif()
+  gtest_discover_tests(${T_NAME} DISCOVERY_TIMEOUT 120
+    PROPERTIES LABELS "${labels}" TIMEOUT ${T_TIMEOUT}
+    WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+endfunction()
+
+# pugs_add_app(NAME pugs_info SRCS ... [LINK ...]): a pugs_<verb> program in <build>/bin.
+function(pugs_add_app)
+  cmake_parse_arguments(A "" "NAME" "SRCS;LINK" ${ARGN})
+  add_executable(${A_NAME} ${A_SRCS})
+  target_link_libraries(${A_NAME} PRIVATE ${A_LINK})
+  set_target_properties(${A_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+endfunction()
+
+# pugs_add_benchmark(NAME bench_raster SRCS ... [LINK ...]): Google Benchmark program in <build>/bench.
+function(pugs_add_benchmark)
+  if(NOT PUGS_BUILD_BENCHMARKS)
+    return()
+  endif()
+  cmake_parse_arguments(B "" "NAME" "SRCS;LINK" ${ARGN})
+  add_executable(${B_NAME} ${B_SRCS})
+  target_link_libraries(${B_NAME} PRIVATE ${B_LINK} benchmark::benchmark)
+  set_target_properties(${B_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+endfunction()
