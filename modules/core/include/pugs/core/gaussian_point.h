@@ -42,6 +42,11 @@
 #include <cstdint>
 #include <limits>
 
+// Debian's PCL is built with 16-byte Eigen alignment; a TU compiled for AVX/AVX-512 without
+// EIGEN_MAX_ALIGN_BYTES=16 would silently disagree with it on object layouts.
+static_assert(EIGEN_MAX_STATIC_ALIGN_BYTES <= 16,
+              "Eigen alignment must stay 16 bytes to match Debian's PCL (see deps.md section 10)");
+
 namespace pugs {
 
 inline constexpr int kShRestCoefficients = 15;  ///< SH coefficients per channel beyond DC.
