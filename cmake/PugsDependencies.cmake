@@ -1,7 +1,7 @@
 # All third-party packages, found once. See docs/architecture.md for which module uses what.
 find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search filters sample_consensus)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs dnn ximgproc)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d dnn ximgproc)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(CURL REQUIRED)
