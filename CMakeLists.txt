@@ -14,6 +14,7 @@ endif()
 option(PUGS_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(PUGS_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(PUGS_BUILD_APPS "Build the pugs_<verb> programs" ON)
+set(PUGS_MODULES "" CACHE STRING "Only these modules (;-list), for partial builds; empty = all")
 set(PUGS_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined or thread")
 
 # ABI: Debian's PCL is built for baseline x86-64 with 16-byte Eigen alignment. Every TU that
@@ -42,6 +43,10 @@ file(GLOB pugs_module_lists CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/module
 list(SORT pugs_module_lists)
 foreach(list_file IN LISTS pugs_module_lists)
   get_filename_component(dir ${list_file} DIRECTORY)
+  get_filename_component(module ${dir} NAME)
+  if(PUGS_MODULES AND NOT module IN_LIST PUGS_MODULES)
+    continue()
+  endif()
   add_subdirectory(${dir})
 endforeach()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/filters/CMakeLists.txt)
