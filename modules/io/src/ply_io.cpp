@@ -1,0 +1,339 @@
+// The de facto 3DGS PLY (graphdeco-inria `gaussian_model.py`): one vertex element with float
+// properties x y z [nx ny nz] f_dc_0..2 f_rest_0..N opacity scale_0..2 rot_0..3. Our own reader
+// and writer, because PCL's PLYWriter adds face/camera elements and writes arrays as lists.
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <optional>
+#include <sstream>
+
+#include "pugs/core/atomic_file.h"
+#include "pugs/core/error.h"
+#include "pugs/core/log.h"
+#include "pugs/io/gaussian_io.h"
+
+namespace pugs::io {
+namespace {
+
+enum class PlyFormat { kAscii, kBinaryLittle, kBinaryBig };
+
+struct PlyProperty {
+  std::string name;
+  std::string type;        // scalar type, or the item type of a list
+  std::string count_type;  // non-empty for list properties
+};
+
+struct PlyElement {
+  std::string name;
+  std::uint64_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+int TypeSize(const std::string& type) {
+  static const std::map<std::string, int> sizes = {
+      {"char", 1},  {"uchar", 1},  {"int8", 1},    {"uint8", 1},   {"short", 2},  {"ushort", 2},
+      {"int16", 2}, {"uint16", 2}, {"int", 4},     {"uint", 4},    {"int32", 4},  {"uint32", 4},
+      {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
+  const auto it = sizes.find(type);
+  return it == sizes.end() ? 0 : it->second;
+}
+
+template <typename T>
+T ReadRaw(const char* bytes, bool swap) {
+  T value;
+  std::array<char, sizeof(T)> buffer;
+  std::memcpy(buffer.data(), bytes, sizeof(T));
+  if (swap) std::reverse(buffer.begin(), buffer.end());
+  std::memcpy(&value, buffer.data(), sizeof(T));
+  return value;
+}
+
+double ReadBinaryScalar(const std::string& type, const char* bytes, bool swap) {
+  if (type == "char" || type == "int8") return ReadRaw<std::int8_t>(bytes, swap);
+  if (type == "uchar" || type == "uint8") return ReadRaw<std::uint8_t>(bytes, swap);
+  if (type == "short" || type == "int16") return ReadRaw<std::int16_t>(bytes, swap);
+  if (type == "ushort" || type == "uint16") return ReadRaw<std::uint16_t>(bytes, swap);
+  if (type == "int" || type == "int32") return ReadRaw<std::int32_t>(bytes, swap);
+  if (type == "uint" || type == "uint32") return ReadRaw<std::uint32_t>(bytes, swap);
+  if (type == "float" || type == "float32") return ReadRaw<float>(bytes, swap);
+  return ReadRaw<double>(bytes, swap);
+}
+
+std::optional<int> SuffixIndex(const std::string& name, const std::string& prefix) {
+  if (name.rfind(prefix, 0) != 0) return std::nullopt;
+  int value = -1;
+  const char* begin = name.data() + prefix.size();
+  const char* end = name.data() + name.size();
+  auto [ptr, ec] = std::from_chars(begin, end, value);
+  if (ec != std::errc() || ptr != end || value < 0) return std::nullopt;
+  return value;
+}
+
+struct VertexLayout {
+  std::vector<std::function<void(GaussianPoint&, float)>> setters;  // per property (may be null)
+  int rest_count = 0;
+};
+
+}  // namespace
+
+GaussianCloud LoadGaussianPly(const std::filesystem::path& path, int* sh_degree_out) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw DataError(path, "cannot open for reading");
+  std::string line;
+  if (!std::getline(in, line) || (line != "ply" && line != "ply\r"))
+    throw DataError(path, "not a PLY file (first line is not 'ply')");
+
+  PlyFormat format = PlyFormat::kAscii;
+  bool have_format = false;
+  std::vector<PlyElement> elements;
+  int line_number = 1;
+  while (true) {
+    if (!std::getline(in, line)) throw DataError(path, "header has no end_header line");
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    if (keyword == "end_header") break;
+    if (keyword == "comment" || keyword == "obj_info" || keyword.empty()) continue;
+    if (keyword == "format") {
+      std::string name, version;
+      words >> name >> version;
+      if (name == "ascii") format = PlyFormat::kAscii;
+      else if (name == "binary_little_endian") format = PlyFormat::kBinaryLittle;
+      else if (name == "binary_big_endian") format = PlyFormat::kBinaryBig;
+      else throw DataError(path, "line " + std::to_string(line_number) + ": unknown format '" + name + "'");
+      have_format = true;
+    } else if (keyword == "element") {
+      PlyElement element;
+      long long count = -1;
+      words >> element.name >> count;
+      if (!words || count < 0)
+        throw DataError(path, "line " + std::to_string(line_number) + ": bad element line '" + line + "'");
+      element.count = static_cast<std::uint64_t>(count);
+      elements.push_back(element);
+    } else if (keyword == "property") {
+      if (elements.empty())
+        throw DataError(path, "line " + std::to_string(line_number) + ": property before any element");
+      PlyProperty property;
+      std::string type;
+      words >> type;
+      if (type == "list") {
+        words >> property.count_type >> property.type >> property.name;
+        if (!TypeSize(property.count_type) || !TypeSize(property.type))
+          throw DataError(path, "line " + std::to_string(line_number) + ": bad list property");
+      } else {
+        property.type = type;
+        words >> property.name;
+        if (!TypeSize(type))
+          throw DataError(path, "line " + std::to_string(line_number) + ": unknown type '" + type + "'");
+      }
+      if (property.name.empty())
+        throw DataError(path, "line " + std::to_string(line_number) + ": property without a name");
+      elements.back().properties.push_back(property);
+    } else {
+      throw DataError(path, "line " + std::to_string(line_number) + ": unknown header keyword '" + keyword + "'");
+    }
+  }
+  if (!have_format) throw DataError(path, "header has no format line");
+
+  const auto vertex_it = std::find_if(elements.begin(), elements.end(),
+                                      [](const PlyElement& e) { return e.name == "vertex"; });
+  if (vertex_it == elements.end()) throw DataError(path, "no 'vertex' element");
+  for (const auto& e : elements) {
+    if (e.name == "chunk")
+      throw DataError(path, "compressed 3DGS PLY (chunk element) is not supported; decompress it first");
+  }
+  const PlyElement& vertex = *vertex_it;
+
+  // Map properties by name.
+  VertexLayout layout;
+  std::map<std::string, bool> seen;
+  for (const auto& property : vertex.properties) {
+    if (!property.count_type.empty())
+      throw DataError(path, "vertex property '" + property.name + "' is a list; a 3DGS PLY has scalars only");
+    std::function<void(GaussianPoint&, float)> setter;
+    const std::string& n = property.name;
+    if (n == "x") setter = [](GaussianPoint& p, float v) { p.x = v; };
+    else if (n == "y") setter = [](GaussianPoint& p, float v) { p.y = v; };
+    else if (n == "z") setter = [](GaussianPoint& p, float v) { p.z = v; };
+    else if (n == "nx") setter = [](GaussianPoint& p, float v) { p.normal_x = v; };
+    else if (n == "ny") setter = [](GaussianPoint& p, float v) { p.normal_y = v; };
+    else if (n == "nz") setter = [](GaussianPoint& p, float v) { p.normal_z = v; };
+    else if (n == "opacity") setter = [](GaussianPoint& p, float v) { p.opacity = v; };
+    else if (auto i = SuffixIndex(n, "f_dc_"); i && *i < 3) setter = [k = *i](GaussianPoint& p, float v) { p.f_dc[k] = v; };
+    else if (auto i = SuffixIndex(n, "scale_"); i && *i < 3) setter = [k = *i](GaussianPoint& p, float v) { p.scale[k] = v; };
+    else if (auto i = SuffixIndex(n, "rot_"); i && *i < 4) setter = [k = *i](GaussianPoint& p, float v) { p.rot[k] = v; };
+    else if (auto i = SuffixIndex(n, "f_rest_"); i) {
+      layout.rest_count = std::max(layout.rest_count, *i + 1);
+      setter = nullptr;  // placed after the count (and hence the degree) is known
+    }
+    if (seen[n]) throw DataError(path, "vertex property '" + n + "' appears twice");
+    seen[n] = true;
+    layout.setters.push_back(setter);
+  }
+  for (const char* name : {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1",
+                           "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"}) {
+    if (!seen[name]) throw DataError(path, std::string("missing vertex property '") + name + "' (not a 3DGS PLY?)");
+  }
+  int degree = 0;
+  switch (layout.rest_count) {
+    case 0: degree = 0; break;
+    case 9: degree = 1; break;
+    case 24: degree = 2; break;
+    case 45: degree = 3; break;
+    default:
+      throw DataError(path, std::to_string(layout.rest_count) +
+                                " f_rest properties; a 3DGS PLY has 0, 9, 24 or 45 (SH degree 0-3)");
+  }
+  for (int i = 0; i < layout.rest_count; ++i)
+    if (!seen["f_rest_" + std::to_string(i)]) throw DataError(path, "missing f_rest_" + std::to_string(i));
+  const int per_channel = (degree + 1) * (degree + 1) - 1;
+  for (std::size_t i = 0; i < vertex.properties.size(); ++i) {
+    if (auto r = SuffixIndex(vertex.properties[i].name, "f_rest_")) {
+      // PLY f_rest is channel-major per degree: index = c * per_channel + (k - 1).
+      const int channel = *r / per_channel, k = *r % per_channel;
+      layout.setters[i] = [slot = channel * kShRestCoefficients + k](GaussianPoint& p, float v) {
+        p.f_rest[slot] = v;
+      };
+    }
+  }
+  if (sh_degree_out) *sh_degree_out = degree;
+
+  GaussianCloud cloud;
+  if (vertex.count > (1ull << 31)) throw DataError(path, "implausible vertex count " + std::to_string(vertex.count));
+  cloud.resize(vertex.count);
+  const bool swap = (format == PlyFormat::kBinaryBig) == (std::endian::native == std::endian::little);
+
+  auto skip_element = [&](const PlyElement& e) {
+    for (std::uint64_t i = 0; i < e.count; ++i) {
+      if (format == PlyFormat::kAscii) {
+        if (!std::getline(in, line)) throw DataError(path, "file ends inside element '" + e.name + "'");
+        continue;
+      }
+      for (const auto& p : e.properties) {
+        char buffer[8];
+        if (p.count_type.empty()) {
+          in.ignore(TypeSize(p.type));
+        } else {
+          in.read(buffer, TypeSize(p.count_type));
+          const auto n = static_cast<std::uint64_t>(ReadBinaryScalar(p.count_type, buffer, swap));
+          in.ignore(static_cast<std::streamsize>(n * TypeSize(p.type)));
+        }
+      }
+      if (!in) throw DataError(path, "file ends inside element '" + e.name + "'");
+    }
+  };
+  for (auto it = elements.begin(); it != vertex_it; ++it) skip_element(*it);
+
+  if (format == PlyFormat::kAscii) {
+    for (std::uint64_t i = 0; i < vertex.count; ++i) {
+      if (!std::getline(in, line))
+        throw DataError(path, "file ends after " + std::to_string(i) + " of " + std::to_string(vertex.count) + " vertices");
+      const char* cursor = line.data();
+      const char* end = line.data() + line.size();
+      for (std::size_t j = 0; j < vertex.properties.size(); ++j) {
+        while (cursor < end && (*cursor == ' ' || *cursor == '\t')) ++cursor;
+        float value = 0;
+        auto [ptr, ec] = std::from_chars(cursor, end, value);
+        if (ec != std::errc())
+          throw DataError(path, "vertex " + std::to_string(i) + ": property '" + vertex.properties[j].name + "' is not a number");
+        cursor = ptr;
+        if (layout.setters[j]) layout.setters[j](cloud[i], value);
+      }
+    }
+  } else {
+    std::size_t record_size = 0;
+    for (const auto& p : vertex.properties) record_size += TypeSize(p.type);
+    std::vector<char> record(record_size);
+    for (std::uint64_t i = 0; i < vertex.count; ++i) {
+      if (!in.read(record.data(), static_cast<std::streamsize>(record_size)))
+        throw DataError(path, "file ends after " + std::to_string(i) + " of " + std::to_string(vertex.count) + " vertices");
+      std::size_t offset = 0;
+      for (std::size_t j = 0; j < vertex.properties.size(); ++j) {
+        const auto& p = vertex.properties[j];
+        float value;
+        if ((p.type == "float" || p.type == "float32")) {
+          value = ReadRaw<float>(record.data() + offset, swap);  // exact: no double detour
+        } else {
+          value = static_cast<float>(ReadBinaryScalar(p.type, record.data() + offset, swap));
+        }
+        if (layout.setters[j]) layout.setters[j](cloud[i], value);
+        offset += TypeSize(p.type);
+      }
+    }
+  }
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (!IsFinite(cloud[i]))
+      throw DataError(path, "vertex " + std::to_string(i) + " has a non-finite position, scale, rotation, opacity or colour");
+  }
+  return cloud;
+}
+
+void SaveGaussianPly(const std::filesystem::path& path, const GaussianCloud& cloud,
+                     const PlyWriteOptions& options) {
+  if (options.sh_degree < -1 || options.sh_degree > 3)
+    throw OptionError("SH degree must be -1 (auto) or 0-3, got " + std::to_string(options.sh_degree));
+  const int degree = options.sh_degree < 0 ? UsedShDegree(cloud) : options.sh_degree;
+  const int per_channel = (degree + 1) * (degree + 1) - 1;
+
+  std::vector<std::string> names = {"x", "y", "z"};
+  if (options.write_normals) names.insert(names.end(), {"nx", "ny", "nz"});
+  for (int i = 0; i < 3; ++i) names.push_back("f_dc_" + std::to_string(i));
+  for (int i = 0; i < 3 * per_channel; ++i) names.push_back("f_rest_" + std::to_string(i));
+  names.push_back("opacity");
+  for (int i = 0; i < 3; ++i) names.push_back("scale_" + std::to_string(i));
+  for (int i = 0; i < 4; ++i) names.push_back("rot_" + std::to_string(i));
+
+  std::ostringstream header;
+  header << "ply\nformat " << (options.binary ? "binary_little_endian" : "ascii") << " 1.0\n";
+  if (!options.comment.empty()) header << "comment " << options.comment << "\n";
+  header << "element vertex " << cloud.size() << "\n";
+  for (const auto& n : names) header << "property float " << n << "\n";
+  header << "end_header\n";
+
+  WriteFileAtomically(path, [&](const std::filesystem::path& tmp) {
+    std::ofstream out(tmp, std::ios::binary);
+    if (!out) throw DataError(path, "cannot write");
+    out << header.str();
+    std::vector<float> values;
+    values.reserve(names.size());
+    char text[32];
+    for (const auto& p : cloud) {
+      values.clear();
+      values.insert(values.end(), {p.x, p.y, p.z});
+      if (options.write_normals) values.insert(values.end(), {p.normal_x, p.normal_y, p.normal_z});
+      values.insert(values.end(), std::begin(p.f_dc), std::end(p.f_dc));
+      for (int c = 0; c < 3; ++c)
+        for (int k = 0; k < per_channel; ++k) values.push_back(p.f_rest[c * kShRestCoefficients + k]);
+      values.push_back(p.opacity);
+      values.insert(values.end(), std::begin(p.scale), std::end(p.scale));
+      values.insert(values.end(), std::begin(p.rot), std::end(p.rot));
+      if (options.binary) {
+        if constexpr (std::endian::native != std::endian::little) {
+          for (float& v : values) v = std::bit_cast<float>(__builtin_bswap32(std::bit_cast<std::uint32_t>(v)));
+        }
+        out.write(reinterpret_cast<const char*>(values.data()),
+                  static_cast<std::streamsize>(values.size() * sizeof(float)));
+      } else {
+        for (std::size_t i = 0; i < values.size(); ++i) {
+          // Shortest representation that reads back to the same float: bit-exact ascii.
+          auto [end, ec] = std::to_chars(text, text + sizeof(text), values[i]);
+          (void)ec;
+          out.write(text, end - text);
+          out.put(i + 1 == values.size() ? '\n' : ' ');
+        }
+      }
+    }
+    out.flush();
+    if (!out) throw DataError(path, "write failed (disk full?)");
+  });
+}
+
+}  // namespace pugs::io
