@@ -1,0 +1,18 @@
+# CPU differentiable Gaussian rasterizer. The tile kernels are built twice with wider ISA flags
+# (AVX2+FMA, AVX-512) and picked at run time; everything else stays at the project level.
+pugs_add_module(NAME raster
+  SRCS src/types.cpp src/rasterizer.cpp src/image_loss.cpp src/adam.cpp
+  PUBLIC_LINK TBB::tbb Threads::Threads)
+pugs_add_simd_sources(TARGET pugs_raster LEVEL avx2 SRCS src/tile_kernels_avx2.cpp)
+pugs_add_simd_sources(TARGET pugs_raster LEVEL avx512 SRCS src/tile_kernels_avx512.cpp)
+
+pugs_add_test(NAME raster_test
+  SRCS tests/reference_renderer.cpp tests/raster_forward_test.cpp
+       tests/raster_gradient_test.cpp tests/raster_robustness_test.cpp
+       tests/image_loss_test.cpp
+  LINK pugs::raster)
+
+if(PUGS_BUILD_BENCHMARKS)
+  pugs_add_benchmark(NAME bench_raster SRCS bench/bench_raster.cpp
+    LINK pugs::raster nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
+endif()

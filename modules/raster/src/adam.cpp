@@ -1,0 +1,35 @@
+#include "pugs/raster/adam.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+
+namespace pugs::raster {
+
+void AdamStep(const AdamOptions& o, float lr, const float* grads, size_t n, float* params,
+              AdamMoments* mom) {
+  if (mom->m.size() != n) {
+    mom->m.assign(n, 0.f);
+    mom->v.assign(n, 0.f);
+    mom->step = 0;
+  }
+  ++mom->step;
+  const float b1 = float(o.beta1), b2 = float(o.beta2), eps = float(o.eps);
+  const double t = double(mom->step);
+  const float step_size = float(lr / (1.0 - std::pow(o.beta1, t)));
+  const float inv_sqrt_bc2 = float(1.0 / std::sqrt(1.0 - std::pow(o.beta2, t)));
+  float* m = mom->m.data();
+  float* v = mom->v.data();
+  // Element-wise, so the parallel split cannot change results.
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const auto& r) {
+    for (size_t i = r.begin(); i != r.end(); ++i) {
+      const float g = grads[i];
+      m[i] = b1 * m[i] + (1.f - b1) * g;
+      v[i] = b2 * v[i] + (1.f - b2) * g * g;
+      params[i] -= step_size * m[i] / (std::sqrt(v[i]) * inv_sqrt_bc2 + eps);
+    }
+  });
+}
+
+}  // namespace pugs::raster

@@ -1,0 +1,531 @@
+// Orchestration of the rasterizer: preprocessing, depth sort, binning into tiles, the tile
+// kernels (SIMD for float, scalar otherwise) and the deterministic gradient reduction.
+//
+// Determinism: every Gaussian-tile pair owns one gradient slot, written by exactly one tile;
+// slots are numbered per Gaussian in row-major tile order and summed in that order, so the
+// result does not depend on which thread ran which tile.
+#include "pugs/raster/rasterizer.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <thread>
+
+#include "preprocess.h"
+#include "tile_kernels_scalar.h"
+
+namespace pugs::raster {
+namespace {
+
+using internal::ChannelLayout;
+using internal::kGeoStride;
+using internal::kSlotHeader;
+using internal::kTileSize;
+using internal::TileArgs;
+
+template <typename V>
+size_t Bytes(const std::vector<V>& v) {
+  return v.capacity() * sizeof(V);
+}
+
+// Stable LSD radix sort of (key, value) by 32-bit key, 4 passes of 8 bits.
+void RadixSort32(std::vector<uint32_t>& keys, std::vector<uint32_t>& values,
+                 std::vector<uint32_t>& tmp_keys, std::vector<uint32_t>& tmp_values) {
+  const size_t n = keys.size();
+  tmp_keys.resize(n);
+  tmp_values.resize(n);
+  for (int shift = 0; shift < 32; shift += 8) {
+    size_t count[257] = {0};
+    for (size_t i = 0; i < n; ++i) ++count[((keys[i] >> shift) & 255u) + 1];
+    if (count[1] == n) continue;  // all keys share this digit: nothing moves
+    for (int b = 0; b < 256; ++b) count[b + 1] += count[b];
+    for (size_t i = 0; i < n; ++i) {
+      const size_t dst = count[(keys[i] >> shift) & 255u]++;
+      tmp_keys[dst] = keys[i];
+      tmp_values[dst] = values[i];
+    }
+    keys.swap(tmp_keys);
+    values.swap(tmp_values);
+  }
+}
+
+bool CpuHasAvx2() {
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+}
+bool CpuHasAvx512() {
+  return CpuHasAvx2() && __builtin_cpu_supports("avx512f") &&
+         __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512bw") &&
+         __builtin_cpu_supports("avx512vl");
+}
+
+}  // namespace
+
+template <typename T>
+struct BasicRasterizer<T>::Impl {
+  RasterizerOptions options;
+  tbb::task_arena arena;
+  int threads = 1;
+  const char* isa_name = "scalar";
+  void (*forward_kernel)(TileArgs<T>&) = &internal::ForwardTileScalar<T>;
+  void (*backward_kernel)(TileArgs<T>&) = &internal::BackwardTileScalar<T>;
+
+  // State of the last Forward, reused by Backward.
+  bool have_forward = false;
+  internal::CameraT<T> cam{};
+  ChannelLayout layout;
+  RenderOptions render_options;
+  size_t num_gaussians = 0;
+  int tiles_x = 0, tiles_y = 0;
+  RenderStats stats;
+
+  // Per Gaussian (original index).
+  std::vector<T> geo_by_index, channels_by_index;
+  std::vector<int32_t> rect_by_index;  // tile rectangle [tx0, tx1] x [ty0, ty1]
+  std::vector<uint32_t> depth_key;     // float bits of z, or ~0u for culled Gaussians
+  std::vector<uint8_t> invalid;
+  std::vector<int> radius_by_index;
+  // Per rank (visible Gaussians in depth order).
+  std::vector<uint32_t> rank_gid, sort_keys, tmp_keys, tmp_values;
+  std::vector<T> geo, channels;
+  std::vector<uint32_t> slot_offset;  // first slot of each rank; size ranks + 1
+  // Per tile.
+  std::vector<uint32_t> tile_start, tile_cursor;
+  std::vector<uint64_t> tile_evaluations;
+  std::vector<uint32_t> list_rank, list_slot;
+  // Per pixel.
+  std::vector<T> out_planes, final_T, grad_planes, background;
+  std::vector<uint32_t> last;
+  // Backward.
+  std::vector<T> slot_grads;
+  std::vector<std::vector<T>> thread_scratch;
+
+  explicit Impl(const RasterizerOptions& o)
+      : options(o),
+        arena(o.num_threads > 0 ? o.num_threads : tbb::task_arena::automatic) {
+    arena.initialize();
+    threads = arena.max_concurrency();
+    if constexpr (std::is_same_v<T, float>) {
+      const bool want512 = o.isa == "auto" || o.isa == "avx512";
+      const bool want2 = want512 || o.isa == "avx2";
+      if (want512 && CpuHasAvx512()) {
+        isa_name = "avx512";
+        forward_kernel = &internal::ForwardTileAvx512;
+        backward_kernel = &internal::BackwardTileAvx512;
+      } else if (want2 && CpuHasAvx2()) {
+        isa_name = "avx2";
+        forward_kernel = &internal::ForwardTileAvx2;
+        backward_kernel = &internal::BackwardTileAvx2;
+      }
+    }
+    thread_scratch.resize(size_t(threads) + 1);
+  }
+
+  T* Scratch(size_t floats) {
+    int index = tbb::this_task_arena::current_thread_index();
+    if (index < 0 || index >= int(thread_scratch.size())) index = int(thread_scratch.size()) - 1;
+    std::vector<T>& s = thread_scratch[size_t(index)];
+    if (s.size() < floats) s.resize(floats);
+    return s.data();
+  }
+
+  size_t ScratchFloats() const {
+    return size_t(3 * layout.count + 16) * kTileSize * kTileSize + 64;
+  }
+
+  TileArgs<T> MakeTileArgs(int tile) {
+    TileArgs<T> a{};
+    const int tx = tile % tiles_x, ty = tile / tiles_x;
+    a.geo = geo.data();
+    a.channels = channels.data();
+    a.num_channels = layout.count;
+    a.ranks = list_rank.data() + tile_start[tile];
+    a.slots = list_slot.data() + tile_start[tile];
+    a.count = int(tile_start[tile + 1] - tile_start[tile]);
+    a.x0 = tx * kTileSize;
+    a.y0 = ty * kTileSize;
+    a.w = std::min(kTileSize, cam.width - a.x0);
+    a.h = std::min(kTileSize, cam.height - a.y0);
+    a.image_width = cam.width;
+    a.plane_stride = int64_t(cam.width) * cam.height;
+    a.background = background.data();
+    a.out = out_planes.data();
+    a.final_T = final_T.data();
+    a.last = last.data();
+    return a;
+  }
+
+  RasterStatus Forward(const RasterCamera& camera, const BasicGaussians<T>& g,
+                       const RenderOptions& ro, BasicRenderImages<T>* images);
+  RasterStatus Backward(const RasterCamera& camera, const BasicGaussians<T>& g,
+                        const BasicRenderImages<T>& grads, BasicGaussianGradients<T>* out);
+};
+
+template <typename T>
+RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
+                                               const BasicGaussians<T>& g,
+                                               const RenderOptions& ro,
+                                               BasicRenderImages<T>* images) {
+  have_forward = false;
+  if (images == nullptr) return RasterStatus::Error("Forward: images is null");
+  if (!camera.Check())
+    return RasterStatus::Error(
+        "Forward: invalid camera (need width, height >= 0, fx, fy > 0, 0 < near < far, all "
+        "finite)");
+  if (!g.Check())
+    return RasterStatus::Error("Forward: Gaussian arrays have inconsistent sizes");
+  if (!ro.Check()) return RasterStatus::Error("Forward: non-finite background colour");
+  if (ro.features && g.feature_dim > 0 && g.features.size() != g.size() * size_t(g.feature_dim))
+    return RasterStatus::Error("Forward: features requested but Gaussians have none");
+  if (g.size() >= size_t(std::numeric_limits<uint32_t>::max()))
+    return RasterStatus::Error("Forward: too many Gaussians");
+
+  cam = internal::MakeCamera<T>(camera);
+  layout = internal::MakeChannelLayout(ro, g.feature_dim);
+  render_options = ro;
+  num_gaussians = g.size();
+  stats = RenderStats{};
+  const int W = camera.width, H = camera.height;
+  const size_t N = g.size();
+  const size_t HW = size_t(W) * size_t(H);
+  const int C = layout.count;
+  tiles_x = (W + kTileSize - 1) / kTileSize;
+  tiles_y = (H + kTileSize - 1) / kTileSize;
+  const int num_tiles = tiles_x * tiles_y;
+
+  background.assign(size_t(C), T(0));
+  if (layout.rgb >= 0)
+    for (int c = 0; c < 3; ++c) background[size_t(layout.rgb + c)] = T(ro.background[c]);
+
+  // 1. Project every Gaussian (parallel, each writes only its own entries).
+  geo_by_index.resize(N * kGeoStride);
+  channels_by_index.resize(N * size_t(C));
+  rect_by_index.resize(N * 4);
+  depth_key.resize(N);
+  invalid.resize(N);
+  radius_by_index.resize(N);
+  if (HW > 0) {
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, N, 1024), [&](const auto& range) {
+        internal::Projected<T> p;
+        for (size_t i = range.begin(); i != range.end(); ++i) {
+          depth_key[i] = ~0u;
+          radius_by_index[i] = 0;
+          invalid[i] = !internal::GaussianIsValid(g, i);
+          if (invalid[i]) continue;
+          if (!internal::ProjectGaussian(cam, g, i, layout, p, &geo_by_index[i * kGeoStride],
+                                         &channels_by_index[i * size_t(C)]))
+            continue;
+          int32_t* r = &rect_by_index[4 * i];
+          r[0] = p.rect[0] / kTileSize;
+          r[1] = p.rect[1] / kTileSize;
+          r[2] = p.rect[2] / kTileSize;
+          r[3] = p.rect[3] / kTileSize;
+          const float zf = float(p.pc[2]);
+          uint32_t bits;
+          std::memcpy(&bits, &zf, 4);
+          depth_key[i] = bits;  // z > 0, so the float bits sort like the values
+          radius_by_index[i] = p.radius;
+        }
+      });
+    });
+  }
+  for (size_t i = 0; i < N; ++i) stats.num_invalid += invalid[i];
+
+  // 2. Depth order of the visible Gaussians (stable: ties keep index order).
+  rank_gid.clear();
+  sort_keys.clear();
+  if (HW > 0)
+    for (size_t i = 0; i < N; ++i)
+      if (depth_key[i] != ~0u) {
+        rank_gid.push_back(uint32_t(i));
+        sort_keys.push_back(depth_key[i]);
+      }
+  RadixSort32(sort_keys, rank_gid, tmp_keys, tmp_values);
+  const size_t ranks = rank_gid.size();
+  stats.num_visible = ranks;
+
+  // 3. Rank-ordered records (sequential memory access in the kernels) and slot offsets.
+  geo.resize(ranks * kGeoStride);
+  channels.resize(ranks * size_t(C));
+  slot_offset.resize(ranks + 1);
+  tile_start.assign(size_t(num_tiles) + 1, 0);
+  uint64_t pairs = 0;
+  for (size_t r = 0; r < ranks; ++r) {
+    const uint32_t gid = rank_gid[r];
+    std::memcpy(&geo[r * kGeoStride], &geo_by_index[size_t(gid) * kGeoStride],
+                sizeof(T) * kGeoStride);
+    if (C > 0)
+      std::memcpy(&channels[r * size_t(C)], &channels_by_index[size_t(gid) * C], sizeof(T) * C);
+    const int32_t* rc = &rect_by_index[4 * size_t(gid)];
+    slot_offset[r] = uint32_t(pairs);
+    for (int ty = rc[2]; ty <= rc[3]; ++ty)
+      for (int tx = rc[0]; tx <= rc[1]; ++tx) ++tile_start[size_t(ty * tiles_x + tx) + 1];
+    pairs += uint64_t(rc[1] - rc[0] + 1) * uint64_t(rc[3] - rc[2] + 1);
+    if (pairs >= std::numeric_limits<uint32_t>::max())
+      return RasterStatus::Error("Forward: more than 2^32 Gaussian-tile pairs");
+  }
+  slot_offset[ranks] = uint32_t(pairs);
+  stats.num_pairs = pairs;
+  for (int t = 0; t < num_tiles; ++t) tile_start[size_t(t) + 1] += tile_start[size_t(t)];
+
+  // 4. Binning: counting sort by tile; within a tile the pairs stay in depth order.
+  list_rank.resize(pairs);
+  list_slot.resize(pairs);
+  tile_cursor.assign(tile_start.begin(), tile_start.end() - 1);
+  for (size_t r = 0; r < ranks; ++r) {
+    const int32_t* rc = &rect_by_index[4 * size_t(rank_gid[r])];
+    uint32_t slot = slot_offset[r];
+    for (int ty = rc[2]; ty <= rc[3]; ++ty)
+      for (int tx = rc[0]; tx <= rc[1]; ++tx) {
+        const uint32_t dst = tile_cursor[size_t(ty * tiles_x + tx)]++;
+        list_rank[dst] = uint32_t(r);
+        list_slot[dst] = slot++;
+      }
+  }
+
+  // 5. Blend tiles in parallel; each tile writes only its own pixels.
+  out_planes.resize(size_t(C) * HW);
+  final_T.resize(HW);
+  last.resize(HW);
+  tile_evaluations.assign(size_t(num_tiles), 0);
+  const size_t scratch_floats = ScratchFloats();
+  if (num_tiles > 0) {
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<int>(0, num_tiles, 1), [&](const auto& range) {
+        for (int t = range.begin(); t != range.end(); ++t) {
+          TileArgs<T> a = MakeTileArgs(t);
+          a.scratch = Scratch(scratch_floats);
+          // The SIMD kernels keep list indices in float lanes, exact below 2^24.
+          if (a.count < (1 << 24)) forward_kernel(a); else internal::ForwardTileScalar<T>(a);
+          tile_evaluations[size_t(t)] = a.evaluations;
+        }
+      });
+    });
+  }
+  for (uint64_t e : tile_evaluations) stats.num_forward_evaluations += e;
+
+  // 6. Hand out the requested images.
+  images->width = W;
+  images->height = H;
+  images->feature_dim = layout.feature_dim;
+  auto copy_planes = [&](bool wanted, int offset, int count, std::vector<T>& dst) {
+    if (!wanted || offset < 0) {
+      dst.clear();
+      return;
+    }
+    dst.resize(size_t(count) * HW);
+    std::copy_n(out_planes.begin() + std::ptrdiff_t(size_t(offset) * HW), size_t(count) * HW,
+                dst.begin());
+  };
+  copy_planes(ro.rgb, layout.rgb, 3, images->rgb);
+  copy_planes(ro.depth, layout.depth, 1, images->depth);
+  copy_planes(ro.normal, layout.normal, 3, images->normal);
+  copy_planes(ro.plane_distance, layout.plane, 1, images->plane_distance);
+  copy_planes(ro.features && layout.features >= 0, layout.features, layout.feature_dim,
+              images->features);
+  if (ro.alpha) {
+    images->alpha.resize(HW);
+    for (size_t p = 0; p < HW; ++p) images->alpha[p] = T(1) - final_T[p];
+  } else {
+    images->alpha.clear();
+  }
+  if (ro.plane_depth) {
+    images->plane_depth.resize(HW);
+    const T* n = &out_planes[size_t(layout.normal) * HW];
+    const T* d = &out_planes[size_t(layout.plane) * HW];
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const size_t p = size_t(y) * W + x;
+        // Ray through the pixel centre (PGSR assumes cx = W/2 and integer pixel coordinates).
+        const T rx = (T(x) + T(0.5) - cam.cx) / cam.fx, ry = (T(y) + T(0.5) - cam.cy) / cam.fy;
+        const T q = -(n[p] * rx + n[HW + p] * ry + n[2 * HW + p] + T(1e-8));
+        images->plane_depth[p] = d[p] / q;
+      }
+  } else {
+    images->plane_depth.clear();
+  }
+  have_forward = true;
+  return RasterStatus::Ok();
+}
+
+template <typename T>
+RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera,
+                                                const BasicGaussians<T>& g,
+                                                const BasicRenderImages<T>& grads,
+                                                BasicGaussianGradients<T>* out) {
+  if (out == nullptr) return RasterStatus::Error("Backward: gradients is null");
+  if (!have_forward) return RasterStatus::Error("Backward: no successful Forward before");
+  if (g.size() != num_gaussians || camera.width != cam.width || camera.height != cam.height)
+    return RasterStatus::Error("Backward: camera or Gaussians differ from the last Forward");
+  const int W = cam.width, H = cam.height;
+  const size_t HW = size_t(W) * size_t(H);
+  const size_t N = g.size();
+  const int C = layout.count;
+  auto check_size = [&](const std::vector<T>& v, size_t planes, bool rendered) {
+    return v.empty() || (rendered && v.size() == planes * HW);
+  };
+  const RenderOptions& ro = render_options;
+  if (!check_size(grads.rgb, 3, ro.rgb) || !check_size(grads.alpha, 1, ro.alpha) ||
+      !check_size(grads.depth, 1, ro.depth) || !check_size(grads.normal, 3, ro.normal) ||
+      !check_size(grads.plane_distance, 1, ro.plane_distance) ||
+      !check_size(grads.plane_depth, 1, ro.plane_depth) ||
+      !check_size(grads.features, size_t(layout.feature_dim), layout.features >= 0))
+    return RasterStatus::Error(
+        "Backward: an image gradient has the wrong size or is for an image not rendered");
+
+  // Output arrays, zero for Gaussians that were not visible.
+  BasicGaussians<T>& pg = out->params;
+  pg.sh_degree = g.sh_degree;
+  pg.feature_dim = g.feature_dim;
+  auto zero = [](std::vector<T>& v, size_t n) { v.assign(n, T(0)); };
+  zero(pg.positions, 3 * N);
+  zero(pg.log_scales, 3 * N);
+  zero(pg.rotations, 4 * N);
+  zero(pg.opacity_logits, N);
+  zero(pg.sh_dc, 3 * N);
+  zero(pg.sh_rest, g.sh_rest.empty() ? 0 : kShRestSize * N);
+  zero(pg.features, g.features.empty() ? 0 : size_t(g.feature_dim) * N);
+  zero(out->mean2d, 2 * N);
+  zero(out->mean2d_abs, 2 * N);
+  out->radii.assign(N, 0);
+  for (size_t i = 0; i < N; ++i) out->radii[i] = radius_by_index[i];
+  if (HW == 0 || rank_gid.empty()) return RasterStatus::Ok();
+
+  // Per-pixel dL/d(channel) planes; the plane depth is chained into normal and distance.
+  grad_planes.assign(size_t(C) * HW, T(0));
+  auto add_planes = [&](const std::vector<T>& src, int offset, int count) {
+    if (src.empty() || offset < 0) return;
+    T* dst = &grad_planes[size_t(offset) * HW];
+    for (size_t k = 0; k < size_t(count) * HW; ++k) dst[k] += src[k];
+  };
+  add_planes(grads.rgb, layout.rgb, 3);
+  add_planes(grads.depth, layout.depth, 1);
+  add_planes(grads.normal, layout.normal, 3);
+  add_planes(grads.plane_distance, layout.plane, 1);
+  add_planes(grads.features, layout.features, layout.feature_dim);
+  if (!grads.plane_depth.empty()) {
+    const T* n = &out_planes[size_t(layout.normal) * HW];
+    const T* d = &out_planes[size_t(layout.plane) * HW];
+    T* dn = &grad_planes[size_t(layout.normal) * HW];
+    T* dd = &grad_planes[size_t(layout.plane) * HW];
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const size_t p = size_t(y) * W + x;
+        const T rx = (T(x) + T(0.5) - cam.cx) / cam.fx, ry = (T(y) + T(0.5) - cam.cy) / cam.fy;
+        const T q = -(n[p] * rx + n[HW + p] * ry + n[2 * HW + p] + T(1e-8));
+        const T gz = grads.plane_depth[p];
+        dd[p] += gz / q;
+        const T s = gz * d[p] / (q * q);  // dZ/dN = D r / q^2
+        dn[p] += s * rx;
+        dn[HW + p] += s * ry;
+        dn[2 * HW + p] += s;
+      }
+  }
+  const T* grad_alpha = grads.alpha.empty() ? nullptr : grads.alpha.data();
+
+  // Per-pair gradients, one slot each, written by the owning tile only.
+  const int stride = kSlotHeader + C;
+  slot_grads.resize(size_t(slot_offset.back()) * size_t(stride));
+  const int num_tiles = tiles_x * tiles_y;
+  const size_t scratch_floats = ScratchFloats();
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, num_tiles, 1), [&](const auto& range) {
+      for (int t = range.begin(); t != range.end(); ++t) {
+        TileArgs<T> a = MakeTileArgs(t);
+        a.scratch = Scratch(scratch_floats);
+        a.grad_out = grad_planes.data();
+        a.grad_alpha = grad_alpha;
+        a.slot_grads = slot_grads.data();
+        if (a.count < (1 << 24)) backward_kernel(a); else internal::BackwardTileScalar<T>(a);
+      }
+    });
+  });
+
+  // Per Gaussian: sum its slots in slot order, then back through the projection.
+  const size_t ranks = rank_gid.size();
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, ranks, 256), [&](const auto& range) {
+      T* sum = Scratch(size_t(stride) + kGeoStride + size_t(C));
+      T* geo_tmp = sum + stride;
+      T* ch_tmp = geo_tmp + kGeoStride;
+      internal::Projected<T> p;
+      for (size_t r = range.begin(); r != range.end(); ++r) {
+        std::fill_n(sum, stride, T(0));
+        for (uint32_t s = slot_offset[r]; s < slot_offset[r + 1]; ++s) {
+          const T* src = &slot_grads[size_t(s) * stride];
+          for (int k = 0; k < stride; ++k) sum[k] += src[k];
+        }
+        const size_t gid = rank_gid[r];
+        internal::ProjectGaussian(cam, g, gid, layout, p, geo_tmp, ch_tmp);
+        internal::BackwardGaussian(cam, g, gid, layout, p, sum, pg);
+        out->mean2d[2 * gid] = sum[0];
+        out->mean2d[2 * gid + 1] = sum[1];
+        out->mean2d_abs[2 * gid] = sum[6];
+        out->mean2d_abs[2 * gid + 1] = sum[7];
+      }
+    });
+  });
+  return RasterStatus::Ok();
+}
+
+template <typename T>
+BasicRasterizer<T>::BasicRasterizer(const RasterizerOptions& options)
+    : impl_(std::make_unique<Impl>(options)) {}
+
+template <typename T>
+BasicRasterizer<T>::~BasicRasterizer() = default;
+
+template <typename T>
+RasterStatus BasicRasterizer<T>::Forward(const RasterCamera& camera,
+                                         const BasicGaussians<T>& gaussians,
+                                         const RenderOptions& options,
+                                         BasicRenderImages<T>* images) {
+  return impl_->Forward(camera, gaussians, options, images);
+}
+
+template <typename T>
+RasterStatus BasicRasterizer<T>::Backward(const RasterCamera& camera,
+                                          const BasicGaussians<T>& gaussians,
+                                          const BasicRenderImages<T>& image_gradients,
+                                          BasicGaussianGradients<T>* gradients) {
+  return impl_->Backward(camera, gaussians, image_gradients, gradients);
+}
+
+template <typename T>
+const RenderStats& BasicRasterizer<T>::stats() const {
+  return impl_->stats;
+}
+
+template <typename T>
+const char* BasicRasterizer<T>::isa() const {
+  return impl_->isa_name;
+}
+
+template <typename T>
+int BasicRasterizer<T>::num_threads() const {
+  return impl_->threads;
+}
+
+template <typename T>
+size_t BasicRasterizer<T>::workspace_bytes() const {
+  const Impl& m = *impl_;
+  size_t b = Bytes(m.geo_by_index) + Bytes(m.channels_by_index) + Bytes(m.rect_by_index) +
+             Bytes(m.depth_key) + Bytes(m.invalid) + Bytes(m.radius_by_index) +
+             Bytes(m.rank_gid) + Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) +
+             Bytes(m.geo) + Bytes(m.channels) + Bytes(m.slot_offset) + Bytes(m.tile_start) +
+             Bytes(m.tile_cursor) + Bytes(m.tile_evaluations) + Bytes(m.list_rank) +
+             Bytes(m.list_slot) + Bytes(m.out_planes) + Bytes(m.final_T) +
+             Bytes(m.grad_planes) + Bytes(m.last) + Bytes(m.slot_grads);
+  for (const auto& s : m.thread_scratch) b += Bytes(s);
+  return b;
+}
+
+template class BasicRasterizer<float>;
+template class BasicRasterizer<double>;
+
+}  // namespace pugs::raster

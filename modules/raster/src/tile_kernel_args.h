@@ -1,0 +1,51 @@
+// Arguments of the per-tile blending kernels. Plain data only: this header is included by the
+// wide-SIMD translation units, which must not include Eigen, PCL or (to keep inline functions
+// compiled with AVX-512 out of other TUs) the standard library.
+#pragma once
+
+#include <stdint.h>
+
+namespace pugs::raster::internal {
+
+constexpr int kTileSize = 16;
+/// Per-Gaussian record read by the kernels: mean x, mean y, then the quadratic form of the
+/// exponent, power = geo2 dx^2 + geo3 dx dy + geo4 dy^2 (dx = pixel centre - mean), opacity,
+/// half extent in y, half extent in x.
+constexpr int kGeoStride = 8;
+/// Per Gaussian-tile pair gradient record: dL/d(geo0..geo4), dL/d(opacity), sum |dL/dgeo0|,
+/// sum |dL/dgeo1| over pixels, then dL/d(channel) for every channel.
+constexpr int kSlotHeader = 8;
+
+template <typename T>
+struct TileArgs {
+  const T* geo;            // kGeoStride per rank
+  const T* channels;       // num_channels per rank
+  int num_channels;
+  const uint32_t* ranks;   // the tile's Gaussians, front to back
+  const uint32_t* slots;   // gradient slot of each pair
+  int count;
+  int x0, y0, w, h;        // pixel rectangle of the tile (w, h <= kTileSize)
+  int image_width;
+  int64_t plane_stride;    // W * H
+  const T* background;     // num_channels values added with the final transmittance
+  // Forward outputs (image-sized planes).
+  T* out;                  // num_channels planes
+  T* final_T;
+  uint32_t* last;          // 1 + index in the tile list of the last contributor
+  // Backward inputs / outputs.
+  const T* grad_out;       // num_channels planes of dL/d(out)
+  const T* grad_alpha;     // dL/d(accumulated alpha) plane, or null
+  T* slot_grads;           // (kSlotHeader + num_channels) per slot
+  T* scratch;              // >= (3 * num_channels + 16) * kTileSize * kTileSize
+  uint64_t evaluations;    // out: Gaussian-pixel evaluations done
+};
+
+using TileKernel = void (*)(TileArgs<float>& args);
+
+// SIMD kernels (defined in tile_kernels_avx2.cpp / tile_kernels_avx512.cpp).
+void ForwardTileAvx2(TileArgs<float>& args);
+void BackwardTileAvx2(TileArgs<float>& args);
+void ForwardTileAvx512(TileArgs<float>& args);
+void BackwardTileAvx512(TileArgs<float>& args);
+
+}  // namespace pugs::raster::internal

@@ -1,0 +1,60 @@
+// AVX-512 tile kernels (compiled with -mavx512f/dq/bw/vl, selected at run time). No Eigen, PCL
+// or standard headers: see tile_kernel_args.h.
+// GCC 12's AVX-512 headers trip -Wmaybe-uninitialized on their own `__Y = __Y` idiom.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <immintrin.h>
+
+#include "tile_kernel_args.h"
+
+namespace pugs::raster::internal {
+namespace avx512 {
+
+struct Isa {
+  static constexpr int kWidth = 16;
+  using V = __m512;
+  using M = __mmask16;
+  static V Set1(float x) { return _mm512_set1_ps(x); }
+  static V Load(const float* p) { return _mm512_loadu_ps(p); }
+  static void Store(float* p, V v) { _mm512_storeu_ps(p, v); }
+  static V Add(V a, V b) { return _mm512_add_ps(a, b); }
+  static V Sub(V a, V b) { return _mm512_sub_ps(a, b); }
+  static V Mul(V a, V b) { return _mm512_mul_ps(a, b); }
+  static V Div(V a, V b) { return _mm512_div_ps(a, b); }
+  static V Fmadd(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }
+  static V Min(V a, V b) { return _mm512_min_ps(a, b); }
+  static V Abs(V a) { return _mm512_abs_ps(a); }
+  static M Lt(V a, V b) { return _mm512_cmp_ps_mask(a, b, _CMP_LT_OQ); }
+  static M Ge(V a, V b) { return _mm512_cmp_ps_mask(a, b, _CMP_GE_OQ); }
+  static M And(M a, M b) { return M(a & b); }
+  static M AndNot(M a, M b) { return M(a & ~b); }
+  static unsigned Bits(M m) { return unsigned(m); }
+  static M FromBits(unsigned bits) { return M(bits); }
+  static V Select(M m, V a, V b) { return _mm512_mask_blend_ps(m, b, a); }
+  static V Zero(M m, V a) { return _mm512_maskz_mov_ps(m, a); }
+  static float Sum(V v) { return _mm512_reduce_add_ps(v); }
+  // exp(x) for x <= 0 (Cephes polynomial, ~1 ulp); underflows to 0 below -87.
+  static V Exp(V x) {
+    x = _mm512_max_ps(x, _mm512_set1_ps(-87.3f));
+    const V n = _mm512_roundscale_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504088896341f)),
+                                     _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    V r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693359375f), x);
+    r = _mm512_fnmadd_ps(n, _mm512_set1_ps(-2.12194440e-4f), r);
+    V y = _mm512_set1_ps(1.9875691500e-4f);
+    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(1.3981999507e-3f));
+    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(8.3334519073e-3f));
+    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(4.1665795894e-2f));
+    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(1.6666665459e-1f));
+    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(5.0000001201e-1f));
+    y = _mm512_fmadd_ps(y, _mm512_mul_ps(r, r), _mm512_add_ps(r, _mm512_set1_ps(1.f)));
+    return _mm512_scalef_ps(y, n);
+  }
+};
+
+#include "tile_kernels_simd.inc"
+
+}  // namespace avx512
+
+void ForwardTileAvx512(TileArgs<float>& args) { avx512::ForwardDispatch(args); }
+void BackwardTileAvx512(TileArgs<float>& args) { avx512::BackwardDispatch(args); }
+
+}  // namespace pugs::raster::internal

@@ -1,0 +1,288 @@
+// SIMD tile kernels, written once over an ISA traits class `Isa` (see tile_kernels_avx2.cpp /
+// tile_kernels_avx512.cpp, which include this file inside their own namespace). SIMD runs across
+// the 16 pixels of a tile row; the loops go Gaussian-outer, so per-pixel state lives in a small
+// L1-resident scratch and each Gaussian's gradient stays in registers over the whole tile.
+// No standard headers here (see tile_kernel_args.h).
+
+// Pixels per tile row and bits of "still alive" pixels per row.
+constexpr int kRow = ::pugs::raster::internal::kTileSize;
+using ::pugs::raster::internal::kGeoStride;
+using ::pugs::raster::internal::kSlotHeader;
+using ::pugs::raster::internal::TileArgs;
+
+// Rows [r0, r1] and columns [c0, c1] of the tile whose pixel centres lie in the Gaussian's
+// bounding box; false when none.
+inline bool RowRange(float mean, float ext, int origin, int size, int& lo_out, int& hi_out) {
+  const float lo = mean - ext - 0.5f - float(origin);
+  const float hi = mean + ext - 0.5f - float(origin);
+  if (hi < 0.f || lo > float(size - 1)) return false;
+  int lo_i = 0;
+  if (lo > 0.f) {
+    lo_i = int(lo);
+    if (float(lo_i) < lo) ++lo_i;
+  }
+  const int hi_i = hi >= float(size - 1) ? size - 1 : int(hi);
+  lo_out = lo_i;
+  hi_out = hi_i;
+  return lo_i <= hi_i;
+}
+
+template <int kC>
+void ForwardTileImpl(TileArgs<float>& a) {
+  using V = typename Isa::V;
+  using M = typename Isa::M;
+  constexpr int L = Isa::kWidth;
+  constexpr unsigned kChunkMask = (1u << L) - 1u;
+  const int C = kC > 0 ? kC : a.num_channels;
+  float* trans = a.scratch;             // 256
+  float* last = trans + kRow * kRow;    // 256, as floats (exact below 2^24)
+  float* acc = last + kRow * kRow;      // C * 256
+  for (int i = 0; i < kRow * kRow; ++i) {
+    trans[i] = 1.f;
+    last[i] = 0.f;
+  }
+  for (int i = 0; i < C * kRow * kRow; ++i) acc[i] = 0.f;
+  unsigned alive[kRow];
+  const unsigned row_bits = a.w >= 32 ? ~0u : ((1u << a.w) - 1u);
+  for (int r = 0; r < kRow; ++r) alive[r] = r < a.h ? row_bits : 0u;
+  int alive_count = a.w * a.h;
+  V lane_x[kRow / L];
+  for (int c = 0; c < kRow / L; ++c) {
+    float xs[L];
+    for (int l = 0; l < L; ++l) xs[l] = float(a.x0 + c * L + l) + 0.5f;
+    lane_x[c] = Isa::Load(xs);
+  }
+  const V v_max_alpha = Isa::Set1(0.99f), v_min_alpha = Isa::Set1(1.f / 255.f);
+  const V v_one = Isa::Set1(1.f), v_min_T = Isa::Set1(1e-4f);
+  uint64_t evaluations = 0;
+
+  for (int k = 0; k < a.count && alive_count > 0; ++k) {
+    const uint32_t rank = a.ranks[k];
+    const float* g = a.geo + uint64_t(rank) * kGeoStride;
+    int r0, r1, px0, px1;
+    if (!RowRange(g[1], g[6], a.y0, a.h, r0, r1)) continue;
+    if (!RowRange(g[0], g[7], a.x0, a.w, px0, px1)) continue;
+    const int c0 = px0 / L, c1 = px1 / L;
+    const V mx = Isa::Set1(g[0]), g2 = Isa::Set1(g[2]), g3 = Isa::Set1(g[3]);
+    const V opacity = Isa::Set1(g[5]);
+    const float* col = a.channels + uint64_t(rank) * C;
+    const V v_index = Isa::Set1(float(k + 1));
+    for (int r = r0; r <= r1; ++r) {
+      if (alive[r] == 0u) continue;
+      const float dy = float(a.y0 + r) + 0.5f - g[1];
+      const V g3dy = Isa::Mul(g3, Isa::Set1(dy));
+      const V g4dy2 = Isa::Set1(g[4] * dy * dy);
+      for (int c = c0; c <= c1; ++c) {
+        const unsigned bits = (alive[r] >> (c * L)) & kChunkMask;
+        if (bits == 0u) continue;
+        evaluations += L;
+        const V dx = Isa::Sub(lane_x[c], mx);
+        const V power = Isa::Fmadd(Isa::Fmadd(g2, dx, g3dy), dx, g4dy2);
+        const V alpha = Isa::Min(v_max_alpha, Isa::Mul(opacity, Isa::Exp(power)));
+        M m = Isa::And(Isa::FromBits(bits), Isa::Ge(alpha, v_min_alpha));
+        if (Isa::Bits(m) == 0u) continue;
+        const int offset = r * kRow + c * L;
+        const V t = Isa::Load(trans + offset);
+        const V test_t = Isa::Mul(t, Isa::Sub(v_one, alpha));
+        const M done = Isa::And(m, Isa::Lt(test_t, v_min_T));
+        const unsigned done_bits = Isa::Bits(done);
+        if (done_bits != 0u) {
+          alive[r] &= ~(done_bits << (c * L));
+          alive_count -= __builtin_popcount(done_bits);
+          m = Isa::AndNot(m, done);
+          if (Isa::Bits(m) == 0u) continue;
+        }
+        const V w = Isa::Zero(m, Isa::Mul(alpha, t));
+        for (int ch = 0; ch < C; ++ch) {
+          float* p = acc + ch * kRow * kRow + offset;
+          Isa::Store(p, Isa::Fmadd(w, Isa::Set1(col[ch]), Isa::Load(p)));
+        }
+        Isa::Store(trans + offset, Isa::Select(m, test_t, t));
+        Isa::Store(last + offset, Isa::Select(m, v_index, Isa::Load(last + offset)));
+      }
+    }
+  }
+
+  for (int r = 0; r < a.h; ++r) {
+    const int64_t row = int64_t(a.y0 + r) * a.image_width + a.x0;
+    for (int x = 0; x < a.w; ++x) {
+      const int i = r * kRow + x;
+      for (int ch = 0; ch < C; ++ch)
+        a.out[ch * a.plane_stride + row + x] = acc[ch * kRow * kRow + i] + trans[i] * a.background[ch];
+      a.final_T[row + x] = trans[i];
+      a.last[row + x] = uint32_t(last[i]);
+    }
+  }
+  a.evaluations = evaluations;
+}
+
+template <int kC>
+void BackwardTileImpl(TileArgs<float>& a) {
+  using V = typename Isa::V;
+  using M = typename Isa::M;
+  constexpr int L = Isa::kWidth;
+  constexpr int kChunks = kRow / L;
+  constexpr int kPix = kRow * kRow;
+  const int C = kC > 0 ? kC : a.num_channels;
+  const int stride = kSlotHeader + C;
+  float* trans = a.scratch;     // transmittance behind the current Gaussian
+  float* last = trans + kPix;
+  float* extra = last + kPix;   // (dL/dalpha_acc - bg . dL/dpix) * T_final
+  float* S = extra + kPix;      // C * 256: colour accumulated behind
+  float* dpix = S + C * kPix;   // C * 256
+  float* acc_mem = dpix + C * kPix;  // runtime-C channel accumulators, C * L
+  unsigned rows_alive[kRow];
+  int max_last = 0;
+  for (int r = 0; r < kRow; ++r) {
+    rows_alive[r] = 0u;
+    for (int x = 0; x < kRow; ++x) {
+      const int i = r * kRow + x;
+      for (int ch = 0; ch < C; ++ch) {
+        S[ch * kPix + i] = 0.f;
+        dpix[ch * kPix + i] = 0.f;
+      }
+      trans[i] = 1.f;
+      last[i] = 0.f;
+      extra[i] = 0.f;
+      if (r >= a.h || x >= a.w) continue;
+      const int64_t pix = int64_t(a.y0 + r) * a.image_width + a.x0 + x;
+      float e = a.grad_alpha ? a.grad_alpha[pix] : 0.f;
+      for (int ch = 0; ch < C; ++ch) {
+        const float d = a.grad_out[ch * a.plane_stride + pix];
+        dpix[ch * kPix + i] = d;
+        e -= a.background[ch] * d;
+      }
+      trans[i] = a.final_T[pix];
+      extra[i] = e * trans[i];
+      const uint32_t l = a.last[pix];
+      last[i] = float(l);
+      if (int(l) > max_last) max_last = int(l);
+      if (l > 0u) rows_alive[r] = 1u;
+    }
+  }
+  for (int k = max_last; k < a.count; ++k) {
+    float* slot = a.slot_grads + uint64_t(a.slots[k]) * stride;
+    for (int j = 0; j < stride; ++j) slot[j] = 0.f;
+  }
+  V lane_x[kChunks];
+  for (int c = 0; c < kChunks; ++c) {
+    float xs[L];
+    for (int l = 0; l < L; ++l) xs[l] = float(a.x0 + c * L + l) + 0.5f;
+    lane_x[c] = Isa::Load(xs);
+  }
+  const V v_max_alpha = Isa::Set1(0.99f), v_min_alpha = Isa::Set1(1.f / 255.f);
+  const V v_one = Isa::Set1(1.f), v_zero = Isa::Set1(0.f), v_two = Isa::Set1(2.f);
+  uint64_t evaluations = 0;
+
+  for (int k = max_last - 1; k >= 0; --k) {
+    const uint32_t rank = a.ranks[k];
+    const float* g = a.geo + uint64_t(rank) * kGeoStride;
+    float* slot = a.slot_grads + uint64_t(a.slots[k]) * stride;
+    V acc_mx = v_zero, acc_my = v_zero, acc_g2 = v_zero, acc_g3 = v_zero, acc_g4 = v_zero;
+    V acc_op = v_zero, acc_ax = v_zero, acc_ay = v_zero;
+    V acc_ch[kC > 0 ? kC : 1];
+    if constexpr (kC > 0) {
+      for (int ch = 0; ch < kC; ++ch) acc_ch[ch] = v_zero;
+    } else {
+      for (int j = 0; j < C * L; ++j) acc_mem[j] = 0.f;
+    }
+    bool touched = false;
+    int r0, r1, px0, px1;
+    if (RowRange(g[1], g[6], a.y0, a.h, r0, r1) && RowRange(g[0], g[7], a.x0, a.w, px0, px1)) {
+      const int c0 = px0 / L, c1 = px1 / L;
+      const V mx = Isa::Set1(g[0]), g2 = Isa::Set1(g[2]), g3 = Isa::Set1(g[3]);
+      const V g4 = Isa::Set1(g[4]);
+      const V opacity = Isa::Set1(g[5]);
+      const float* col = a.channels + uint64_t(rank) * C;
+      const V v_k = Isa::Set1(float(k));
+      for (int r = r0; r <= r1; ++r) {
+        if (rows_alive[r] == 0u) continue;
+        const V dy = Isa::Set1(float(a.y0 + r) + 0.5f - g[1]);
+        const V g3dy = Isa::Mul(g3, dy);
+        const V g4dy2 = Isa::Mul(Isa::Mul(g4, dy), dy);
+        for (int c = c0; c <= c1; ++c) {
+          const int offset = r * kRow + c * L;
+          const M m0 = Isa::Lt(v_k, Isa::Load(last + offset));
+          if (Isa::Bits(m0) == 0u) continue;
+          evaluations += L;
+          const V dx = Isa::Sub(lane_x[c], mx);
+          const V power = Isa::Fmadd(Isa::Fmadd(g2, dx, g3dy), dx, g4dy2);
+          const V G = Isa::Exp(power);
+          const V oG = Isa::Mul(opacity, G);
+          const V alpha = Isa::Min(v_max_alpha, oG);
+          const M m = Isa::And(m0, Isa::Ge(alpha, v_min_alpha));
+          if (Isa::Bits(m) == 0u) continue;
+          touched = true;
+          const V one_minus = Isa::Sub(v_one, alpha);
+          const V t_old = Isa::Load(trans + offset);
+          const V t = Isa::Div(t_old, one_minus);
+          const V w = Isa::Zero(m, Isa::Mul(alpha, t));
+          V dalpha = v_zero;
+          for (int ch = 0; ch < C; ++ch) {
+            float* s_ptr = S + ch * kPix + offset;
+            const V d = Isa::Load(dpix + ch * kPix + offset);
+            const V s = Isa::Load(s_ptr);
+            const V colour = Isa::Set1(col[ch]);
+            if constexpr (kC > 0) {
+              acc_ch[ch] = Isa::Fmadd(w, d, acc_ch[ch]);
+            } else {
+              Isa::Store(acc_mem + ch * L, Isa::Fmadd(w, d, Isa::Load(acc_mem + ch * L)));
+            }
+            dalpha = Isa::Fmadd(Isa::Sub(colour, s), d, dalpha);
+            Isa::Store(s_ptr, Isa::Select(m, Isa::Fmadd(alpha, colour, Isa::Mul(one_minus, s)), s));
+          }
+          dalpha = Isa::Fmadd(dalpha, t, Isa::Div(Isa::Load(extra + offset), one_minus));
+          Isa::Store(trans + offset, Isa::Select(m, t, t_old));
+          const V d_oG = Isa::Zero(Isa::And(m, Isa::Lt(oG, v_max_alpha)), dalpha);
+          acc_op = Isa::Fmadd(G, d_oG, acc_op);
+          const V d_power = Isa::Mul(oG, d_oG);
+          // d power / d mean = -(2 g2 dx + g3 dy, g3 dx + 2 g4 dy)
+          const V gx = Isa::Mul(d_power, Isa::Fmadd(Isa::Mul(v_two, g2), dx, g3dy));
+          const V gy = Isa::Mul(d_power, Isa::Fmadd(g3, dx, Isa::Mul(v_two, Isa::Mul(g4, dy))));
+          acc_mx = Isa::Sub(acc_mx, gx);
+          acc_my = Isa::Sub(acc_my, gy);
+          acc_ax = Isa::Add(acc_ax, Isa::Abs(gx));
+          acc_ay = Isa::Add(acc_ay, Isa::Abs(gy));
+          const V dpdx = Isa::Mul(d_power, dx);
+          acc_g2 = Isa::Fmadd(dpdx, dx, acc_g2);
+          acc_g3 = Isa::Fmadd(dpdx, dy, acc_g3);
+          acc_g4 = Isa::Fmadd(Isa::Mul(d_power, dy), dy, acc_g4);
+        }
+      }
+    }
+    if (!touched) {
+      for (int j = 0; j < stride; ++j) slot[j] = 0.f;
+      continue;
+    }
+    slot[0] = Isa::Sum(acc_mx);
+    slot[1] = Isa::Sum(acc_my);
+    slot[2] = Isa::Sum(acc_g2);
+    slot[3] = Isa::Sum(acc_g3);
+    slot[4] = Isa::Sum(acc_g4);
+    slot[5] = Isa::Sum(acc_op);
+    slot[6] = Isa::Sum(acc_ax);
+    slot[7] = Isa::Sum(acc_ay);
+    if constexpr (kC > 0) {
+      for (int ch = 0; ch < kC; ++ch) slot[kSlotHeader + ch] = Isa::Sum(acc_ch[ch]);
+    } else {
+      for (int ch = 0; ch < C; ++ch) slot[kSlotHeader + ch] = Isa::Sum(Isa::Load(acc_mem + ch * L));
+    }
+  }
+  a.evaluations = evaluations;
+}
+
+inline void ForwardDispatch(TileArgs<float>& a) {
+  switch (a.num_channels) {
+    case 3: ForwardTileImpl<3>(a); break;
+    case 4: ForwardTileImpl<4>(a); break;
+    default: ForwardTileImpl<0>(a); break;
+  }
+}
+
+inline void BackwardDispatch(TileArgs<float>& a) {
+  switch (a.num_channels) {
+    case 3: BackwardTileImpl<3>(a); break;
+    case 4: BackwardTileImpl<4>(a); break;
+    default: BackwardTileImpl<0>(a); break;
+  }
+}

@@ -1,0 +1,173 @@
+// Forward pass vs the double-precision reference renderer, on random and adversarial scenes,
+// for every kernel ISA the CPU has and for the double path.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "pugs/raster/rasterizer.h"
+#include "reference_renderer.h"
+#include "test_scenes.h"
+
+namespace pugs::raster::testing {
+namespace {
+
+template <typename A, typename B>
+double MaxAbsDiff(const std::vector<A>& a, const std::vector<B>& b) {
+  EXPECT_EQ(a.size(), b.size());
+  double m = 0;
+  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i) {
+    const double d = std::abs(double(a[i]) - double(b[i]));
+    if (!(d <= m)) m = d;  // NaN propagates as a failure
+  }
+  return m;
+}
+
+template <typename T>
+void ExpectMatchesReference(const BasicRenderImages<T>& got,
+                            const BasicRenderImages<double>& ref, const std::string& what,
+                            double tol = 1e-4) {
+  EXPECT_LT(MaxAbsDiff(got.rgb, ref.rgb), tol) << what << " rgb";
+  EXPECT_LT(MaxAbsDiff(got.alpha, ref.alpha), tol) << what << " alpha";
+  EXPECT_LT(MaxAbsDiff(got.depth, ref.depth), tol) << what << " depth";
+  EXPECT_LT(MaxAbsDiff(got.normal, ref.normal), tol) << what << " normal";
+  EXPECT_LT(MaxAbsDiff(got.plane_distance, ref.plane_distance), tol) << what << " plane";
+  EXPECT_LT(MaxAbsDiff(got.features, ref.features), tol) << what << " features";
+}
+
+std::vector<std::string> AvailableIsas() {
+  std::vector<std::string> isas = {"scalar"};
+  for (const char* isa : {"avx2", "avx512"}) {
+    RasterizerOptions o;
+    o.isa = isa;
+    Rasterizer r(o);
+    if (std::string(r.isa()) == isa) isas.push_back(isa);
+  }
+  return isas;
+}
+
+void CheckScene(const RasterCamera& cam, const BasicGaussians<double>& scene,
+                const RenderOptions& opts, const std::string& name) {
+  const auto ref = ReferenceRender(cam, scene, opts);
+  {
+    BasicRasterizer<double> r;
+    BasicRenderImages<double> img;
+    ASSERT_TRUE(r.Forward(cam, scene, opts, &img).ok());
+    ExpectMatchesReference(img, ref, name + " double", 1e-9);
+  }
+  const Gaussians fscene = ToFloat(scene);
+  const auto fref = ReferenceRender(cam, ToDouble(fscene), opts);
+  for (const std::string& isa : AvailableIsas()) {
+    RasterizerOptions ro;
+    ro.isa = isa;
+    Rasterizer r(ro);
+    RenderImages img;
+    ASSERT_TRUE(r.Forward(cam, fscene, opts, &img).ok());
+    ExpectMatchesReference(img, fref, name + " float " + isa);
+  }
+}
+
+TEST(RasterForward, RandomScenesMatchReference) {
+  for (unsigned seed = 1; seed <= 4; ++seed) {
+    SceneOptions so;
+    so.sh_degree = int(seed % 4);
+    so.feature_dim = seed == 2 ? 5 : 0;
+    const auto scene = RandomScene(150, seed, so);
+    CheckScene(MakeTestCamera(37 + int(seed) * 5, 29 + int(seed) * 3, 0.1f * seed), scene,
+               AllOutputs(), "seed " + std::to_string(seed));
+  }
+}
+
+TEST(RasterForward, RgbOnlyAndFeaturesOnly) {
+  SceneOptions so;
+  so.feature_dim = 32;
+  const auto scene = RandomScene(80, 11, so);
+  RenderOptions rgb;
+  CheckScene(MakeTestCamera(48, 32), scene, rgb, "rgb only");
+  RenderOptions feat;
+  feat.rgb = false;
+  feat.features = true;
+  CheckScene(MakeTestCamera(48, 32), scene, feat, "features only");
+  RenderOptions depth;
+  depth.rgb = false;
+  depth.depth = true;
+  CheckScene(MakeTestCamera(48, 32), scene, depth, "depth only");
+}
+
+TEST(RasterForward, DenseOpaqueSceneTerminatesEarly) {
+  SceneOptions so;
+  so.opacity_lo = 0.9;
+  so.opacity_hi = 0.99;
+  so.log_scale_lo = -2.0;
+  so.log_scale_hi = -1.0;
+  CheckScene(MakeTestCamera(40, 40), RandomScene(300, 5, so), AllOutputs(), "dense");
+}
+
+BasicGaussians<double> OneGaussian(double x, double y, double z, double log_scale,
+                                   double opacity = 0.7) {
+  BasicGaussians<double> g;
+  g.Resize(1);
+  g.positions = {x, y, z};
+  g.log_scales = {log_scale, log_scale - 0.3, log_scale + 0.2};
+  g.rotations = {0.9, 0.1, -0.3, 0.2};
+  g.opacity_logits = {std::log(opacity / (1 - opacity))};
+  g.sh_dc = {0.5, -0.2, 1.0};
+  return g;
+}
+
+void Append(BasicGaussians<double>& a, const BasicGaussians<double>& b) {
+  auto cat = [](auto& x, const auto& y) { x.insert(x.end(), y.begin(), y.end()); };
+  cat(a.positions, b.positions);
+  cat(a.log_scales, b.log_scales);
+  cat(a.rotations, b.rotations);
+  cat(a.opacity_logits, b.opacity_logits);
+  cat(a.sh_dc, b.sh_dc);
+  cat(a.sh_rest, b.sh_rest);
+  cat(a.features, b.features);
+}
+
+TEST(RasterForward, AdversarialScenesMatchReference) {
+  const RasterCamera cam = MakeTestCamera(45, 35);
+  // Camera centre at z = -4 in world coordinates; camera z = world z + 4.
+  BasicGaussians<double> s;
+  Append(s, OneGaussian(0.0, 0.0, -5.0, -1.0));          // behind the camera
+  Append(s, OneGaussian(0.1, 0.0, -4.0 + 0.01, -3.0));   // exactly on the near plane
+  Append(s, OneGaussian(0.0, 0.1, -4.0 + 0.009, -3.0));  // just in front of the near plane
+  Append(s, OneGaussian(0.0, 0.0, 2.0, 3.0, 0.3));       // huge: covers everything
+  Append(s, OneGaussian(0.2, -0.1, 0.0, -12.0));         // tiny: only the low-pass remains
+  Append(s, OneGaussian(-0.3, 0.2, 0.5, -14.0, 0.003));  // transparent (below 1/255)
+  Append(s, OneGaussian(-2.0, 0.0, 0.0, -1.5));          // centre far left, extent inside
+  Append(s, OneGaussian(30.0, 0.0, 1.0, -1.0));          // far off-axis (Jacobian clamped)
+  Append(s, OneGaussian(0.2, 0.3, 30.0, -1.0));          // far away
+  {
+    auto flat = OneGaussian(-0.2, -0.2, 0.3, -1.5);  // nearly degenerate disk
+    flat.log_scales = {-1.5, -1.6, -20.0};
+    Append(s, flat);
+    auto needle = OneGaussian(0.3, -0.3, 0.2, -1.5);  // nearly degenerate needle
+    needle.log_scales = {-1.0, -18.0, -19.0};
+    Append(s, needle);
+  }
+  for (int k = 0; k < 4; ++k) {  // overlapping at exactly equal depth
+    auto e = OneGaussian(0.05 * k, -0.02 * k, 0.25, -1.8, 0.6);
+    e.sh_dc = {0.3 * k, 1.0 - 0.2 * k, -0.5};
+    Append(s, e);
+  }
+  s.sh_rest.assign(45 * s.size(), 0.0);
+  CheckScene(cam, s, AllOutputs(), "adversarial");
+  CheckScene(MakeTestCamera(45, 35, 0.7f), s, AllOutputs(), "adversarial tilted");
+}
+
+TEST(RasterForward, ScreenRadiusAndStats) {
+  const auto scene = RandomScene(100, 3);
+  Rasterizer r;
+  RenderImages img;
+  ASSERT_TRUE(r.Forward(MakeTestCamera(64, 48), ToFloat(scene), RenderOptions{}, &img).ok());
+  EXPECT_GT(r.stats().num_visible, 0u);
+  EXPECT_GT(r.stats().num_pairs, 0u);
+  EXPECT_GT(r.stats().num_forward_evaluations, 0u);
+}
+
+}  // namespace
+}  // namespace pugs::raster::testing
