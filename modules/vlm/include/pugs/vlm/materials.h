@@ -1,0 +1,67 @@
+/// \file materials.h
+/// \brief What the VLM stage produces: candidate materials with property ranges, the
+/// object's pure volume and the provenance of the answer, and the `materials.json`
+/// ("pugs.materials/1") file that carries them (fields documented in docs/vlm.md).
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace pugs::vlm {
+
+inline constexpr const char* kMaterialsFormat = "pugs.materials/1";
+
+/// \brief A closed interval [low, high] of one physical property; low <= high.
+struct Range {
+  double low = 0.0;
+  double high = 0.0;
+  double Mid() const { return 0.5 * (low + high); }
+  bool operator==(const Range&) const = default;
+};
+
+/// \brief One candidate material and its property ranges.
+struct Material {
+  std::string name;                        ///< Lower-case, trimmed.
+  Range density_kg_m3;                     ///< Mass density, kg/m^3 (always present).
+  std::optional<Range> youngs_modulus_gpa; ///< Young's modulus, GPa.
+  std::optional<Range> hardness_shore;     ///< Shore hardness, A scale, D values + 100.
+  std::optional<Range> friction;           ///< Kinetic friction coefficient (unitless).
+};
+
+/// \brief A parsed, validated answer: what a model (or a stored answer, or the table) says.
+struct MaterialsAnswer {
+  std::string description;
+  std::vector<Material> materials;
+  std::optional<double> pure_volume_m3;  ///< Summed solid volume in m^3; absent = unknown.
+};
+
+/// \brief Where an answer came from. Never holds the API key.
+struct Provenance {
+  std::string source;  ///< "model", "response-file" or "table".
+  std::string endpoint, model, prompt_version;
+  std::string image, image_sha256, view;
+  std::string view_selection;       ///< How the view was chosen.
+  std::optional<double> temperature;
+  std::optional<int> seed;
+  std::string raw_answer;
+  std::string response_file;        ///< --response: the file read.
+  std::string response_provenance;  ///< --response: the file's own "provenance" string.
+  bool from_cache = false;          ///< The model answer was read from the cache.
+  std::vector<std::string> warnings;
+};
+
+/// \brief Everything `materials.json` holds.
+struct MaterialsDocument {
+  MaterialsAnswer answer;
+  Provenance provenance;
+};
+
+/// \brief `materials.json` text (pretty-printed JSON, trailing newline).
+std::string MaterialsDocumentToJson(const MaterialsDocument& document);
+
+/// \brief Reads a `materials.json` written by MaterialsDocumentToJson; throws DataError.
+MaterialsDocument ReadMaterialsDocument(const std::filesystem::path& path);
+
+}  // namespace pugs::vlm
