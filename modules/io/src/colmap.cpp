@@ -71,11 +71,12 @@ void CheckModel(const ColmapModel& model, const std::filesystem::path& images_fi
   }
 }
 
-Rigid3d PoseFromQt(const double q[4], const double t[3], const std::filesystem::path& path, std::uint32_t id) {
-  const Eigen::Vector4d qvec(q[0], q[1], q[2], q[3]);
-  if (!(qvec.norm() > 1e-12) || !qvec.allFinite() || !Eigen::Vector3d(t[0], t[1], t[2]).allFinite())
-    throw DataError(path, "image " + std::to_string(id) + " has an invalid pose");
-  return CamFromWorldFromColmap(qvec, Eigen::Vector3d(t[0], t[1], t[2]));
+void SetPose(const double q[4], const double t[3], const std::filesystem::path& path, ColmapImage* image) {
+  image->cam_from_world_qvec = Eigen::Vector4d(q[0], q[1], q[2], q[3]);
+  image->cam_from_world_tvec = Eigen::Vector3d(t[0], t[1], t[2]);
+  if (!(image->cam_from_world_qvec.norm() > 1e-12) || !image->cam_from_world_qvec.allFinite() ||
+      !image->cam_from_world_tvec.allFinite())
+    throw DataError(path, "image " + std::to_string(image->image_id) + " has an invalid pose");
 }
 
 std::string WithoutComment(std::string line) {
@@ -124,7 +125,7 @@ ColmapModel ReadColmapModelBinary(const std::filesystem::path& folder) {
       double q[4], t[3];
       for (double& v : q) v = in.Read<double>("qvec");
       for (double& v : t) v = in.Read<double>("tvec");
-      image.cam_from_world = PoseFromQt(q, t, path, image.image_id);
+      SetPose(q, t, path, &image);
       image.camera_id = in.Read<std::uint32_t>("camera_id");
       image.name = in.ReadName();
       const auto n2d = in.ReadCount("2D point count", 1u << 26);
@@ -211,7 +212,7 @@ ColmapModel ReadColmapModelText(const std::filesystem::path& folder) {
         throw DataError(path, TextLineError(line_number, "expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME"));
       std::getline(words >> std::ws, image.name);
       while (!image.name.empty() && (image.name.back() == ' ' || image.name.back() == '\r')) image.name.pop_back();
-      image.cam_from_world = PoseFromQt(q, t, path, image.image_id);
+      SetPose(q, t, path, &image);
       // The next line lists the 2D points (possibly empty).
       std::string points_line;
       if (std::getline(in, points_line)) ++line_number;
@@ -286,9 +287,8 @@ void WriteColmapModelBinary(const ColmapModel& model, const std::filesystem::pat
   write("images.bin", [&](BinaryWriter& w) {
     w.Write<std::uint64_t>(model.images.size());
     for (const auto& [id, image] : model.images) {
-      Eigen::Vector4d q;
-      Eigen::Vector3d t;
-      ColmapFromCamFromWorld(image.cam_from_world, &q, &t);
+      const Eigen::Vector4d& q = image.cam_from_world_qvec;
+      const Eigen::Vector3d& t = image.cam_from_world_tvec;
       w.Write<std::uint32_t>(id);
       for (int k = 0; k < 4; ++k) w.Write<double>(q[k]);
       for (int k = 0; k < 3; ++k) w.Write<double>(t[k]);
@@ -341,9 +341,8 @@ void WriteColmapModelText(const ColmapModel& model, const std::filesystem::path&
          << "#   POINTS2D[] as (X, Y, POINT3D_ID)\n"
          << "# Number of images: " << model.images.size() << "\n";
   for (const auto& [id, image] : model.images) {
-    Eigen::Vector4d q;
-    Eigen::Vector3d t;
-    ColmapFromCamFromWorld(image.cam_from_world, &q, &t);
+    const Eigen::Vector4d& q = image.cam_from_world_qvec;
+    const Eigen::Vector3d& t = image.cam_from_world_tvec;
     images << id;
     for (int k = 0; k < 4; ++k) images << " " << format(q[k]);
     for (int k = 0; k < 3; ++k) images << " " << format(t[k]);

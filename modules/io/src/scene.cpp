@@ -85,7 +85,7 @@ Scene LoadColmapScene(const std::filesystem::path& dir, const std::filesystem::p
                                        "', which does not exist in " + image_folder.string());
     view.camera = ResolveDistortion(model.cameras.at(image.camera_id), options, cameras_file,
                                     UndistorterCommand(image_folder, model_folder), &view.distorted_camera);
-    view.cam_from_world = image.cam_from_world;
+    view.cam_from_world = image.CamFromWorld();
     scene.views.push_back(view);
   }
   for (const auto& [id, point] : model.points3D) {
@@ -161,7 +161,9 @@ Scene LoadTransformsScene(const std::filesystem::path& json_path, const SceneLoa
       // Per-frame keys override top-level ones (nerfstudio allows per-frame intrinsics).
       auto number = [&](const char* key, double fallback) { return NumberOr(frame, key, NumberOr(doc, key, fallback)); };
       double w = number("w", 0), h = number("h", 0);
-      if ((w <= 0 || h <= 0)) {
+      if (frame.contains("w") || doc.contains("w") || frame.contains("h") || doc.contains("h")) {
+        if (!(w > 0 && h > 0)) throw std::invalid_argument("image size 'w' x 'h' must be positive");
+      } else {
         if (first_size.width == 0) {
           const cv::Mat probe = cv::imread(view.image_path.string(), cv::IMREAD_UNCHANGED);
           if (probe.empty()) throw DataError(view.image_path, "cannot read image (needed for its size)");
@@ -268,7 +270,7 @@ void WriteSceneAsColmap(const Scene& scene, const std::filesystem::path& folder,
     image.image_id = image_id;
     image.camera_id = camera_id;
     image.name = view.name;
-    image.cam_from_world = view.cam_from_world;
+    image.SetCamFromWorld(view.cam_from_world);
     model.images[image_id++] = image;
   }
   std::uint64_t point_id = 1;

@@ -22,7 +22,14 @@ struct ColmapImage {
   std::uint32_t image_id = 0;
   std::uint32_t camera_id = 0;
   std::string name;  ///< Path relative to the image folder.
-  Rigid3d cam_from_world = Rigid3d::Identity();
+  /// cam_from_world as stored (Hamilton quaternion w,x,y,z and translation), kept verbatim so
+  /// that bin <-> txt conversions are bit-exact.
+  Eigen::Vector4d cam_from_world_qvec = Eigen::Vector4d(1, 0, 0, 0);
+  Eigen::Vector3d cam_from_world_tvec = Eigen::Vector3d::Zero();
+  Rigid3d CamFromWorld() const { return CamFromWorldFromColmap(cam_from_world_qvec, cam_from_world_tvec); }
+  void SetCamFromWorld(const Rigid3d& cam_from_world) {
+    ColmapFromCamFromWorld(cam_from_world, &cam_from_world_qvec, &cam_from_world_tvec);
+  }
   std::vector<Eigen::Vector2d, Eigen::aligned_allocator<Eigen::Vector2d>> points2D;
   std::vector<std::uint64_t> point3D_ids;  ///< Per 2D point; kInvalidPoint3DId (-1) = none.
   EIGEN_MAKE_ALIGNED_OPERATOR_NEW
