@@ -12,7 +12,7 @@
 namespace pugs::vlm {
 namespace {
 
-using nlohmann::json;
+using json = nlohmann::ordered_json;  // keeps the order the model listed materials in
 
 // ---------------------------------------------------------------------------------------
 // Text helpers

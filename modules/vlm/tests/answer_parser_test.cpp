@@ -1,1 +1,259 @@
+#include "pugs/vlm/answer_parser.h"
+
 #include <gtest/gtest.h>
+
+#include <string>
+
+namespace pugs::vlm {
+namespace {
+
+// ---------------------------------------------------------------------------------------
+// Single quantities
+
+struct QuantityCase {
+  const char* label;
+  const char* text;
+  Quantity quantity;
+  bool ok;
+  double low, high;  // expected when ok
+};
+
+void PrintTo(const QuantityCase& c, std::ostream* os) { *os << c.label; }
+
+class QuantityParse : public ::testing::TestWithParam<QuantityCase> {};
+
+TEST_P(QuantityParse, GivesTheDocumentedRange) {
+  const QuantityCase& c = GetParam();
+  const QuantityResult result = ParseQuantity(c.text, c.quantity);
+  if (!c.ok) {
+    EXPECT_FALSE(result.range) << c.text << " -> " << result.range->low;
+    EXPECT_FALSE(result.reason.empty());
+    EXPECT_EQ(result.reason.find('\n'), std::string::npos);
+    return;
+  }
+  ASSERT_TRUE(result.range) << c.text << ": " << result.reason;
+  EXPECT_NEAR(result.range->low, c.low, 1e-9 * std::max(1.0, c.low)) << c.text;
+  EXPECT_NEAR(result.range->high, c.high, 1e-9 * std::max(1.0, c.high)) << c.text;
+}
+
+const QuantityCase kQuantityCases[] = {
+    {"hyphen_range", "600-800", Quantity::kDensity, true, 600, 800},
+    {"hyphen_range_unit", "600-800 kg/m^3", Quantity::kDensity, true, 600, 800},
+    {"en_dash_spaced", "600 \xE2\x80\x93 800 kg/m\xC2\xB3", Quantity::kDensity, true, 600, 800},
+    {"em_dash", "7800\xE2\x80\x94" "8000", Quantity::kDensity, true, 7800, 8000},
+    {"to_word", "0.3 to 0.5", Quantity::kFriction, true, 0.3, 0.5},
+    {"thousands_separators", "1,200 - 1,500 kg/m3", Quantity::kDensity, true, 1200, 1500},
+    {"single_value", "2700", Quantity::kDensity, true, 2700, 2700},
+    {"g_per_cm3", "2.6-2.8 g/cm^3", Quantity::kDensity, true, 2600, 2800},
+    {"g_per_cc_approx", "approximately 0.9 g/cc", Quantity::kDensity, true, 900, 900},
+    {"unit_on_both_ends", "600 kg/m^3 - 800 kg/m^3", Quantity::kDensity, true, 600, 800},
+    {"kg_m_minus3_superscript", "1000\xE2\x80\x93" "1200 kg m\xE2\x81\xBB\xC2\xB3", Quantity::kDensity, true, 1000, 1200},
+    {"between_and", "between 500 and 700 kg/m^3", Quantity::kDensity, true, 500, 700},
+    {"reversed_is_swapped", "800-600", Quantity::kDensity, true, 600, 800},
+    {"mpa_to_gpa", "10-50 MPa", Quantity::kYoungsModulus, true, 0.01, 0.05},
+    {"gpa", "190 - 210 GPa", Quantity::kYoungsModulus, true, 190, 210},
+    {"shore_d_shifted", "60-70 Shore D", Quantity::kHardness, true, 160, 170},
+    {"shore_a_kept", "Shore A 40-50", Quantity::kHardness, true, 40, 50},
+    {"shore_d_letter", "75D", Quantity::kHardness, true, 175, 175},
+    {"volume_m3", "0.02 m^3", Quantity::kPureVolume, true, 0.02, 0.02},
+    {"volume_scientific", "1.5e-3", Quantity::kPureVolume, true, 1.5e-3, 1.5e-3},
+    {"volume_times_ten_power", "2.5 \xC3\x97 10^-4 m\xC2\xB3", Quantity::kPureVolume, true, 2.5e-4, 2.5e-4},
+    {"volume_cm3", "350 cm^3", Quantity::kPureVolume, true, 3.5e-4, 3.5e-4},
+    {"volume_litres", "1.2 liters", Quantity::kPureVolume, true, 1.2e-3, 1.2e-3},
+    {"negative_density", "-500", Quantity::kDensity, false, 0, 0},
+    {"zero_density", "0", Quantity::kDensity, false, 0, 0},
+    {"no_number", "unknown", Quantity::kDensity, false, 0, 0},
+    {"wrong_unit_for_density", "200 GPa", Quantity::kDensity, false, 0, 0},
+    {"mohs_is_not_shore", "5-6 Mohs", Quantity::kHardness, false, 0, 0},
+    {"absurd_density", "900000 kg/m^3", Quantity::kDensity, false, 0, 0},
+    {"absurd_volume", "5000 m^3", Quantity::kPureVolume, false, 0, 0},
+    {"zero_friction", "0", Quantity::kFriction, false, 0, 0},
+};
+
+INSTANTIATE_TEST_SUITE_P(Variants, QuantityParse, ::testing::ValuesIn(kQuantityCases),
+                         [](const auto& info) { return std::string(info.param.label); });
+
+// ---------------------------------------------------------------------------------------
+// Whole answers
+
+struct AnswerCase {
+  const char* label;
+  std::string text;
+  bool ok;
+  std::size_t materials = 0;     // expected count when ok
+  double first_low = 0, first_high = 0;
+  double volume = -1;            // expected pure volume, -1 = absent
+  const char* reason_part = "";  // expected in the reason when !ok
+};
+
+void PrintTo(const AnswerCase& c, std::ostream* os) { *os << c.label; }
+
+class AnswerParse : public ::testing::TestWithParam<AnswerCase> {};
+
+TEST_P(AnswerParse, GivesTheDocumentedResult) {
+  const AnswerCase& c = GetParam();
+  const ParseResult result = ParseMaterialsAnswer(c.text);
+  EXPECT_EQ(result.reason.find('\n'), std::string::npos) << result.reason;
+  if (!c.ok) {
+    EXPECT_FALSE(result.ok) << c.label;
+    EXPECT_NE(result.reason.find(c.reason_part), std::string::npos) << result.reason;
+    return;
+  }
+  ASSERT_TRUE(result.ok) << c.label << ": " << result.reason;
+  ASSERT_EQ(result.answer.materials.size(), c.materials);
+  EXPECT_NEAR(result.answer.materials[0].density_kg_m3.low, c.first_low, 1e-6);
+  EXPECT_NEAR(result.answer.materials[0].density_kg_m3.high, c.first_high, 1e-6);
+  if (c.volume < 0) {
+    EXPECT_FALSE(result.answer.pure_volume_m3);
+  } else {
+    ASSERT_TRUE(result.answer.pure_volume_m3);
+    EXPECT_NEAR(*result.answer.pure_volume_m3, c.volume, 1e-12);
+  }
+}
+
+const std::string kReference =
+    R"j({"description": "a wooden chair with steel legs", "materials": [{"name": "Wood", "mass density (kg/m^3)": "600-800"}, {"name": "steel", "mass density (kg/m^3)": "7800-8000"}], "pure_volume": 0.01})j";
+
+std::string Repeat(const std::string& unit, std::size_t times) {
+  std::string out;
+  for (std::size_t i = 0; i < times; ++i) out += unit;
+  return out;
+}
+
+const AnswerCase kAnswerCases[] = {
+    {"reference_format_strings", kReference, true, 2, 600, 800, 0.01},
+    {"our_format_numbers",
+     R"({"description": "mug", "materials": [{"name": "ceramic", "density_kg_m3": [2300, 2500]}], "pure_volume_m3": 0.00015})",
+     true, 1, 2300, 2500, 0.00015},
+    {"code_fence_json", "```json\n" + kReference + "\n```", true, 2, 600, 800, 0.01},
+    {"code_fence_no_language", "```\n" + kReference + "\n```\n", true, 2, 600, 800, 0.01},
+    {"prose_around_json", "Sure! Here is my analysis of the object.\n" + kReference + "\nLet me know if you need more.",
+     true, 2, 600, 800, 0.01},
+    {"prose_with_braces_before_json",
+     "The {object} looks like a chair. " + kReference, true, 2, 600, 800, 0.01},
+    {"trailing_comma",
+     R"({"description": "box", "materials": [{"name": "cardboard", "density": "500-700",},], "pure_volume": 0.001,})",
+     true, 1, 500, 700, 0.001},
+    {"numeric_single_density",
+     R"({"description": "x", "materials": [{"name": "glass", "density": 2500}], "pure_volume": "0.0004 m^3"})",
+     true, 1, 2500, 2500, 0.0004},
+    {"object_low_high",
+     R"({"description": "x", "materials": [{"name": "aluminum", "density": {"min": 2.6, "max": 2.8, "unit": "g/cm^3"}}], "pure_volume": 0.001})",
+     true, 1, 2600, 2800, 0.001},
+    {"materials_as_map",
+     R"({"description": "lamp", "materials": {"steel": "7800-8000 kg/m^3", "glass": "2400-2600"}, "pure_volume": 0.0008})",
+     true, 2, 7800, 8000, 0.0008},
+    {"part_and_material_keys",
+     R"({"description": "table", "materials": [{"part": "top", "material": "Oak", "density_kg_m3": "650 – 750 kg/m³"}], "pure_volume": 0.02})",
+     true, 1, 650, 750, 0.02},
+    {"legacy_list", "(wood: 600-800 kg/m^3);(steel: 7,800-8,000 kg/m^3);(fabric: 200-400 kg/m^3)", true, 3, 600, 800, -1},
+    {"legacy_list_with_bullets", "Here you go:\n- (foam: 20-40 kg/m^3)\n- (fabric: 200-400 kg/m^3)", true, 2, 20, 40, -1},
+    {"hand_written_reference_answer",
+     R"({"provenance": "hand-written reference answer derived from ground_truth.json; NOT a model output", "description": "wooden block", "materials": [{"name": "wood", "density_kg_m3": [600, 800]}], "pure_volume_m3": 0.00123})",
+     true, 1, 600, 800, 0.00123},
+    {"one_bad_material_dropped",
+     R"({"description": "x", "materials": [{"name": "wood", "density": "-5"}, {"name": "steel", "density": "7800-8000"}], "pure_volume": 0.01})",
+     true, 1, 7800, 8000, 0.01},
+    {"duplicate_material_dropped",
+     R"({"description": "x", "materials": [{"name": "wood", "density": "600-800"}, {"name": "Wood", "density": "500-900"}], "pure_volume": 0.01})",
+     true, 1, 600, 800, 0.01},
+    {"bare_array_of_materials", R"([{"name": "rubber", "density": "1100-1200"}])", true, 1, 1100, 1200, -1},
+    {"pure_volume_range_midpoint",
+     R"({"description": "x", "materials": [{"name": "wood", "density": "600-800"}], "pure_volume": "0.01-0.03 m^3"})",
+     true, 1, 600, 800, 0.02},
+    // Adversarial ones.
+    {"negative_density_only",
+     R"({"description": "x", "materials": [{"name": "wood", "density": "-600--800"}], "pure_volume": 0.01})", false,
+     0, 0, 0, -1, "not positive"},
+    {"zero_density_only",
+     R"({"description": "x", "materials": [{"name": "wood", "density": 0}], "pure_volume": 0.01})", false, 0, 0, 0,
+     -1, "not positive"},
+    {"absurd_pure_volume",
+     R"({"description": "x", "materials": [{"name": "wood", "density": "600-800"}], "pure_volume": 250})", false, 0, 0,
+     0, -1, "pure volume"},
+    {"negative_pure_volume",
+     R"({"description": "x", "materials": [{"name": "wood", "density": "600-800"}], "pure_volume": -0.01})", false, 0,
+     0, 0, -1, "pure volume"},
+    {"empty_material_list", R"({"description": "x", "materials": [], "pure_volume": 0.01})", false, 0, 0, 0, -1,
+     "no materials"},
+    {"materials_wrong_type", R"({"description": "x", "materials": 42, "pure_volume": 0.01})", false, 0, 0, 0, -1,
+     "not a list"},
+    {"name_wrong_type",
+     R"({"description": "x", "materials": [{"name": 7, "density": "600-800"}], "pure_volume": 0.01})", false, 0, 0, 0,
+     -1, "not a string"},
+    {"density_wrong_type",
+     R"({"description": "x", "materials": [{"name": "wood", "density": true}], "pure_volume": 0.01})", false, 0, 0, 0,
+     -1, "boolean"},
+    {"template_echo",
+     R"({"description": "x", "materials": [{"name": "material 1", "density": "600-800"}], "pure_volume": 0.01})",
+     false, 0, 0, 0, -1, "placeholder"},
+    {"missing_materials_key", R"({"description": "x", "pure_volume": 0.01})", false, 0, 0, 0, -1, "no \"materials\""},
+    {"malformed_json_cut_off", R"({"description": "a chair", "materials": [{"name": "wood", "dens)", false, 0, 0, 0,
+     -1, "no JSON"},
+    {"empty_answer", "   \n", false, 0, 0, 0, -1, "empty"},
+    {"refusal_prose", "I'm sorry, I can't help with identifying materials in this image.", false, 0, 0, 0, -1,
+     "no JSON"},
+    {"huge_input", std::string(2u << 20, 'a'), false, 0, 0, 0, -1, "bytes"},
+    {"deeply_nested_json", Repeat("[", 100000) + Repeat("]", 100000), false, 0, 0, 0, -1, "no"},
+    {"many_braces_in_prose", Repeat("{ not json } ", 20000), false, 0, 0, 0, -1, "no JSON"},
+    {"density_in_gpa",
+     R"({"description": "x", "materials": [{"name": "steel", "density": "200 GPa"}], "pure_volume": 0.01})", false, 0,
+     0, 0, -1, "unit"},
+};
+
+INSTANTIATE_TEST_SUITE_P(Variants, AnswerParse, ::testing::ValuesIn(kAnswerCases),
+                         [](const auto& info) { return std::string(info.param.label); });
+
+TEST(AnswerParser, KeepsOptionalPropertiesAndConvertsShoreD) {
+  const ParseResult result = ParseMaterialsAnswer(
+      R"({"description": "x", "materials": [{"name": "rubber", "density_kg_m3": [1100, 1200],
+          "youngs_modulus_gpa": "2-10 MPa", "hardness": "50-60 Shore A", "friction": [0.6, 0.9]},
+          {"name": "abs", "density_kg_m3": [1020, 1080], "hardness": "75-80 Shore D", "friction": null}],
+          "pure_volume_m3": 0.0002})");
+  ASSERT_TRUE(result.ok) << result.reason;
+  const Material& rubber = result.answer.materials[0];
+  ASSERT_TRUE(rubber.youngs_modulus_gpa);
+  EXPECT_NEAR(rubber.youngs_modulus_gpa->low, 0.002, 1e-12);
+  ASSERT_TRUE(rubber.hardness_shore);
+  EXPECT_EQ(*rubber.hardness_shore, (Range{50, 60}));
+  ASSERT_TRUE(rubber.friction);
+  EXPECT_EQ(*rubber.friction, (Range{0.6, 0.9}));
+  const Material& abs = result.answer.materials[1];
+  EXPECT_EQ(*abs.hardness_shore, (Range{175, 180}));
+  EXPECT_FALSE(abs.friction);
+}
+
+TEST(AnswerParser, BadOptionalPropertyIsDroppedWithAWarning) {
+  const ParseResult result = ParseMaterialsAnswer(
+      R"({"description": "x", "materials": [{"name": "steel", "density": "7800-8000", "friction": "-1"}], "pure_volume": 0.01})");
+  ASSERT_TRUE(result.ok);
+  EXPECT_FALSE(result.answer.materials[0].friction);
+  ASSERT_FALSE(result.warnings.empty());
+}
+
+TEST(AnswerParser, RequiredPureVolumeRejectsAnAnswerWithout) {
+  ParseOptions options;
+  options.require_pure_volume = true;
+  const ParseResult result = ParseMaterialsAnswer(R"({"description": "x", "materials": [{"name": "wood", "density": "600-800"}]})", options);
+  EXPECT_FALSE(result.ok);
+  EXPECT_NE(result.reason.find("no pure volume"), std::string::npos);
+}
+
+TEST(AnswerParser, KeepsAtMostMaxMaterials) {
+  std::string text = R"({"description": "x", "pure_volume": 0.01, "materials": [)";
+  for (int i = 0; i < 12; ++i) text += std::string(i ? "," : "") + R"({"name": "m)" + std::string(1, char('a' + i)) + R"(", "density": "1000"})";
+  text += "]}";
+  const ParseResult result = ParseMaterialsAnswer(text);
+  ASSERT_TRUE(result.ok) << result.reason;
+  EXPECT_EQ(result.answer.materials.size(), 8u);
+}
+
+TEST(AnswerParser, KeepsTheEmbeddedProvenanceString) {
+  const ParseResult result = ParseMaterialsAnswer(
+      R"({"provenance": "hand-written reference answer; NOT a model output", "materials": [{"name": "wood", "density_kg_m3": [600, 800]}], "pure_volume_m3": 0.001})");
+  ASSERT_TRUE(result.ok);
+  EXPECT_EQ(result.embedded_provenance, "hand-written reference answer; NOT a model output");
+}
+
+}  // namespace
+}  // namespace pugs::vlm
