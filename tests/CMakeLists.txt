@@ -1,1 +1,7 @@
 # Cross-module and end-to-end tests; unit tests sit beside their module (modules/*/tests).
+
+# Generator of the shipped COLMAP fixture (tests/data/colmap_cube); not run by the tests.
+add_executable(render_colmap_fixture tools/render_colmap_fixture.cpp)
+target_link_libraries(render_colmap_fixture PRIVATE pugs::core opencv_imgcodecs)
+
+pugs_add_test(NAME colmap_run_test SRCS colmap_run_test.cpp LINK pugs::io LABELS slow TIMEOUT 600)

@@ -53,7 +53,7 @@ std::string VersionString() {
 App::App(AppInfo info) : info_(std::move(info)), cli_(info_.purpose, info_.name) {
   cli_.option_defaults()->always_capture_default();
   std::string footer = "Syntax: " + info_.usage;
-  if (!info_.example.empty()) footer += "\nExample:\n  " + info_.example;
+  if (!info_.example.empty()) footer += "\nExample:\n  " + info_.example + "\n";
   cli_.footer(footer);
   cli_.set_version_flag("--version", info_.name + " " + VersionString());
   cli_.add_flag("--help-md", help_md_, "Print this help as Markdown (for the README) and exit");
