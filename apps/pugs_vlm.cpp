@@ -72,7 +72,8 @@ int main(int argc, char** argv) {
   cli.add_flag("--offline", options.offline, "Never contact the model: use the cache, fail if nothing is cached");
   cli.add_option("--response", response_file, "Use a stored answer (raw model text or a reference answer JSON)");
   cli.add_option("--from-table", from_table, "Build from these table materials, comma-separated (no model)");
-  cli.add_option("--pure-volume", pure_volume, "Pure volume in m^3; replaces the answer's (needed with --from-table)");
+  cli.add_option("--pure-volume", pure_volume, "Pure volume in m^3; replaces the answer's (needed with --from-table)")
+      ->default_str("");
   cli.add_option("--temperature", options.client.temperature, "Sampling temperature");
   cli.add_option("--seed", options.client.seed, "Sampling seed (the n-th re-ask uses seed + n)");
   cli.add_option("--max-tokens", options.client.max_tokens, "Answer length limit in tokens");
