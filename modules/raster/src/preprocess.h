@@ -120,10 +120,22 @@ bool GaussianIsValid(const BasicGaussians<T>& g, size_t i) {
   return q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] > T(1e-20);
 }
 
-/// Forward projection of Gaussian i. Returns false (not visible) when culled.
+/// Element-wise activations of all Gaussians, computed in one vectorised pass (float) before
+/// the per-Gaussian projection: exp of the log-scales, sigmoid of the opacity logit and
+/// log(255 opacity).
+template <typename T>
+struct Activations {
+  const T* scales = nullptr;   // 3 per Gaussian
+  const T* opacity = nullptr;
+  const T* log_255_opacity = nullptr;
+};
+
+/// Forward projection of Gaussian i. Returns false (not visible) when culled. act may hold
+/// precomputed activations (null pointers: computed here).
 template <typename T>
 bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i,
-                     const ChannelLayout& layout, Projected<T>& p, T* geo, T* channels) {
+                     const ChannelLayout& layout, Projected<T>& p, T* geo, T* channels,
+                     const Activations<T>& act = {}) {
   p.visible = false;
   const T* x = &g.positions[3 * i];
   const T* R = cam.R;
@@ -136,7 +148,8 @@ bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i
   p.qnorm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
   for (int k = 0; k < 4; ++k) p.qn[k] = q[k] / p.qnorm;
   QuatToRot(p.qn, p.Rq);
-  for (int k = 0; k < 3; ++k) p.s[k] = std::exp(g.log_scales[3 * i + k]);
+  for (int k = 0; k < 3; ++k)
+    p.s[k] = act.scales ? act.scales[3 * i + k] : std::exp(g.log_scales[3 * i + k]);
   // Sigma3 = M M^T, M = Rq diag(s).
   T M[9];
   for (int r = 0; r < 3; ++r)
@@ -173,10 +186,10 @@ bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i
   p.conic[1] = -p.b / det;
   p.conic[2] = p.a / det;
 
-  p.opacity = T(1) / (T(1) + std::exp(-g.opacity_logits[i]));
+  p.opacity = act.opacity ? act.opacity[i] : T(1) / (T(1) + std::exp(-g.opacity_logits[i]));
   // A pixel gets alpha >= 1/255 only where power <= log(255 opacity): an exact, opacity-aware
   // bound (tighter than 3 sigma for the usual low opacities), with a small safety margin.
-  const T tau = std::log(T(255) * p.opacity);
+  const T tau = act.log_255_opacity ? act.log_255_opacity[i] : std::log(T(255) * p.opacity);
   if (!(tau > 0)) return false;
   const T margin = T(1.0001);
   p.ext[0] = std::sqrt(2 * tau * p.a) * margin + T(1e-3);

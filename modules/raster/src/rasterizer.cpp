@@ -11,6 +11,8 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -54,6 +56,26 @@ void RadixSort32(std::vector<uint32_t>& keys, std::vector<uint32_t>& values,
   }
 }
 
+// Stage timers: wall clock. Building with PUGS_RASTER_THREAD_CPU_TIMERS measures the calling
+// thread's CPU time instead (for profiling single-threaded runs on a busy machine).
+#ifdef PUGS_RASTER_THREAD_CPU_TIMERS
+struct ThreadClock {
+  using time_point = double;
+  static double now() {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+  }
+};
+double MsSince(double t0) { return ThreadClock::now() - t0; }
+#define PUGS_STAGE_CLOCK ThreadClock
+#else
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+#define PUGS_STAGE_CLOCK std::chrono::steady_clock
+#endif
+
 bool CpuHasAvx2() {
   return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
 }
@@ -73,6 +95,7 @@ struct BasicRasterizer<T>::Impl {
   const char* isa_name = "scalar";
   void (*forward_kernel)(TileArgs<T>&) = &internal::ForwardTileScalar<T>;
   void (*backward_kernel)(TileArgs<T>&) = &internal::BackwardTileScalar<T>;
+  internal::ActivationKernel activation_kernel = nullptr;
 
   // State of the last Forward, reused by Backward.
   bool have_forward = false;
@@ -89,10 +112,12 @@ struct BasicRasterizer<T>::Impl {
   std::vector<uint32_t> depth_key;     // float bits of z, or ~0u for culled Gaussians
   std::vector<uint8_t> invalid;
   std::vector<int> radius_by_index;
+  std::vector<internal::Projected<T>> projected;  // forward intermediates reused by Backward
+  std::vector<T> act_scales, act_opacity, act_tau;
   // Per rank (visible Gaussians in depth order).
   std::vector<uint32_t> rank_gid, sort_keys, tmp_keys, tmp_values;
   std::vector<T> geo, channels;
-  std::vector<uint32_t> slot_offset;  // first slot of each rank; size ranks + 1
+  std::vector<uint32_t> slot_offset;  // first slot of each Gaussian (by index); size N + 1
   // Per tile.
   std::vector<uint32_t> tile_start, tile_cursor;
   std::vector<uint64_t> tile_evaluations;
@@ -116,10 +141,12 @@ struct BasicRasterizer<T>::Impl {
         isa_name = "avx512";
         forward_kernel = &internal::ForwardTileAvx512;
         backward_kernel = &internal::BackwardTileAvx512;
+        activation_kernel = &internal::ActivationsAvx512;
       } else if (want2 && CpuHasAvx2()) {
         isa_name = "avx2";
         forward_kernel = &internal::ForwardTileAvx2;
         backward_kernel = &internal::BackwardTileAvx2;
+        activation_kernel = &internal::ActivationsAvx2;
       }
     }
     thread_scratch.resize(size_t(threads) + 1);
@@ -201,6 +228,7 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
   if (layout.rgb >= 0)
     for (int c = 0; c < 3; ++c) background[size_t(layout.rgb + c)] = T(ro.background[c]);
 
+  auto t0 = PUGS_STAGE_CLOCK::now();
   // 1. Project every Gaussian (parallel, each writes only its own entries).
   geo_by_index.resize(N * kGeoStride);
   channels_by_index.resize(N * size_t(C));
@@ -208,17 +236,37 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
   depth_key.resize(N);
   invalid.resize(N);
   radius_by_index.resize(N);
+  projected.resize(N);
+  internal::Activations<T> act;
+  if constexpr (std::is_same_v<T, float>) {
+    if (activation_kernel != nullptr && HW > 0 && N > 0) {
+      act_scales.resize(3 * N);
+      act_opacity.resize(N);
+      act_tau.resize(N);
+      arena.execute([&] {
+        constexpr size_t kChunk = 4096;  // element-wise: the split cannot change results
+        tbb::parallel_for(size_t(0), (N + kChunk - 1) / kChunk, [&](size_t c) {
+          const size_t b = c * kChunk, n = std::min(kChunk, N - b);
+          activation_kernel(&g.log_scales[3 * b], &g.opacity_logits[b], int64_t(n),
+                            &act_scales[3 * b], &act_opacity[b], &act_tau[b]);
+        });
+      });
+      act.scales = act_scales.data();
+      act.opacity = act_opacity.data();
+      act.log_255_opacity = act_tau.data();
+    }
+  }
   if (HW > 0) {
     arena.execute([&] {
       tbb::parallel_for(tbb::blocked_range<size_t>(0, N, 1024), [&](const auto& range) {
-        internal::Projected<T> p;
         for (size_t i = range.begin(); i != range.end(); ++i) {
+          internal::Projected<T>& p = projected[i];
           depth_key[i] = ~0u;
           radius_by_index[i] = 0;
           invalid[i] = !internal::GaussianIsValid(g, i);
           if (invalid[i]) continue;
           if (!internal::ProjectGaussian(cam, g, i, layout, p, &geo_by_index[i * kGeoStride],
-                                         &channels_by_index[i * size_t(C)]))
+                                         &channels_by_index[i * size_t(C)], act))
             continue;
           int32_t* r = &rect_by_index[4 * i];
           r[0] = p.rect[0] / kTileSize;
@@ -236,6 +284,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
   }
   for (size_t i = 0; i < N; ++i) stats.num_invalid += invalid[i];
 
+  stats.preprocess_ms = MsSince(t0);
+  t0 = PUGS_STAGE_CLOCK::now();
   // 2. Depth order of the visible Gaussians (stable: ties keep index order).
   rank_gid.clear();
   sort_keys.clear();
@@ -249,12 +299,31 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
   const size_t ranks = rank_gid.size();
   stats.num_visible = ranks;
 
-  // 3. Rank-ordered records (sequential memory access in the kernels) and slot offsets.
-  geo.resize(ranks * kGeoStride);
-  channels.resize(ranks * size_t(C));
-  slot_offset.resize(ranks + 1);
+  // 3. Slots numbered by Gaussian index (so Backward walks memory in order), tile histogram.
+  slot_offset.resize(N + 1);
   tile_start.assign(size_t(num_tiles) + 1, 0);
   uint64_t pairs = 0;
+  for (size_t i = 0; i < N; ++i) {
+    slot_offset[i] = uint32_t(pairs);
+    if (depth_key[i] == ~0u || HW == 0) continue;
+    const int32_t* rc = &rect_by_index[4 * i];
+    for (int ty = rc[2]; ty <= rc[3]; ++ty)
+      for (int tx = rc[0]; tx <= rc[1]; ++tx) ++tile_start[size_t(ty * tiles_x + tx) + 1];
+    pairs += uint64_t(rc[1] - rc[0] + 1) * uint64_t(rc[3] - rc[2] + 1);
+    if (pairs >= std::numeric_limits<uint32_t>::max())
+      return RasterStatus::Error("Forward: more than 2^32 Gaussian-tile pairs");
+  }
+  slot_offset[N] = uint32_t(pairs);
+  stats.num_pairs = pairs;
+  for (int t = 0; t < num_tiles; ++t) tile_start[size_t(t) + 1] += tile_start[size_t(t)];
+
+  // 4. Rank-ordered records (sequential access in the kernels) and binning: a counting sort
+  // by tile of the depth-ordered Gaussians, so each tile's list is in depth order.
+  geo.resize(ranks * kGeoStride);
+  channels.resize(ranks * size_t(C));
+  list_rank.resize(pairs);
+  list_slot.resize(pairs);
+  tile_cursor.assign(tile_start.begin(), tile_start.end() - 1);
   for (size_t r = 0; r < ranks; ++r) {
     const uint32_t gid = rank_gid[r];
     std::memcpy(&geo[r * kGeoStride], &geo_by_index[size_t(gid) * kGeoStride],
@@ -262,24 +331,7 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
     if (C > 0)
       std::memcpy(&channels[r * size_t(C)], &channels_by_index[size_t(gid) * C], sizeof(T) * C);
     const int32_t* rc = &rect_by_index[4 * size_t(gid)];
-    slot_offset[r] = uint32_t(pairs);
-    for (int ty = rc[2]; ty <= rc[3]; ++ty)
-      for (int tx = rc[0]; tx <= rc[1]; ++tx) ++tile_start[size_t(ty * tiles_x + tx) + 1];
-    pairs += uint64_t(rc[1] - rc[0] + 1) * uint64_t(rc[3] - rc[2] + 1);
-    if (pairs >= std::numeric_limits<uint32_t>::max())
-      return RasterStatus::Error("Forward: more than 2^32 Gaussian-tile pairs");
-  }
-  slot_offset[ranks] = uint32_t(pairs);
-  stats.num_pairs = pairs;
-  for (int t = 0; t < num_tiles; ++t) tile_start[size_t(t) + 1] += tile_start[size_t(t)];
-
-  // 4. Binning: counting sort by tile; within a tile the pairs stay in depth order.
-  list_rank.resize(pairs);
-  list_slot.resize(pairs);
-  tile_cursor.assign(tile_start.begin(), tile_start.end() - 1);
-  for (size_t r = 0; r < ranks; ++r) {
-    const int32_t* rc = &rect_by_index[4 * size_t(rank_gid[r])];
-    uint32_t slot = slot_offset[r];
+    uint32_t slot = slot_offset[gid];
     for (int ty = rc[2]; ty <= rc[3]; ++ty)
       for (int tx = rc[0]; tx <= rc[1]; ++tx) {
         const uint32_t dst = tile_cursor[size_t(ty * tiles_x + tx)]++;
@@ -288,6 +340,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
       }
   }
 
+  stats.binning_ms = MsSince(t0);
+  t0 = PUGS_STAGE_CLOCK::now();
   // 5. Blend tiles in parallel; each tile writes only its own pixels.
   out_planes.resize(size_t(C) * HW);
   final_T.resize(HW);
@@ -308,6 +362,7 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
     });
   }
   for (uint64_t e : tile_evaluations) stats.num_forward_evaluations += e;
+  stats.forward_blend_ms = MsSince(t0);
 
   // 6. Hand out the requested images.
   images->width = W;
@@ -433,6 +488,8 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera,
   slot_grads.resize(size_t(slot_offset.back()) * size_t(stride));
   const int num_tiles = tiles_x * tiles_y;
   const size_t scratch_floats = ScratchFloats();
+  auto t0 = PUGS_STAGE_CLOCK::now();
+  tile_evaluations.assign(size_t(num_tiles), 0);
   arena.execute([&] {
     tbb::parallel_for(tbb::blocked_range<int>(0, num_tiles, 1), [&](const auto& range) {
       for (int t = range.begin(); t != range.end(); ++t) {
@@ -442,27 +499,27 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera,
         a.grad_alpha = grad_alpha;
         a.slot_grads = slot_grads.data();
         if (a.count < (1 << 24)) backward_kernel(a); else internal::BackwardTileScalar<T>(a);
+        tile_evaluations[size_t(t)] = a.evaluations;
       }
     });
   });
+  stats.num_backward_evaluations = 0;
+  for (uint64_t e : tile_evaluations) stats.num_backward_evaluations += e;
+  stats.backward_blend_ms = MsSince(t0);
+  t0 = PUGS_STAGE_CLOCK::now();
 
   // Per Gaussian: sum its slots in slot order, then back through the projection.
-  const size_t ranks = rank_gid.size();
   arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, ranks, 256), [&](const auto& range) {
-      T* sum = Scratch(size_t(stride) + kGeoStride + size_t(C));
-      T* geo_tmp = sum + stride;
-      T* ch_tmp = geo_tmp + kGeoStride;
-      internal::Projected<T> p;
-      for (size_t r = range.begin(); r != range.end(); ++r) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, N, 512), [&](const auto& range) {
+      T* sum = Scratch(size_t(stride));
+      for (size_t gid = range.begin(); gid != range.end(); ++gid) {
+        if (slot_offset[gid] == slot_offset[gid + 1]) continue;  // not visible
         std::fill_n(sum, stride, T(0));
-        for (uint32_t s = slot_offset[r]; s < slot_offset[r + 1]; ++s) {
+        for (uint32_t s = slot_offset[gid]; s < slot_offset[gid + 1]; ++s) {
           const T* src = &slot_grads[size_t(s) * stride];
           for (int k = 0; k < stride; ++k) sum[k] += src[k];
         }
-        const size_t gid = rank_gid[r];
-        internal::ProjectGaussian(cam, g, gid, layout, p, geo_tmp, ch_tmp);
-        internal::BackwardGaussian(cam, g, gid, layout, p, sum, pg);
+        internal::BackwardGaussian(cam, g, gid, layout, projected[gid], sum, pg);
         out->mean2d[2 * gid] = sum[0];
         out->mean2d[2 * gid + 1] = sum[1];
         out->mean2d_abs[2 * gid] = sum[6];
@@ -470,6 +527,7 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera,
       }
     });
   });
+  stats.backward_gaussian_ms = MsSince(t0);
   return RasterStatus::Ok();
 }
 
@@ -514,7 +572,8 @@ int BasicRasterizer<T>::num_threads() const {
 template <typename T>
 size_t BasicRasterizer<T>::workspace_bytes() const {
   const Impl& m = *impl_;
-  size_t b = Bytes(m.geo_by_index) + Bytes(m.channels_by_index) + Bytes(m.rect_by_index) +
+  size_t b = Bytes(m.projected) + Bytes(m.act_scales) + Bytes(m.act_opacity) +
+             Bytes(m.act_tau) + Bytes(m.geo_by_index) + Bytes(m.channels_by_index) + Bytes(m.rect_by_index) +
              Bytes(m.depth_key) + Bytes(m.invalid) + Bytes(m.radius_by_index) +
              Bytes(m.rank_gid) + Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) +
              Bytes(m.geo) + Bytes(m.channels) + Bytes(m.slot_offset) + Bytes(m.tile_start) +

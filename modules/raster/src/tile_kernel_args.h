@@ -48,4 +48,13 @@ void BackwardTileAvx2(TileArgs<float>& args);
 void ForwardTileAvx512(TileArgs<float>& args);
 void BackwardTileAvx512(TileArgs<float>& args);
 
+// Activations of n Gaussians: scales = exp(log_scales) (3n), opacity = sigmoid(logits),
+// log_255_opacity = log(255 opacity).
+using ActivationKernel = void (*)(const float* log_scales, const float* logits, int64_t n,
+                                  float* scales, float* opacity, float* log_255_opacity);
+void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, float* scales,
+                     float* opacity, float* log_255_opacity);
+void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, float* scales,
+                       float* opacity, float* log_255_opacity);
+
 }  // namespace pugs::raster::internal

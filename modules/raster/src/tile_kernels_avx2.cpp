@@ -39,9 +39,10 @@ struct Isa {
     s = _mm_add_ss(s, _mm_movehdup_ps(s));
     return _mm_cvtss_f32(s);
   }
-  // exp(x) for x <= 0 (Cephes polynomial, ~1 ulp); underflows to 0 below -87.
+  // exp(x) for x <= 0 (Cephes polynomial, ~1 ulp). Clamped at -80 so that every result is a
+  // normal float: denormals cost microcode assists.
   static V Exp(V x) {
-    x = _mm256_max_ps(x, _mm256_set1_ps(-87.3f));
+    x = _mm256_max_ps(x, _mm256_set1_ps(-80.f));
     const V n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
                                 _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
     V r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), x);
@@ -57,6 +58,44 @@ struct Isa {
                                                          _mm256_set1_epi32(127)), 23);
     return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
   }
+  // exp over the whole float range: below -80 gives exp(-80), above 88 gives +inf.
+  static V ExpFull(V x) {
+    const V big = _mm256_set1_ps(88.f);
+    const V overflow = _mm256_cmp_ps(x, big, _CMP_GT_OQ);
+    const V r = Exp(_mm256_min_ps(x, big));
+    return _mm256_blendv_ps(r, _mm256_set1_ps(__builtin_inff()), overflow);
+  }
+  // Natural log for x >= 1 (Cephes logf polynomial, ~1 ulp).
+  static V Log(V x) {
+    const __m256i bits = _mm256_castps_si256(x);
+    V e = _mm256_cvtepi32_ps(_mm256_sub_epi32(_mm256_srli_epi32(bits, 23), _mm256_set1_epi32(126)));
+    V m = _mm256_castsi256_ps(_mm256_or_si256(_mm256_and_si256(bits, _mm256_set1_epi32(0x807fffff)),
+                                              _mm256_set1_epi32(0x3f000000)));  // [0.5, 1)
+    const V small = _mm256_cmp_ps(m, _mm256_set1_ps(0.707106781186547524f), _CMP_LT_OQ);
+    e = _mm256_sub_ps(e, _mm256_and_ps(small, _mm256_set1_ps(1.f)));
+    m = _mm256_add_ps(m, _mm256_and_ps(small, m));
+    m = _mm256_sub_ps(m, _mm256_set1_ps(1.f));
+    return LogTail(m, e, x);
+  }
+  static V LogTail(V m, V e, V x) {
+    const V z = Mul(m, m);
+    V y = Set1(7.0376836292e-2f);
+    y = Fmadd(y, m, Set1(-1.1514610310e-1f));
+    y = Fmadd(y, m, Set1(1.1676998740e-1f));
+    y = Fmadd(y, m, Set1(-1.2420140846e-1f));
+    y = Fmadd(y, m, Set1(1.4249322787e-1f));
+    y = Fmadd(y, m, Set1(-1.6668057665e-1f));
+    y = Fmadd(y, m, Set1(2.0000714765e-1f));
+    y = Fmadd(y, m, Set1(-2.4999993993e-1f));
+    y = Fmadd(y, m, Set1(3.3333331174e-1f));
+    y = Mul(Mul(y, m), z);
+    y = Fmadd(e, Set1(-2.12194440e-4f), y);
+    y = Fmadd(z, Set1(-0.5f), y);
+    V r = Add(m, y);
+    r = Fmadd(e, Set1(0.693359375f), r);
+    // log(+inf) = +inf
+    return Select(Ge(x, Set1(__builtin_inff())), Set1(__builtin_inff()), r);
+  }
 };
 
 #include "tile_kernels_simd.inc"
@@ -65,5 +104,9 @@ struct Isa {
 
 void ForwardTileAvx2(TileArgs<float>& args) { avx2::ForwardDispatch(args); }
 void BackwardTileAvx2(TileArgs<float>& args) { avx2::BackwardDispatch(args); }
+void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, float* scales,
+                    float* opacity, float* log_255_opacity) {
+  avx2::ActivationsImpl(log_scales, logits, n, scales, opacity, log_255_opacity);
+}
 
 }  // namespace pugs::raster::internal

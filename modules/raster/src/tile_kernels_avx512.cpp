@@ -32,9 +32,10 @@ struct Isa {
   static V Select(M m, V a, V b) { return _mm512_mask_blend_ps(m, b, a); }
   static V Zero(M m, V a) { return _mm512_maskz_mov_ps(m, a); }
   static float Sum(V v) { return _mm512_reduce_add_ps(v); }
-  // exp(x) for x <= 0 (Cephes polynomial, ~1 ulp); underflows to 0 below -87.
+  // exp(x) for x <= 0 (Cephes polynomial, ~1 ulp). Clamped at -80 so that every result is a
+  // normal float: denormals cost microcode assists.
   static V Exp(V x) {
-    x = _mm512_max_ps(x, _mm512_set1_ps(-87.3f));
+    x = _mm512_max_ps(x, _mm512_set1_ps(-80.f));
     const V n = _mm512_roundscale_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504088896341f)),
                                      _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
     V r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693359375f), x);
@@ -48,6 +49,42 @@ struct Isa {
     y = _mm512_fmadd_ps(y, _mm512_mul_ps(r, r), _mm512_add_ps(r, _mm512_set1_ps(1.f)));
     return _mm512_scalef_ps(y, n);
   }
+  // exp over the whole float range: below -80 gives exp(-80), above 88 gives +inf.
+  static V ExpFull(V x) {
+    const V big = _mm512_set1_ps(88.f);
+    const __mmask16 overflow = _mm512_cmp_ps_mask(x, big, _CMP_GT_OQ);
+    const V r = Exp(_mm512_min_ps(x, big));
+    return _mm512_mask_blend_ps(overflow, r, _mm512_set1_ps(__builtin_inff()));
+  }
+  // Natural log for x >= 1 (Cephes logf polynomial, ~1 ulp).
+  static V Log(V x) {
+    V m = _mm512_getmant_ps(x, _MM_MANT_NORM_p5_1, _MM_MANT_SIGN_zero);  // [0.5, 1)
+    V e = _mm512_add_ps(_mm512_getexp_ps(x), _mm512_set1_ps(1.f));
+    const __mmask16 small = _mm512_cmp_ps_mask(m, _mm512_set1_ps(0.707106781186547524f), _CMP_LT_OQ);
+    e = _mm512_mask_sub_ps(e, small, e, _mm512_set1_ps(1.f));
+    m = _mm512_mask_add_ps(m, small, m, m);
+    m = _mm512_sub_ps(m, _mm512_set1_ps(1.f));
+    return LogTail(m, e, x);
+  }
+  static V LogTail(V m, V e, V x) {
+    const V z = Mul(m, m);
+    V y = Set1(7.0376836292e-2f);
+    y = Fmadd(y, m, Set1(-1.1514610310e-1f));
+    y = Fmadd(y, m, Set1(1.1676998740e-1f));
+    y = Fmadd(y, m, Set1(-1.2420140846e-1f));
+    y = Fmadd(y, m, Set1(1.4249322787e-1f));
+    y = Fmadd(y, m, Set1(-1.6668057665e-1f));
+    y = Fmadd(y, m, Set1(2.0000714765e-1f));
+    y = Fmadd(y, m, Set1(-2.4999993993e-1f));
+    y = Fmadd(y, m, Set1(3.3333331174e-1f));
+    y = Mul(Mul(y, m), z);
+    y = Fmadd(e, Set1(-2.12194440e-4f), y);
+    y = Fmadd(z, Set1(-0.5f), y);
+    V r = Add(m, y);
+    r = Fmadd(e, Set1(0.693359375f), r);
+    // log(+inf) = +inf
+    return Select(Ge(x, Set1(__builtin_inff())), Set1(__builtin_inff()), r);
+  }
 };
 
 #include "tile_kernels_simd.inc"
@@ -56,5 +93,9 @@ struct Isa {
 
 void ForwardTileAvx512(TileArgs<float>& args) { avx512::ForwardDispatch(args); }
 void BackwardTileAvx512(TileArgs<float>& args) { avx512::BackwardDispatch(args); }
+void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, float* scales,
+                    float* opacity, float* log_255_opacity) {
+  avx512::ActivationsImpl(log_scales, logits, n, scales, opacity, log_255_opacity);
+}
 
 }  // namespace pugs::raster::internal

@@ -9,6 +9,8 @@ constexpr int kRow = ::pugs::raster::internal::kTileSize;
 using ::pugs::raster::internal::kGeoStride;
 using ::pugs::raster::internal::kSlotHeader;
 using ::pugs::raster::internal::TileArgs;
+// How many Gaussians ahead the kernels prefetch records.
+constexpr int kPrefetch = 8;
 
 // Rows [r0, r1] and columns [c0, c1] of the tile whose pixel centres lie in the Gaussian's
 // bounding box; false when none.
@@ -57,6 +59,12 @@ void ForwardTileImpl(TileArgs<float>& a) {
   uint64_t evaluations = 0;
 
   for (int k = 0; k < a.count && alive_count > 0; ++k) {
+    // The records of a tile's Gaussians are scattered over the whole scene: prefetch ahead.
+    if (k + kPrefetch < a.count) {
+      const uint32_t ahead = a.ranks[k + kPrefetch];
+      __builtin_prefetch(a.geo + uint64_t(ahead) * kGeoStride);
+      __builtin_prefetch(a.channels + uint64_t(ahead) * C);
+    }
     const uint32_t rank = a.ranks[k];
     const float* g = a.geo + uint64_t(rank) * kGeoStride;
     int r0, r1, px0, px1;
@@ -80,7 +88,8 @@ void ForwardTileImpl(TileArgs<float>& a) {
         const V power = Isa::Fmadd(Isa::Fmadd(g2, dx, g3dy), dx, g4dy2);
         const V alpha = Isa::Min(v_max_alpha, Isa::Mul(opacity, Isa::Exp(power)));
         M m = Isa::And(Isa::FromBits(bits), Isa::Ge(alpha, v_min_alpha));
-        if (Isa::Bits(m) == 0u) continue;
+        // No early exit on an empty mask here: that branch is unpredictable and costs more than
+        // the few masked instructions it would skip.
         const int offset = r * kRow + c * L;
         const V t = Isa::Load(trans + offset);
         const V test_t = Isa::Mul(t, Isa::Sub(v_one, alpha));
@@ -175,6 +184,11 @@ void BackwardTileImpl(TileArgs<float>& a) {
   uint64_t evaluations = 0;
 
   for (int k = max_last - 1; k >= 0; --k) {
+    if (k >= kPrefetch) {
+      const uint32_t ahead = a.ranks[k - kPrefetch];
+      __builtin_prefetch(a.geo + uint64_t(ahead) * kGeoStride);
+      __builtin_prefetch(a.channels + uint64_t(ahead) * C);
+    }
     const uint32_t rank = a.ranks[k];
     const float* g = a.geo + uint64_t(rank) * kGeoStride;
     float* slot = a.slot_grads + uint64_t(a.slots[k]) * stride;
@@ -211,11 +225,12 @@ void BackwardTileImpl(TileArgs<float>& a) {
           const V oG = Isa::Mul(opacity, G);
           const V alpha = Isa::Min(v_max_alpha, oG);
           const M m = Isa::And(m0, Isa::Ge(alpha, v_min_alpha));
-          if (Isa::Bits(m) == 0u) continue;
+          // As in the forward kernel, no branch on an empty mask (unpredictable).
           touched = true;
           const V one_minus = Isa::Sub(v_one, alpha);
+          const V inv_one_minus = Isa::Div(v_one, one_minus);
           const V t_old = Isa::Load(trans + offset);
-          const V t = Isa::Div(t_old, one_minus);
+          const V t = Isa::Mul(t_old, inv_one_minus);
           const V w = Isa::Zero(m, Isa::Mul(alpha, t));
           V dalpha = v_zero;
           for (int ch = 0; ch < C; ++ch) {
@@ -231,7 +246,7 @@ void BackwardTileImpl(TileArgs<float>& a) {
             dalpha = Isa::Fmadd(Isa::Sub(colour, s), d, dalpha);
             Isa::Store(s_ptr, Isa::Select(m, Isa::Fmadd(alpha, colour, Isa::Mul(one_minus, s)), s));
           }
-          dalpha = Isa::Fmadd(dalpha, t, Isa::Div(Isa::Load(extra + offset), one_minus));
+          dalpha = Isa::Fmadd(dalpha, t, Isa::Mul(Isa::Load(extra + offset), inv_one_minus));
           Isa::Store(trans + offset, Isa::Select(m, t, t_old));
           const V d_oG = Isa::Zero(Isa::And(m, Isa::Lt(oG, v_max_alpha)), dalpha);
           acc_op = Isa::Fmadd(G, d_oG, acc_op);
@@ -284,5 +299,38 @@ inline void BackwardDispatch(TileArgs<float>& a) {
     case 3: BackwardTileImpl<3>(a); break;
     case 4: BackwardTileImpl<4>(a); break;
     default: BackwardTileImpl<0>(a); break;
+  }
+}
+
+inline void ActivationsImpl(const float* log_scales, const float* logits, int64_t n,
+                            float* scales, float* opacity, float* log_255_opacity) {
+  using V = typename Isa::V;
+  constexpr int L = Isa::kWidth;
+  const V one = Isa::Set1(1.f), log255 = Isa::Set1(5.541263545158426f);
+  int64_t i = 0;
+  for (; i + L <= n; i += L) {
+    const V l = Isa::Load(logits + i);
+    const V e = Isa::ExpFull(Isa::Sub(Isa::Set1(0.f), l));
+    const V o = Isa::Div(one, Isa::Add(one, e));
+    Isa::Store(opacity + i, o);
+    // log(255 o) = log 255 - log(1 + exp(-l))
+    Isa::Store(log_255_opacity + i, Isa::Sub(log255, Isa::Log(Isa::Add(one, e))));
+  }
+  for (; i < n; ++i) {
+    float l[L] = {}, o[L], t[L];
+    l[0] = logits[i];
+    const V e = Isa::ExpFull(Isa::Sub(Isa::Set1(0.f), Isa::Load(l)));
+    Isa::Store(o, Isa::Div(one, Isa::Add(one, e)));
+    Isa::Store(t, Isa::Sub(log255, Isa::Log(Isa::Add(one, e))));
+    opacity[i] = o[0];
+    log_255_opacity[i] = t[0];
+  }
+  int64_t j = 0;
+  for (; j + L <= 3 * n; j += L) Isa::Store(scales + j, Isa::ExpFull(Isa::Load(log_scales + j)));
+  for (; j < 3 * n; ++j) {
+    float v[L] = {}, r[L];
+    v[0] = log_scales[j];
+    Isa::Store(r, Isa::ExpFull(Isa::Load(v)));
+    scales[j] = r[0];
   }
 }

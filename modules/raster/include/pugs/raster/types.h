@@ -102,7 +102,11 @@ struct RenderStats {
   size_t num_visible = 0;    ///< Gaussians that reach at least one tile.
   size_t num_invalid = 0;    ///< Gaussians skipped for NaN/Inf parameters.
   size_t num_pairs = 0;      ///< Gaussian-tile pairs.
-  size_t num_forward_evaluations = 0;  ///< Gaussian-pixel evaluations (rows of a tile x 16).
+  size_t num_forward_evaluations = 0;   ///< Gaussian-pixel evaluations in Forward.
+  size_t num_backward_evaluations = 0;  ///< Gaussian-pixel evaluations in Backward.
+  // Wall times of the stages of the last Forward / Backward, milliseconds.
+  double preprocess_ms = 0, binning_ms = 0, forward_blend_ms = 0;
+  double backward_blend_ms = 0, backward_gaussian_ms = 0;
 };
 
 /// \brief Outcome of an operation: ok() or an explanation.
