@@ -102,7 +102,7 @@ int main(int argc, char** argv) {
   app.cli().add_option("--min-opacity", options.min_opacity, "Drop Gaussians whose opacity is below this");
   app.cli().add_option("--colmap-format", options.colmap_format, "COLMAP model encoding: bin or txt");
   return app.Run(argc, argv, [&] {
-    if (!options.Check()) throw pugs::OptionError("invalid options");
+    pugs::CheckOptions(options);
     const std::filesystem::path in(input), out(output);
     if (IsCloudFile(in)) {
       if (!IsCloudFile(out)) throw pugs::OptionError("output of a cloud must be .pcd, .ply or .splat: " + output);

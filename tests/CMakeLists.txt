@@ -5,3 +5,8 @@ add_executable(render_colmap_fixture tools/render_colmap_fixture.cpp)
 target_link_libraries(render_colmap_fixture PRIVATE pugs::core opencv_imgcodecs)
 
 pugs_add_test(NAME colmap_run_test SRCS colmap_run_test.cpp LINK pugs::io LABELS slow TIMEOUT 600)
+
+pugs_add_test(NAME apps_test SRCS apps_test.cpp LINK pugs::io)
+if(TARGET apps_test)
+  add_dependencies(apps_test pugs_info pugs_convert)
+endif()

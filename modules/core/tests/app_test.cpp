@@ -32,7 +32,7 @@ int RunToy(std::vector<std::string> args, ToyOptions* options,
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   return app.Run(static_cast<int>(argv.size()), argv.data(), [&] {
-    if (!options->Check()) throw OptionError("invalid options");
+    CheckOptions(*options);
     body();
   });
 }
