@@ -7,7 +7,7 @@
 set -euo pipefail
 
 packages=(
-  build-essential cmake pkg-config git ca-certificates
+  build-essential cmake ninja-build pkg-config git ca-certificates
   libpcl-dev libflann-dev libeigen3-dev
   libopencv-dev libopencv-contrib-dev
   colmap

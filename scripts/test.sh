@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Installs every dependency, builds pugs with its tests and runs the whole suite.
+# This is the README's test command and what CI (.ci/run) calls.
+#   scripts/test.sh [ctest args...]     e.g. scripts/test.sh -L unit   or   -LE slow
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bash "$root/scripts/setup.sh"
+build_dir="${PUGS_BUILD_DIR:-$root/build}"
+# Strict: a module listing a missing source file fails here instead of being skipped.
+bash "$root/scripts/build.sh" "$build_dir" -DPUGS_BUILD_TESTS=ON -DPUGS_ALLOW_INCOMPLETE=OFF -DPUGS_MODULES=
+cd "$build_dir"
+ctest --output-on-failure -j "${PUGS_JOBS:-$(nproc)}" --timeout 900 "$@"
