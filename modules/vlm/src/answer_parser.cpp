@@ -614,7 +614,7 @@ std::vector<std::string> JsonCandidates(std::string_view text) {
         ++depth;
       } else if (c == close && --depth == 0) {
         candidates.emplace_back(text.substr(begin, i - begin + 1));
-        if (open == '{') begin = i;  // the next candidate starts after this object
+        begin = i;  // the next candidate starts after this one, not inside it
         break;
       }
     }

@@ -20,9 +20,9 @@ struct QuantityCase {
 
 void PrintTo(const QuantityCase& c, std::ostream* os) { *os << c.label; }
 
-class QuantityParse : public ::testing::TestWithParam<QuantityCase> {};
+class VlmQuantityParse : public ::testing::TestWithParam<QuantityCase> {};
 
-TEST_P(QuantityParse, GivesTheDocumentedRange) {
+TEST_P(VlmQuantityParse, GivesTheDocumentedRange) {
   const QuantityCase& c = GetParam();
   const QuantityResult result = ParseQuantity(c.text, c.quantity);
   if (!c.ok) {
@@ -70,7 +70,7 @@ const QuantityCase kQuantityCases[] = {
     {"zero_friction", "0", Quantity::kFriction, false, 0, 0},
 };
 
-INSTANTIATE_TEST_SUITE_P(Variants, QuantityParse, ::testing::ValuesIn(kQuantityCases),
+INSTANTIATE_TEST_SUITE_P(Variants, VlmQuantityParse, ::testing::ValuesIn(kQuantityCases),
                          [](const auto& info) { return std::string(info.param.label); });
 
 // ---------------------------------------------------------------------------------------
@@ -88,9 +88,9 @@ struct AnswerCase {
 
 void PrintTo(const AnswerCase& c, std::ostream* os) { *os << c.label; }
 
-class AnswerParse : public ::testing::TestWithParam<AnswerCase> {};
+class VlmAnswerParse : public ::testing::TestWithParam<AnswerCase> {};
 
-TEST_P(AnswerParse, GivesTheDocumentedResult) {
+TEST_P(VlmAnswerParse, GivesTheDocumentedResult) {
   const AnswerCase& c = GetParam();
   const ParseResult result = ParseMaterialsAnswer(c.text);
   EXPECT_EQ(result.reason.find('\n'), std::string::npos) << result.reason;
@@ -201,10 +201,10 @@ const AnswerCase kAnswerCases[] = {
      0, 0, -1, "unit"},
 };
 
-INSTANTIATE_TEST_SUITE_P(Variants, AnswerParse, ::testing::ValuesIn(kAnswerCases),
+INSTANTIATE_TEST_SUITE_P(Variants, VlmAnswerParse, ::testing::ValuesIn(kAnswerCases),
                          [](const auto& info) { return std::string(info.param.label); });
 
-TEST(AnswerParser, KeepsOptionalPropertiesAndConvertsShoreD) {
+TEST(VlmAnswerParser, KeepsOptionalPropertiesAndConvertsShoreD) {
   const ParseResult result = ParseMaterialsAnswer(
       R"({"description": "x", "materials": [{"name": "rubber", "density_kg_m3": [1100, 1200],
           "youngs_modulus_gpa": "2-10 MPa", "hardness": "50-60 Shore A", "friction": [0.6, 0.9]},
@@ -223,7 +223,7 @@ TEST(AnswerParser, KeepsOptionalPropertiesAndConvertsShoreD) {
   EXPECT_FALSE(abs.friction);
 }
 
-TEST(AnswerParser, BadOptionalPropertyIsDroppedWithAWarning) {
+TEST(VlmAnswerParser, BadOptionalPropertyIsDroppedWithAWarning) {
   const ParseResult result = ParseMaterialsAnswer(
       R"({"description": "x", "materials": [{"name": "steel", "density": "7800-8000", "friction": "-1"}], "pure_volume": 0.01})");
   ASSERT_TRUE(result.ok);
@@ -231,7 +231,7 @@ TEST(AnswerParser, BadOptionalPropertyIsDroppedWithAWarning) {
   ASSERT_FALSE(result.warnings.empty());
 }
 
-TEST(AnswerParser, RequiredPureVolumeRejectsAnAnswerWithout) {
+TEST(VlmAnswerParser, RequiredPureVolumeRejectsAnAnswerWithout) {
   ParseOptions options;
   options.require_pure_volume = true;
   const ParseResult result = ParseMaterialsAnswer(R"({"description": "x", "materials": [{"name": "wood", "density": "600-800"}]})", options);
@@ -239,7 +239,7 @@ TEST(AnswerParser, RequiredPureVolumeRejectsAnAnswerWithout) {
   EXPECT_NE(result.reason.find("no pure volume"), std::string::npos);
 }
 
-TEST(AnswerParser, KeepsAtMostMaxMaterials) {
+TEST(VlmAnswerParser, KeepsAtMostMaxMaterials) {
   std::string text = R"({"description": "x", "pure_volume": 0.01, "materials": [)";
   for (int i = 0; i < 12; ++i) text += std::string(i ? "," : "") + R"({"name": "m)" + std::string(1, char('a' + i)) + R"(", "density": "1000"})";
   text += "]}";
@@ -248,7 +248,7 @@ TEST(AnswerParser, KeepsAtMostMaxMaterials) {
   EXPECT_EQ(result.answer.materials.size(), 8u);
 }
 
-TEST(AnswerParser, KeepsTheEmbeddedProvenanceString) {
+TEST(VlmAnswerParser, KeepsTheEmbeddedProvenanceString) {
   const ParseResult result = ParseMaterialsAnswer(
       R"({"provenance": "hand-written reference answer; NOT a model output", "materials": [{"name": "wood", "density_kg_m3": [600, 800]}], "pure_volume_m3": 0.001})");
   ASSERT_TRUE(result.ok);

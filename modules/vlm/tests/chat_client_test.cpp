@@ -32,13 +32,13 @@ ChatRequest SmallRequest() { return {"system text", "user text", std::string("\x
 
 std::string BodyOf(const std::string& request) { return request.substr(request.find("\r\n\r\n") + 4); }
 
-class ChatClient : public ::testing::Test {
+class VlmChatClient : public ::testing::Test {
  protected:
   void SetUp() override { SetVerbosity(Verbosity::kQuiet); }
   void TearDown() override { SetVerbosity(Verbosity::kNormal); }
 };
 
-TEST_F(ChatClient, SuccessSendsTheDocumentedRequest) {
+TEST_F(VlmChatClient, SuccessSendsTheDocumentedRequest) {
   LoopbackServer server({Answer("hello")});
   const ChatResult result = CompleteChat(FastOptions(server), SmallRequest());
   ASSERT_TRUE(result.ok()) << result.error;
@@ -60,7 +60,7 @@ TEST_F(ChatClient, SuccessSendsTheDocumentedRequest) {
   EXPECT_EQ(parts[1]["image_url"]["url"].get<std::string>().rfind("data:image/png;base64,", 0), 0u);
 }
 
-TEST_F(ChatClient, NoKeyMeansNoAuthorizationHeader) {
+TEST_F(VlmChatClient, NoKeyMeansNoAuthorizationHeader) {
   LoopbackServer server({Answer("hi")});
   ChatClientOptions options = FastOptions(server);
   options.api_key.clear();
@@ -68,7 +68,7 @@ TEST_F(ChatClient, NoKeyMeansNoAuthorizationHeader) {
   EXPECT_EQ(server.requests()[0].find("Authorization"), std::string::npos);
 }
 
-TEST_F(ChatClient, RetriesAfter429ThenSucceeds) {
+TEST_F(VlmChatClient, RetriesAfter429ThenSucceeds) {
   LoopbackServer server({{429, R"({"error": {"message": "rate limited"}})", {"Retry-After: 1"}, false}, Answer("ok")});
   const ChatResult result = CompleteChat(FastOptions(server), SmallRequest());
   ASSERT_TRUE(result.ok()) << result.error;
@@ -76,7 +76,7 @@ TEST_F(ChatClient, RetriesAfter429ThenSucceeds) {
   EXPECT_EQ(server.request_count(), 2);
 }
 
-TEST_F(ChatClient, Gives500ThreeTimesAsAnHttpErrorAfterThreeAttempts) {
+TEST_F(VlmChatClient, Gives500ThreeTimesAsAnHttpErrorAfterThreeAttempts) {
   LoopbackServer server({{500, R"({"error": {"message": "internal"}})", {}, false}});
   const ChatResult result = CompleteChat(FastOptions(server), SmallRequest());
   EXPECT_EQ(result.status, ChatStatus::kHttpError);
@@ -87,7 +87,7 @@ TEST_F(ChatClient, Gives500ThreeTimesAsAnHttpErrorAfterThreeAttempts) {
   EXPECT_NE(result.error.find("after 3 attempts"), std::string::npos) << result.error;
 }
 
-TEST_F(ChatClient, DoesNotRetryOtherClientErrors) {
+TEST_F(VlmChatClient, DoesNotRetryOtherClientErrors) {
   LoopbackServer server({{400, R"({"error": {"message": "bad image"}})", {}, false}, Answer("never")});
   const ChatResult result = CompleteChat(FastOptions(server), SmallRequest());
   EXPECT_EQ(result.status, ChatStatus::kHttpError);
@@ -95,7 +95,7 @@ TEST_F(ChatClient, DoesNotRetryOtherClientErrors) {
   EXPECT_EQ(server.request_count(), 1);
 }
 
-TEST_F(ChatClient, HangPastTheTimeoutIsRetriedThenReportedAsTimeout) {
+TEST_F(VlmChatClient, HangPastTheTimeoutIsRetriedThenReportedAsTimeout) {
   LoopbackServer server({{200, "", {}, true}});
   ChatClientOptions options = FastOptions(server);
   options.request_timeout_s = 0.3;
@@ -106,7 +106,7 @@ TEST_F(ChatClient, HangPastTheTimeoutIsRetriedThenReportedAsTimeout) {
   EXPECT_NE(result.error.find("timeout"), std::string::npos) << result.error;
 }
 
-TEST_F(ChatClient, HangThenSuccessRecovers) {
+TEST_F(VlmChatClient, HangThenSuccessRecovers) {
   LoopbackServer server({{200, "", {}, true}, Answer("late but fine")});
   ChatClientOptions options = FastOptions(server);
   options.request_timeout_s = 0.3;
@@ -115,14 +115,14 @@ TEST_F(ChatClient, HangThenSuccessRecovers) {
   EXPECT_EQ(result.content, "late but fine");
 }
 
-TEST_F(ChatClient, BodyThatIsNotJsonIsABadResponse) {
+TEST_F(VlmChatClient, BodyThatIsNotJsonIsABadResponse) {
   LoopbackServer server({{200, "<html>gateway</html>", {}, false}});
   const ChatResult result = CompleteChat(FastOptions(server), SmallRequest());
   EXPECT_EQ(result.status, ChatStatus::kBadResponse);
   EXPECT_EQ(server.request_count(), 1);
 }
 
-TEST_F(ChatClient, AcceptsContentParts) {
+TEST_F(VlmChatClient, AcceptsContentParts) {
   LoopbackServer server({{200,
                           R"({"choices": [{"message": {"role": "assistant", "content": [{"type": "text", "text": "a"}, {"type": "text", "text": "b"}]}}]})",
                           {}, false}});
@@ -131,7 +131,7 @@ TEST_F(ChatClient, AcceptsContentParts) {
   EXPECT_EQ(result.content, "ab");
 }
 
-TEST_F(ChatClient, ConnectionRefusedFailsAtOnce) {
+TEST_F(VlmChatClient, ConnectionRefusedFailsAtOnce) {
   ChatClientOptions options;
   {
     LoopbackServer server({Answer("x")});
@@ -142,7 +142,7 @@ TEST_F(ChatClient, ConnectionRefusedFailsAtOnce) {
   EXPECT_EQ(result.attempts, 1);
 }
 
-TEST_F(ChatClient, ErrorMessagesNeverHoldTheKey) {
+TEST_F(VlmChatClient, ErrorMessagesNeverHoldTheKey) {
   LoopbackServer server({{401, R"({"error": {"message": "Incorrect API key provided: sk-test-client-key."}})", {}, false}});
   const ChatResult result = CompleteChat(FastOptions(server), SmallRequest());
   EXPECT_EQ(result.http_status, 401);
@@ -150,7 +150,7 @@ TEST_F(ChatClient, ErrorMessagesNeverHoldTheKey) {
   EXPECT_NE(result.error.find("[redacted]"), std::string::npos);
 }
 
-TEST(ChatClientUrls, CompletionsUrlAndRecordedEndpoint) {
+TEST(VlmChatClientUrls, CompletionsUrlAndRecordedEndpoint) {
   EXPECT_EQ(ChatCompletionsUrl("http://localhost:11434/v1"), "http://localhost:11434/v1/chat/completions");
   EXPECT_EQ(ChatCompletionsUrl("http://localhost:8080/v1/"), "http://localhost:8080/v1/chat/completions");
   EXPECT_EQ(ChatCompletionsUrl("https://x/v1/chat/completions"), "https://x/v1/chat/completions");
@@ -160,7 +160,7 @@ TEST(ChatClientUrls, CompletionsUrlAndRecordedEndpoint) {
   EXPECT_EQ(RedactSecret("nothing", ""), "nothing");
 }
 
-TEST(ChatClientOptionsCheck, RejectsBadValues) {
+TEST(VlmChatClientOptionsCheck, RejectsBadValues) {
   ChatClientOptions options;
   EXPECT_TRUE(options.Check());
   options.endpoint = "ftp://x";
@@ -170,7 +170,7 @@ TEST(ChatClientOptionsCheck, RejectsBadValues) {
   EXPECT_FALSE(options.Check());
 }
 
-TEST(ChatClientBody, JsonModeAddsResponseFormat) {
+TEST(VlmChatClientBody, JsonModeAddsResponseFormat) {
   ChatClientOptions options;
   options.json_mode = true;
   const nlohmann::json body = nlohmann::json::parse(ChatRequestBody(options, SmallRequest()));

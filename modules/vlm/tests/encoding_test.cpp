@@ -7,7 +7,7 @@
 namespace pugs::vlm {
 namespace {
 
-TEST(Sha256, MatchesKnownVectors) {
+TEST(VlmSha256, MatchesKnownVectors) {
   EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
   EXPECT_EQ(Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
   EXPECT_EQ(Sha256Hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
@@ -16,14 +16,14 @@ TEST(Sha256, MatchesKnownVectors) {
             "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
 }
 
-TEST(Sha256, HandlesEveryPaddingLength) {
+TEST(VlmSha256, HandlesEveryPaddingLength) {
   // 55, 56 and 64 bytes straddle the one-block/two-block padding boundary.
   EXPECT_EQ(Sha256Hex(std::string(55, 'x')).size(), 64u);
   EXPECT_NE(Sha256Hex(std::string(55, 'x')), Sha256Hex(std::string(56, 'x')));
   EXPECT_NE(Sha256Hex(std::string(63, 'x')), Sha256Hex(std::string(64, 'x')));
 }
 
-TEST(Base64, MatchesRfc4648Vectors) {
+TEST(VlmBase64, MatchesRfc4648Vectors) {
   EXPECT_EQ(Base64Encode(""), "");
   EXPECT_EQ(Base64Encode("f"), "Zg==");
   EXPECT_EQ(Base64Encode("fo"), "Zm8=");

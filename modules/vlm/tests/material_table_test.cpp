@@ -8,7 +8,7 @@
 namespace pugs::vlm {
 namespace {
 
-TEST(MaterialTable, ShipsAboutFiftyMaterialsEachWithASource) {
+TEST(VlmMaterialTable, ShipsAboutFiftyMaterialsEachWithASource) {
   const MaterialTable& table = MaterialTable::Builtin();
   EXPECT_GE(table.materials().size(), 50u);
   const PhysicalBounds bounds;
@@ -29,7 +29,7 @@ TEST(MaterialTable, ShipsAboutFiftyMaterialsEachWithASource) {
   }
 }
 
-TEST(MaterialTable, FindsByAliasAndByWordsInALongerName) {
+TEST(VlmMaterialTable, FindsByAliasAndByWordsInALongerName) {
   const MaterialTable& table = MaterialTable::Builtin();
   ASSERT_TRUE(table.Find("Aluminium"));
   EXPECT_EQ(table.Find("Aluminium")->name, "aluminum");
@@ -41,7 +41,7 @@ TEST(MaterialTable, FindsByAliasAndByWordsInALongerName) {
   EXPECT_EQ(table.Find(""), nullptr);
 }
 
-TEST(MaterialTable, FlagsDensitiesFarFromTheTable) {
+TEST(VlmMaterialTable, FlagsDensitiesFarFromTheTable) {
   MaterialsAnswer answer;
   answer.materials.push_back({"steel", {100, 200}, {}, {}, {}});   // far too light
   answer.materials.push_back({"wood", {500, 700}, {}, {}, {}});    // plausible
@@ -52,7 +52,7 @@ TEST(MaterialTable, FlagsDensitiesFarFromTheTable) {
   EXPECT_NE(warnings[0].find("7750-8050"), std::string::npos);
 }
 
-TEST(MaterialTable, RejectsATableWithoutSources) {
+TEST(VlmMaterialTable, RejectsATableWithoutSources) {
   EXPECT_THROW(MaterialTable::FromJson(
                    R"({"format": "pugs.material_table/1", "sources": {}, "materials": [{"name": "x", "density_kg_m3": [1, 2], "sources": []}]})",
                    "t.json"),

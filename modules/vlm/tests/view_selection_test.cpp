@@ -15,7 +15,7 @@ namespace {
 using testing::TempDir;
 using testing::WriteScene;
 
-TEST(ChooseViewIndex, PicksThe75thPercentileByMaskArea) {
+TEST(VlmChooseViewIndex, PicksThe75thPercentileByMaskArea) {
   const std::vector<ViewArea> views = {{"a", 10}, {"b", 50}, {"c", 30}, {"d", 20}, {"e", 40}};
   // Sorted areas 10 20 30 40 50; rank round(0.75 * 4) = 3 -> area 40 ("e").
   EXPECT_EQ(ChooseViewIndex(views), 4u);
@@ -23,13 +23,13 @@ TEST(ChooseViewIndex, PicksThe75thPercentileByMaskArea) {
   EXPECT_EQ(ChooseViewIndex(views, 1.0), 1u);
 }
 
-TEST(ChooseViewIndex, BreaksTiesBySortedName) {
+TEST(VlmChooseViewIndex, BreaksTiesBySortedName) {
   const std::vector<ViewArea> views = {{"z", 5}, {"b", 5}, {"m", 5}, {"a", 5}, {"k", 5}};
   // Sorted by name: a b k m z; rank 3 -> "m".
   EXPECT_EQ(views[ChooseViewIndex(views)].name, "m");
 }
 
-TEST(PrepareView, ChoosesByMaskAreaAndCompositesOnWhite) {
+TEST(VlmPrepareView, ChoosesByMaskAreaAndCompositesOnWhite) {
   const TempDir dir("view");
   const auto scene = WriteScene(dir / "scene", {8, 24, 12, 20, 16});
   const PreparedView view = PrepareView(scene, {});
@@ -44,7 +44,7 @@ TEST(PrepareView, ChoosesByMaskAreaAndCompositesOnWhite) {
   EXPECT_EQ(PrepareView(scene, {}).png_sha256, view.png_sha256);
 }
 
-TEST(PrepareView, NamedViewAndDownscaling) {
+TEST(VlmPrepareView, NamedViewAndDownscaling) {
   const TempDir dir("view_named");
   const auto scene = WriteScene(dir / "scene", {8, 24, 12});
   ViewSelectionOptions options;
@@ -57,7 +57,7 @@ TEST(PrepareView, NamedViewAndDownscaling) {
   EXPECT_THROW(PrepareView(scene, options), OptionError);
 }
 
-TEST(ListSceneImages, ReadsTransformsFramesWithoutExtension) {
+TEST(VlmListSceneImages, ReadsTransformsFramesWithoutExtension) {
   const TempDir dir("transforms");
   const auto scene = WriteScene(dir / "scene", {8, 24});
   std::ofstream(scene / "transforms.json")
@@ -69,7 +69,7 @@ TEST(ListSceneImages, ReadsTransformsFramesWithoutExtension) {
   EXPECT_THROW(ListSceneImages(scene), DataError);
 }
 
-TEST(ListSceneImages, OneImageFileAndMissingInput) {
+TEST(VlmListSceneImages, OneImageFileAndMissingInput) {
   const TempDir dir("single");
   testing::WriteDiscImage(dir / "photo.png", 10);
   EXPECT_EQ(ListSceneImages(dir / "photo.png").size(), 1u);
