@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "pugs/raster/types.h"
 #include "sh.h"
@@ -88,6 +89,7 @@ struct Projected {
   T mean[2];
   T opacity;
   T ext[2];       // half extents (pixels) of the region where opacity * G >= 1/255
+  T tau;          // log(255 opacity)
   int radius;
   int rect[4];    // pixel range [x0, x1] x [y0, y1], inclusive
   int normal_axis;
@@ -191,6 +193,7 @@ bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i
   // bound (tighter than 3 sigma for the usual low opacities), with a small safety margin.
   const T tau = act.log_255_opacity ? act.log_255_opacity[i] : std::log(T(255) * p.opacity);
   if (!(tau > 0)) return false;
+  p.tau = tau;
   const T margin = T(1.0001);
   p.ext[0] = std::sqrt(2 * tau * p.a) * margin + T(1e-3);
   p.ext[1] = std::sqrt(2 * tau * p.c) * margin + T(1e-3);
@@ -416,6 +419,34 @@ void BackwardGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t 
   for (int k = 0; k < 3; ++k)
     out.positions[3 * i + k] =
         R[k] * dpc[0] + R[3 + k] * dpc[1] + R[6 + k] * dpc[2] + dpos_direct[k];
+}
+
+}  // namespace pugs::raster::internal
+
+namespace pugs::raster::internal {
+
+/// Whether the Gaussian with record geo (see kGeoStride) can give alpha >= 1/255 at some pixel
+/// centre of the rectangle [x0, x1] x [y0, y1] (continuous coordinates of the first and last
+/// pixel centres): the maximum of the concave exponent over the rectangle must reach
+/// -log(255 opacity). Conservative by a small margin; used to drop bounding-box tiles the
+/// ellipse misses.
+template <typename T>
+inline bool EllipseTouchesRect(const T* geo, T tau, T x0, T x1, T y0, T y1) {
+  const T ax = x0 - geo[0], bx = x1 - geo[0], ay = y0 - geo[1], by = y1 - geo[1];
+  if (ax <= 0 && bx >= 0 && ay <= 0 && by >= 0) return true;
+  const T g2 = geo[2], g3 = geo[3], g4 = geo[4];  // g2, g4 < 0
+  auto f = [&](T dx, T dy) { return g2 * dx * dx + g3 * dx * dy + g4 * dy * dy; };
+  auto clamp = [](T v, T lo, T hi) { return v < lo ? lo : (v > hi ? hi : v); };
+  T best = -std::numeric_limits<T>::infinity();
+  for (T cx : {ax, bx}) {  // vertical edges: maximise over dy
+    const T dy = clamp(-g3 * cx / (2 * g4), ay, by);
+    best = std::max(best, f(cx, dy));
+  }
+  for (T cy : {ay, by}) {  // horizontal edges: maximise over dx
+    const T dx = clamp(-g3 * cy / (2 * g2), ax, bx);
+    best = std::max(best, f(dx, cy));
+  }
+  return best >= -tau * T(1.001) - T(1e-3);
 }
 
 }  // namespace pugs::raster::internal

@@ -30,6 +30,9 @@ using internal::kSlotHeader;
 using internal::kTileSize;
 using internal::TileArgs;
 
+// Bounding boxes of at least this many tiles get the exact ellipse-tile test.
+constexpr int kTileTestMinTiles = 9;
+
 template <typename V>
 size_t Bytes(const std::vector<V>& v) {
   return v.capacity() * sizeof(V);
@@ -164,6 +167,13 @@ struct BasicRasterizer<T>::Impl {
     return size_t(3 * layout.count + 16) * kTileSize * kTileSize + 64;
   }
 
+  bool TileTouched(const T* g, T tau, int tx, int ty) const {
+    const T x0 = T(tx * kTileSize) + T(0.5), y0 = T(ty * kTileSize) + T(0.5);
+    const T x1 = T(std::min((tx + 1) * kTileSize, cam.width)) - T(0.5);
+    const T y1 = T(std::min((ty + 1) * kTileSize, cam.height)) - T(0.5);
+    return internal::EllipseTouchesRect(g, tau, x0, x1, y0, y1);
+  }
+
   TileArgs<T> MakeTileArgs(int tile) {
     TileArgs<T> a{};
     const int tx = tile % tiles_x, ty = tile / tiles_x;
@@ -286,6 +296,38 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
 
   stats.preprocess_ms = MsSince(t0);
   t0 = PUGS_STAGE_CLOCK::now();
+  // 3. Slots numbered by Gaussian index (so Backward walks memory in order), tile histogram.
+  slot_offset.resize(N + 1);
+  tile_start.assign(size_t(num_tiles) + 1, 0);
+  uint64_t pairs = 0;
+  for (size_t i = 0; i < N; ++i) {
+    slot_offset[i] = uint32_t(pairs);
+    if (depth_key[i] == ~0u || HW == 0) continue;
+    const int32_t* rc = &rect_by_index[4 * i];
+    const T* gi = &geo_by_index[i * kGeoStride];
+    uint32_t n = 0;
+    // The exact ellipse-tile test only pays off for big footprints (measured: on small
+    // splats it costs more in binning than it saves in blending).
+    const bool test_tiles = (rc[1] - rc[0] + 1) * (rc[3] - rc[2] + 1) >= kTileTestMinTiles;
+    const T tau = test_tiles ? projected[i].tau : T(0);
+    for (int ty = rc[2]; ty <= rc[3]; ++ty)
+      for (int tx = rc[0]; tx <= rc[1]; ++tx) {
+        if (test_tiles && !TileTouched(gi, tau, tx, ty)) continue;
+        ++tile_start[size_t(ty * tiles_x + tx) + 1];
+        ++n;
+      }
+    if (n == 0) {  // the bounding box only grazed tiles the ellipse misses
+      depth_key[i] = ~0u;
+      radius_by_index[i] = 0;
+    }
+    pairs += n;
+    if (pairs >= std::numeric_limits<uint32_t>::max())
+      return RasterStatus::Error("Forward: more than 2^32 Gaussian-tile pairs");
+  }
+  slot_offset[N] = uint32_t(pairs);
+  stats.num_pairs = pairs;
+  for (int t = 0; t < num_tiles; ++t) tile_start[size_t(t) + 1] += tile_start[size_t(t)];
+
   // 2. Depth order of the visible Gaussians (stable: ties keep index order).
   rank_gid.clear();
   sort_keys.clear();
@@ -299,24 +341,6 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
   const size_t ranks = rank_gid.size();
   stats.num_visible = ranks;
 
-  // 3. Slots numbered by Gaussian index (so Backward walks memory in order), tile histogram.
-  slot_offset.resize(N + 1);
-  tile_start.assign(size_t(num_tiles) + 1, 0);
-  uint64_t pairs = 0;
-  for (size_t i = 0; i < N; ++i) {
-    slot_offset[i] = uint32_t(pairs);
-    if (depth_key[i] == ~0u || HW == 0) continue;
-    const int32_t* rc = &rect_by_index[4 * i];
-    for (int ty = rc[2]; ty <= rc[3]; ++ty)
-      for (int tx = rc[0]; tx <= rc[1]; ++tx) ++tile_start[size_t(ty * tiles_x + tx) + 1];
-    pairs += uint64_t(rc[1] - rc[0] + 1) * uint64_t(rc[3] - rc[2] + 1);
-    if (pairs >= std::numeric_limits<uint32_t>::max())
-      return RasterStatus::Error("Forward: more than 2^32 Gaussian-tile pairs");
-  }
-  slot_offset[N] = uint32_t(pairs);
-  stats.num_pairs = pairs;
-  for (int t = 0; t < num_tiles; ++t) tile_start[size_t(t) + 1] += tile_start[size_t(t)];
-
   // 4. Rank-ordered records (sequential access in the kernels) and binning: a counting sort
   // by tile of the depth-ordered Gaussians, so each tile's list is in depth order.
   geo.resize(ranks * kGeoStride);
@@ -325,15 +349,26 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
   list_slot.resize(pairs);
   tile_cursor.assign(tile_start.begin(), tile_start.end() - 1);
   for (size_t r = 0; r < ranks; ++r) {
+    // Depth order visits the per-index arrays at random: prefetch ahead.
+    if (r + 16 < ranks) {
+      const size_t ahead = rank_gid[r + 16];
+      __builtin_prefetch(&geo_by_index[ahead * kGeoStride]);
+      __builtin_prefetch(&rect_by_index[4 * ahead]);
+      if (C > 0) __builtin_prefetch(&channels_by_index[ahead * size_t(C)]);
+    }
     const uint32_t gid = rank_gid[r];
     std::memcpy(&geo[r * kGeoStride], &geo_by_index[size_t(gid) * kGeoStride],
                 sizeof(T) * kGeoStride);
     if (C > 0)
       std::memcpy(&channels[r * size_t(C)], &channels_by_index[size_t(gid) * C], sizeof(T) * C);
     const int32_t* rc = &rect_by_index[4 * size_t(gid)];
+    const T* gi = &geo_by_index[size_t(gid) * kGeoStride];
     uint32_t slot = slot_offset[gid];
+    const bool test_tiles = (rc[1] - rc[0] + 1) * (rc[3] - rc[2] + 1) >= kTileTestMinTiles;
+    const T tau = test_tiles ? projected[gid].tau : T(0);
     for (int ty = rc[2]; ty <= rc[3]; ++ty)
       for (int tx = rc[0]; tx <= rc[1]; ++tx) {
+        if (test_tiles && !TileTouched(gi, tau, tx, ty)) continue;
         const uint32_t dst = tile_cursor[size_t(ty * tiles_x + tx)]++;
         list_rank[dst] = uint32_t(r);
         list_slot[dst] = slot++;
