@@ -10,6 +10,7 @@
 #include "pugs/core/error.h"
 #include "pugs/core/log.h"
 #include "pugs/vlm/answer_cache.h"
+#include "pugs/vlm/chat_client.h"
 #include "pugs/vlm/material_table.h"
 #include "pugs/vlm/prompts.h"
 #include "pugs/vlm/vlm_stage.h"
@@ -25,6 +26,11 @@ std::string RangeText(const pugs::vlm::Range& range) {
   std::ostringstream out;
   out << range.low << "-" << range.high;
   return out.str();
+}
+
+bool IsOpenAiEndpoint(const std::string& url) {
+  const std::string prefix = "https://api.openai.com";
+  return url.rfind(prefix, 0) == 0 && (url.size() == prefix.size() || url[prefix.size()] == '/');
 }
 
 void PrintMaterialTable() {
@@ -97,8 +103,18 @@ int main(int argc, char** argv) {
     if (input.empty() || output.empty()) throw pugs::OptionError("INPUT and OUTPUT are required (see --help)");
     options.client.endpoint = !url.empty() ? url : EnvOr("PUGS_VLM_URL", options.client.endpoint);
     options.client.model = !model.empty() ? model : EnvOr("PUGS_VLM_MODEL", options.client.model);
-    options.client.api_key =
-        !api_key.empty() ? api_key : EnvOr("PUGS_VLM_API_KEY", EnvOr("OPENAI_API_KEY", ""));
+    options.client.api_key = !api_key.empty() ? api_key : EnvOr("PUGS_VLM_API_KEY", "");
+    if (options.client.api_key.empty() && !EnvOr("OPENAI_API_KEY", "").empty()) {
+      // An OpenAI key goes only to OpenAI: a local or third-party server must not receive it
+      // just because it is in the environment.
+      if (IsOpenAiEndpoint(options.client.endpoint)) {
+        options.client.api_key = EnvOr("OPENAI_API_KEY", "");
+      } else {
+        pugs::LogWarn("OPENAI_API_KEY is sent only to api.openai.com, not to " +
+                      pugs::vlm::EndpointForRecord(options.client.endpoint) +
+                      "; set PUGS_VLM_API_KEY if this server needs a key");
+      }
+    }
     options.cache_dir = cache_dir;
     options.use_cache = !no_cache;
     options.response_file = response_file;

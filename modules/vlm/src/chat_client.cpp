@@ -191,8 +191,13 @@ AttemptOutcome Attempt(CURL* curl, const ChatClientOptions& options, const std::
                            code == CURLE_SEND_ERROR || code == CURLE_PARTIAL_FILE;
     outcome.kind = timed_out || transient ? AttemptKind::kRetry : AttemptKind::kFail;
     outcome.result.status = timed_out ? ChatStatus::kTimeout : ChatStatus::kConnectionError;
-    outcome.result.error = timed_out ? "no answer within the timeout (" + FormatSeconds(options.request_timeout_s) + ")"
-                                     : std::string(curl_easy_strerror(code));
+    if (timed_out) {
+      outcome.result.error = "no answer within the timeout (" + FormatSeconds(options.request_timeout_s) + ")";
+    } else if (code == CURLE_COULDNT_CONNECT) {
+      outcome.result.error = "cannot connect (is the server running and the URL right?)";
+    } else {
+      outcome.result.error = curl_easy_strerror(code);
+    }
     return outcome;
   }
   if (http_status >= 200 && http_status < 300) return InterpretBody(buffer.body, http_status);

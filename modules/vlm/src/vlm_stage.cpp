@@ -156,7 +156,11 @@ MaterialsDocument FromModel(const fs::path& input, const VlmOptions& options) {
       continue;
     }
     if (options.use_cache) {
-      StoreCachedAnswer(cache_dir, key, CachedAnswer{key_parts, answer, options.client.temperature, request.seed});
+      try {  // an unwritable cache costs a rerun, not this answer
+        StoreCachedAnswer(cache_dir, key, CachedAnswer{key_parts, answer, options.client.temperature, request.seed});
+      } catch (const DataError& e) {
+        LogWarn(std::string("answer not cached: ") + e.what());
+      }
     }
     document.answer = std::move(parsed.answer);
     provenance.seed = request.seed;
