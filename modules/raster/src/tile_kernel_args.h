@@ -57,4 +57,16 @@ void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, fl
 void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, float* scales,
                        float* opacity, float* log_255_opacity);
 
+// Row ranges of the separable blur of the SSIM loss (see image_loss.cpp).
+using BlurRowsH = void (*)(const float* in, float* out, int W, int y0, int y1, const float* k,
+                           int K);
+using BlurRowsV = void (*)(const float* in, float* out, int W, int H, int y0, int y1,
+                           const float* k, int K);
+void BlurRowsHAvx2(const float* in, float* out, int W, int y0, int y1, const float* k, int K);
+void BlurRowsVAvx2(const float* in, float* out, int W, int H, int y0, int y1, const float* k,
+                   int K);
+void BlurRowsHAvx512(const float* in, float* out, int W, int y0, int y1, const float* k, int K);
+void BlurRowsVAvx512(const float* in, float* out, int W, int H, int y0, int y1, const float* k,
+                     int K);
+
 }  // namespace pugs::raster::internal

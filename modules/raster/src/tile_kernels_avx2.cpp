@@ -109,4 +109,12 @@ void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, fl
   avx2::ActivationsImpl(log_scales, logits, n, scales, opacity, log_255_opacity);
 }
 
+void BlurRowsHAvx2(const float* in, float* out, int W, int y0, int y1, const float* k, int K) {
+  avx2::BlurRowsHImpl(in, out, W, y0, y1, k, K);
+}
+void BlurRowsVAvx2(const float* in, float* out, int W, int H, int y0, int y1, const float* k,
+                 int K) {
+  avx2::BlurRowsVImpl(in, out, W, H, y0, y1, k, K);
+}
+
 }  // namespace pugs::raster::internal

@@ -98,4 +98,12 @@ void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, 
   avx512::ActivationsImpl(log_scales, logits, n, scales, opacity, log_255_opacity);
 }
 
+void BlurRowsHAvx512(const float* in, float* out, int W, int y0, int y1, const float* k, int K) {
+  avx512::BlurRowsHImpl(in, out, W, y0, y1, k, K);
+}
+void BlurRowsVAvx512(const float* in, float* out, int W, int H, int y0, int y1, const float* k,
+                 int K) {
+  avx512::BlurRowsVImpl(in, out, W, H, y0, y1, k, K);
+}
+
 }  // namespace pugs::raster::internal

@@ -334,3 +334,57 @@ inline void ActivationsImpl(const float* log_scales, const float* logits, int64_
     scales[j] = r[0];
   }
 }
+
+// Rows [y0, y1) of the horizontal pass of a "same" convolution with zero padding:
+// out[x] = sum_j k[j] in[x + j - K/2].
+inline void BlurRowsHImpl(const float* in, float* out, int W, int y0, int y1, const float* k,
+                          int K) {
+  using V = typename Isa::V;
+  constexpr int L = Isa::kWidth;
+  const int r = K / 2;
+  for (int y = y0; y < y1; ++y) {
+    const float* src = in + int64_t(y) * W;
+    float* dst = out + int64_t(y) * W;
+    auto scalar = [&](int x) {
+      float a = 0.f;
+      for (int j = 0; j < K; ++j) {
+        const int xs = x + j - r;
+        if (xs >= 0 && xs < W) a += k[j] * src[xs];
+      }
+      dst[x] = a;
+    };
+    int x = 0;
+    for (; x < r && x < W; ++x) scalar(x);
+    for (; x + L + r <= W; x += L) {
+      V acc = Isa::Mul(Isa::Set1(k[0]), Isa::Load(src + x - r));
+      for (int j = 1; j < K; ++j) acc = Isa::Fmadd(Isa::Set1(k[j]), Isa::Load(src + x - r + j), acc);
+      Isa::Store(dst + x, acc);
+    }
+    for (; x < W; ++x) scalar(x);
+  }
+}
+
+// Rows [y0, y1) of the vertical pass: out[y] = sum_j k[j] in[y + j - K/2] (rows outside = 0).
+inline void BlurRowsVImpl(const float* in, float* out, int W, int H, int y0, int y1,
+                          const float* k, int K) {
+  using V = typename Isa::V;
+  constexpr int L = Isa::kWidth;
+  const int r = K / 2;
+  for (int y = y0; y < y1; ++y) {
+    const int j0 = r - y > 0 ? r - y : 0;
+    const int j1 = H - y + r < K ? H - y + r : K;
+    float* dst = out + int64_t(y) * W;
+    int x = 0;
+    for (; x + L <= W; x += L) {
+      V acc = Isa::Set1(0.f);
+      for (int j = j0; j < j1; ++j)
+        acc = Isa::Fmadd(Isa::Set1(k[j]), Isa::Load(in + int64_t(y + j - r) * W + x), acc);
+      Isa::Store(dst + x, acc);
+    }
+    for (; x < W; ++x) {
+      float a = 0.f;
+      for (int j = j0; j < j1; ++j) a += k[j] * in[int64_t(y + j - r) * W + x];
+      dst[x] = a;
+    }
+  }
+}

@@ -35,6 +35,30 @@ TEST(ImageLoss, GradientMatchesFiniteDifferences) {
   }
 }
 
+TEST(ImageLoss, FloatSimdPathMatchesDouble) {
+  const int C = 3, W = 45, H = 23;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<double> x(size_t(C * W * H)), y(x.size()), gd(x.size());
+  for (size_t i = 0; i < x.size(); ++i) {
+    x[i] = u(rng);
+    y[i] = u(rng);
+  }
+  std::vector<float> xf(x.begin(), x.end()), yf(y.begin(), y.end()), gf(x.size());
+  std::vector<double> xd(xf.begin(), xf.end()), yd(yf.begin(), yf.end());
+  BasicImageLoss<double> ld;
+  ImageLoss lf;
+  const double a = ld.Compute(xd.data(), yd.data(), C, W, H, gd.data());
+  const double b = lf.Compute(xf.data(), yf.data(), C, W, H, gf.data());
+  EXPECT_NEAR(a, b, 1e-5);
+  double scale = 0, err = 0;
+  for (size_t i = 0; i < gd.size(); ++i) {
+    scale = std::max(scale, std::abs(gd[i]));
+    err = std::max(err, std::abs(gd[i] - double(gf[i])));
+  }
+  EXPECT_LT(err, 1e-4 * scale);
+}
+
 TEST(ImageLoss, IdenticalImagesHaveZeroLoss) {
   std::vector<float> x(3 * 20 * 20, 0.3f);
   for (size_t i = 0; i < x.size(); ++i) x[i] = float(i % 7) / 7.f;
@@ -55,8 +79,6 @@ TEST(Adam, MatchesClosedForm) {
   EXPECT_NEAR(p[1], -2.f + 0.01f, 1e-6);
   EXPECT_NEAR(p[2], 0.5f, 1e-6);
   AdamStep(o, 0.01f, g2.data(), 3, p.data(), &m);
-  const double m0 = 0.9 * 0.1 * 0.1 + 0.1 * 0.2;  // m after two steps = 0.9*0.01 + 0.02
-  (void)m0;
   const double mm = 0.9 * (0.1 * 0.1) + 0.1 * 0.2, vv = 0.999 * (0.001 * 0.01) + 0.001 * 0.04;
   const double step = 0.01 * (mm / (1 - 0.81)) / (std::sqrt(vv / (1 - 0.998001)) + 1e-8);
   EXPECT_NEAR(p[0], 1.0 - 0.01 - step, 1e-5);

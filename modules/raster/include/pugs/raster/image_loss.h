@@ -36,6 +36,7 @@ class BasicImageLoss {
   ImageLossOptions options_;
   std::vector<T> kernel_;
   std::vector<T> mu_x_, mu_y_, e_xx_, e_yy_, e_xy_, tmp_, prod_, a_mu_, a_xx_, a_xy_;
+  std::vector<double> partial_;
   T last_ssim_ = 0;
 };
 

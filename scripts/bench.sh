@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# Builds and runs the rasterizer benchmarks, writing Google Benchmark JSON.
+#
+#   scripts/bench.sh [--data DIR] [--out FILE.json] [--threads N] [-- extra benchmark flags]
+#
+# --data DIR: a NeRF-synthetic scene (transforms_train.json + train/*.png), e.g.
+#   ../shared/data/nerf_synthetic_lego; adds BM_TrainStep/200 and /400 (one full training step:
+#   forward, L1 + 0.2 SSIM, backward, Adam, 100k random Gaussians), forward-only and
+#   backward-only benchmarks and the 800x800 peak-memory run (in its own process, so that its
+#   peak RSS is not inflated by the other runs). Without --data those are skipped.
+# The build goes to build-bench/ (Release, only the raster module).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+data=""
+out="${root}/build-bench/bench_raster.json"
+threads=""
+extra=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --data) data="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    --threads) threads="$2"; shift 2 ;;
+    --) shift; extra=("$@"); break ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    *) echo "bench.sh: unknown argument $1" >&2; exit 2 ;;
+  esac
+done
+
+build="${root}/build-bench"
+cmake -S "${root}" -B "${build}" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+  -DPUGS_MODULES=raster -DPUGS_BUILD_APPS=OFF -DPUGS_BUILD_TESTS=OFF \
+  -DPUGS_BUILD_BENCHMARKS=ON > "${build}.configure.log" 2>&1 || {
+  cat "${build}.configure.log" >&2; exit 1; }
+cmake --build "${build}" --target bench_raster -j"$(nproc)"
+bench="${build}/bench/bench_raster"
+
+[[ -n "${threads}" ]] && export PUGS_BENCH_THREADS="${threads}"
+mkdir -p "$(dirname "${out}")"
+tmp="$(mktemp -d)"
+trap 'rm -rf "${tmp}"' EXIT
+data_args=()
+if [[ -n "${data}" ]]; then
+  if [[ ! -f "${data}/transforms_train.json" ]]; then
+    echo "bench.sh: ${data}/transforms_train.json not found" >&2; exit 2
+  fi
+  data_args=(--data "${data}")
+  # Memory first, alone in its process.
+  "${bench}" "${data_args[@]}" --benchmark_filter='BM_TrainStepMemory' \
+    --benchmark_out="${tmp}/memory.json" --benchmark_out_format=json "${extra[@]}"
+fi
+"${bench}" "${data_args[@]}" --benchmark_filter='-BM_TrainStepMemory' \
+  --benchmark_out="${tmp}/main.json" --benchmark_out_format=json "${extra[@]}"
+
+if [[ -f "${tmp}/memory.json" ]]; then
+  python3 - "${tmp}/main.json" "${tmp}/memory.json" "${out}" <<'PY'
+import json, sys
+main = json.load(open(sys.argv[1]))
+mem = json.load(open(sys.argv[2]))
+main["benchmarks"].extend(mem["benchmarks"])
+json.dump(main, open(sys.argv[3], "w"), indent=2)
+PY
+else
+  cp "${tmp}/main.json" "${out}"
+fi
+echo "bench.sh: results in ${out}"
