@@ -472,17 +472,22 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera,
   BasicGaussians<T>& pg = out->params;
   pg.sh_degree = g.sh_degree;
   pg.feature_dim = g.feature_dim;
-  auto zero = [](std::vector<T>& v, size_t n) { v.assign(n, T(0)); };
-  zero(pg.positions, 3 * N);
-  zero(pg.log_scales, 3 * N);
-  zero(pg.rotations, 4 * N);
-  zero(pg.opacity_logits, N);
-  zero(pg.sh_dc, 3 * N);
-  zero(pg.sh_rest, g.sh_rest.empty() ? 0 : kShRestSize * N);
-  zero(pg.features, g.features.empty() ? 0 : size_t(g.feature_dim) * N);
-  zero(out->mean2d, 2 * N);
-  zero(out->mean2d_abs, 2 * N);
-  out->radii.assign(N, 0);
+  // With something rendered, every entry is written by the per-Gaussian pass below (no
+  // separate clearing pass); otherwise everything is zero.
+  const bool rendered = HW > 0 && !rank_gid.empty();
+  auto prepare = [&](std::vector<T>& v, size_t n) {
+    if (rendered) v.resize(n); else v.assign(n, T(0));
+  };
+  prepare(pg.positions, 3 * N);
+  prepare(pg.log_scales, 3 * N);
+  prepare(pg.rotations, 4 * N);
+  prepare(pg.opacity_logits, N);
+  prepare(pg.sh_dc, 3 * N);
+  prepare(pg.sh_rest, g.sh_rest.empty() ? 0 : kShRestSize * N);
+  prepare(pg.features, g.features.empty() ? 0 : size_t(g.feature_dim) * N);
+  prepare(out->mean2d, 2 * N);
+  prepare(out->mean2d_abs, 2 * N);
+  out->radii.resize(N);
   for (size_t i = 0; i < N; ++i) out->radii[i] = radius_by_index[i];
   if (HW == 0 || rank_gid.empty()) return RasterStatus::Ok();
 
@@ -548,7 +553,25 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera,
     tbb::parallel_for(tbb::blocked_range<size_t>(0, N, 512), [&](const auto& range) {
       T* sum = Scratch(size_t(stride));
       for (size_t gid = range.begin(); gid != range.end(); ++gid) {
-        if (slot_offset[gid] == slot_offset[gid + 1]) continue;  // not visible
+        auto clear = [gid](std::vector<T>& v, size_t width) {
+          if (!v.empty()) std::fill_n(v.begin() + std::ptrdiff_t(gid * width), width, T(0));
+        };
+        if (slot_offset[gid] == slot_offset[gid + 1]) {  // not visible
+          clear(pg.positions, 3);
+          clear(pg.log_scales, 3);
+          clear(pg.rotations, 4);
+          clear(pg.opacity_logits, 1);
+          clear(pg.sh_dc, 3);
+          clear(pg.sh_rest, kShRestSize);
+          clear(pg.features, size_t(g.feature_dim));
+          clear(out->mean2d, 2);
+          clear(out->mean2d_abs, 2);
+          continue;
+        }
+        // Parts BackwardGaussian does not write for this render.
+        if (layout.rgb < 0) clear(pg.sh_dc, 3);
+        if (layout.rgb < 0 || g.sh_degree == 0) clear(pg.sh_rest, kShRestSize);
+        if (layout.features < 0) clear(pg.features, size_t(g.feature_dim));
         std::fill_n(sum, stride, T(0));
         for (uint32_t s = slot_offset[gid]; s < slot_offset[gid + 1]; ++s) {
           const T* src = &slot_grads[size_t(s) * stride];

@@ -81,6 +81,37 @@ TEST(RasterRobustness, NothingInViewGivesBackground) {
   EXPECT_EQ(img.rgb.size(), 1200u);
 }
 
+// A gradient struct reused across renders must not keep stale entries.
+TEST(RasterRobustness, ReusedGradientsAreOverwritten) {
+  SceneOptions so;
+  so.sh_degree = 2;
+  so.feature_dim = 3;
+  Gaussians g = ToFloat(RandomScene(60, 9, so));
+  const RasterCamera cam = MakeTestCamera(32, 24);
+  Rasterizer r;
+  RenderImages img;
+  GaussianGradients reused;
+  ASSERT_TRUE(r.Forward(cam, g, AllOutputs(), &img).ok());
+  RenderImages w = img;
+  w.plane_depth.clear();
+  ASSERT_TRUE(r.Backward(cam, g, w, &reused).ok());
+  for (size_t i = 0; i < 10; ++i) g.positions[3 * i + 2] = -10.f;  // now behind the camera
+  RenderOptions depth_only;
+  depth_only.rgb = false;
+  depth_only.depth = true;
+  ASSERT_TRUE(r.Forward(cam, g, depth_only, &img).ok());
+  ASSERT_TRUE(r.Backward(cam, g, img, &reused).ok());
+  GaussianGradients fresh;
+  ASSERT_TRUE(r.Backward(cam, g, img, &fresh).ok());
+  EXPECT_EQ(reused.params.positions, fresh.params.positions);
+  EXPECT_EQ(reused.params.sh_dc, fresh.params.sh_dc);
+  EXPECT_EQ(reused.params.sh_rest, fresh.params.sh_rest);
+  EXPECT_EQ(reused.params.features, fresh.params.features);
+  EXPECT_EQ(reused.mean2d, fresh.mean2d);
+  for (float v : fresh.params.sh_dc) EXPECT_EQ(v, 0.f);
+  for (size_t i = 0; i < 30; ++i) EXPECT_EQ(fresh.params.positions[i], 0.f);
+}
+
 TEST(RasterRobustness, ClearErrors) {
   Rasterizer r;
   RenderImages img;
