@@ -183,9 +183,15 @@ ScannedText ScanQuantityText(const std::string& s) {
       while (j < n) {
         if (IsDigit(s[j])) {
           digits.push_back(s[j++]);
-        } else if (s[j] == ',' && j + 3 < n && IsDigit(s[j + 1]) && IsDigit(s[j + 2]) &&
-                   IsDigit(s[j + 3]) && (j + 4 >= n || !IsDigit(s[j + 4]))) {
-          ++j;  // thousands separator: "1,200"
+        } else if (s[j] == ',' && j + 1 < n && IsDigit(s[j + 1]) && digits.find('.') == std::string::npos) {
+          std::size_t run = 0;
+          while (j + 1 + run < n && IsDigit(s[j + 1 + run])) ++run;
+          if (run == 3) {
+            ++j;  // thousands separator: "1,200"
+          } else {
+            digits.push_back('.');  // decimal comma: "0,5"
+            ++j;
+          }
         } else {
           break;
         }
@@ -255,6 +261,25 @@ ScannedText ScanQuantityText(const std::string& s) {
     }
     if (c == '/' || c == '^') out.unit_text.push_back(c);
     ++i;
+  }
+  return out;
+}
+
+// "0.0003 m^3 (300 cm^3)": a parenthesised restatement must not count as a second number.
+// Used only when numbers remain outside the parentheses ("Shore A (40-50)" keeps its own).
+std::string RemoveParenthesised(const std::string& s) {
+  std::string out;
+  int depth = 0;
+  for (char c : s) {
+    if (c == '(' || c == '[') {
+      ++depth;
+      out.push_back(' ');
+    } else if ((c == ')' || c == ']') && depth > 0) {
+      --depth;
+      out.push_back(' ');
+    } else if (depth == 0) {
+      out.push_back(c);
+    }
   }
   return out;
 }
@@ -709,7 +734,9 @@ const Range& PhysicalBounds::For(Quantity quantity) const {
 QuantityResult ParseQuantity(std::string_view text, Quantity quantity, const PhysicalBounds& bounds) {
   const std::string name = QuantityName(quantity);
   if (text.size() > 200) return Reject(name + " text longer than 200 characters");
-  const ScannedText scanned = ScanQuantityText(NormaliseQuantityText(text));
+  const std::string normalised = NormaliseQuantityText(text);
+  ScannedText scanned = ScanQuantityText(RemoveParenthesised(normalised));
+  if (scanned.numbers.empty()) scanned = ScanQuantityText(normalised);
   if (scanned.numbers.empty()) return Reject("no number in " + name + " " + Excerpt(text));
   std::vector<std::string> warnings;
   if (scanned.numbers.size() > 2)

@@ -173,7 +173,7 @@ AttemptOutcome Attempt(CURL* curl, const ChatClientOptions& options, const std::
   curl_easy_setopt(curl, CURLOPT_USERAGENT, user_agent.c_str());
   const CURLcode code = curl_easy_perform(curl);
   curl_slist_free_all(headers);
-  // Overwrite the header copy holding the key before the memory is released.
+  // Our copy of the header holds the key; clear it rather than leave it in freed memory.
   std::fill(authorization.begin(), authorization.end(), '\0');
 
   AttemptOutcome outcome;

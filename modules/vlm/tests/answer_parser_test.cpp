@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
 #include <string>
+#include <vector>
 
 namespace pugs::vlm {
 namespace {
@@ -60,6 +62,10 @@ const QuantityCase kQuantityCases[] = {
     {"volume_times_ten_power", "2.5 \xC3\x97 10^-4 m\xC2\xB3", Quantity::kPureVolume, true, 2.5e-4, 2.5e-4},
     {"volume_cm3", "350 cm^3", Quantity::kPureVolume, true, 3.5e-4, 3.5e-4},
     {"volume_litres", "1.2 liters", Quantity::kPureVolume, true, 1.2e-3, 1.2e-3},
+    {"parenthesised_restatement", "0.0003 m^3 (300 cm^3)", Quantity::kPureVolume, true, 3e-4, 3e-4},
+    {"only_parenthesised_numbers", "Shore A (40-50)", Quantity::kHardness, true, 40, 50},
+    {"decimal_commas", "0,3-0,5", Quantity::kFriction, true, 0.3, 0.5},
+    {"comma_separated_pair", "0.3, 0.5", Quantity::kFriction, true, 0.3, 0.5},
     {"negative_density", "-500", Quantity::kDensity, false, 0, 0},
     {"zero_density", "0", Quantity::kDensity, false, 0, 0},
     {"no_number", "unknown", Quantity::kDensity, false, 0, 0},
@@ -253,6 +259,34 @@ TEST(VlmAnswerParser, KeepsTheEmbeddedProvenanceString) {
       R"({"provenance": "hand-written reference answer; NOT a model output", "materials": [{"name": "wood", "density_kg_m3": [600, 800]}], "pure_volume_m3": 0.001})");
   ASSERT_TRUE(result.ok);
   EXPECT_EQ(result.embedded_provenance, "hand-written reference answer; NOT a model output");
+}
+
+// Token soup from a fixed seed: whatever comes in, the parser answers (accepts or gives a
+// one-line reason) and never throws or crashes.
+TEST(VlmAnswerParser, NeverThrowsOnRandomInput) {
+  const std::vector<std::string> tokens = {
+      "{", "}", "[", "]", ":", ",", "\"", "\"materials\"", "\"name\"", "\"wood\"", "\"density\"",
+      "\"pure_volume\"", "600", "-800", "1e308", "-0", "0.02", "NaN", "null", "true", "```json\n", "```",
+      "(steel: ", ")", ";", "\n", " to ", "\xE2\x80\x93", "\xC2\xB3", "\xFF\xFE", "kg/m^3", "g/cm3", "Shore D",
+      "\\", "\\u0000", "material 1", "e", "x 10^", "^-", "//", "/*"};
+  std::mt19937 random(12345);
+  for (int iteration = 0; iteration < 3000; ++iteration) {
+    std::string text;
+    const int length = 1 + static_cast<int>(random() % 60);
+    for (int i = 0; i < length; ++i) text += tokens[random() % tokens.size()];
+    ParseResult result;
+    ASSERT_NO_THROW(result = ParseMaterialsAnswer(text)) << text;
+    if (!result.ok) {
+      EXPECT_FALSE(result.reason.empty()) << text;
+      EXPECT_EQ(result.reason.find('\n'), std::string::npos) << text;
+    } else {
+      EXPECT_FALSE(result.answer.materials.empty());
+      for (const Material& m : result.answer.materials) {
+        EXPECT_GT(m.density_kg_m3.low, 0.0);
+        EXPECT_LE(m.density_kg_m3.low, m.density_kg_m3.high);
+      }
+    }
+  }
 }
 
 }  // namespace

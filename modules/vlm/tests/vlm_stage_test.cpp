@@ -114,6 +114,16 @@ TEST_F(VlmStage, DocumentRoundTripsThroughMaterialsJson) {
   EXPECT_EQ(json["provenance"]["seed"], 100);
 }
 
+TEST_F(VlmStage, InvalidUtf8InAnAnswerStillWritesValidJson) {
+  MaterialsDocument document;
+  document.answer.description = "mug \xFF\xFE";
+  document.answer.materials.push_back({"ceramic", {2300, 2500}, {}, {}, {}});
+  document.provenance.source = "model";
+  document.provenance.raw_answer = "bad \xC3 bytes";
+  WriteMaterialsDocument(dir_ / "utf8.json", document);
+  EXPECT_FALSE(nlohmann::json::parse(ReadAll(dir_ / "utf8.json"), nullptr, false).is_discarded());
+}
+
 TEST_F(VlmStage, FencedJsonIsAccepted) {
   LoopbackServer server({Answer("```json\n" + kGoodAnswer + "\n```")});
   EXPECT_EQ(RunVlmStage(scene_, Options(server)).answer.materials[0].name, "ceramic");
