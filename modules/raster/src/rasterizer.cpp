@@ -122,7 +122,7 @@ struct BasicRasterizer<T>::Impl {
   std::vector<T> geo, channels;
   std::vector<uint32_t> slot_offset;  // first slot of each Gaussian (by index); size N + 1
   // Per tile.
-  std::vector<uint32_t> tile_start, tile_cursor;
+  std::vector<uint32_t> tile_start, block_hist;
   std::vector<uint64_t> tile_evaluations;
   std::vector<uint32_t> list_rank, list_slot;
   // Per pixel.
@@ -296,39 +296,54 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
 
   stats.preprocess_ms = MsSince(t0);
   t0 = PUGS_STAGE_CLOCK::now();
-  // 3. Slots numbered by Gaussian index (so Backward walks memory in order), tile histogram.
-  slot_offset.resize(N + 1);
-  tile_start.assign(size_t(num_tiles) + 1, 0);
-  uint64_t pairs = 0;
-  for (size_t i = 0; i < N; ++i) {
-    slot_offset[i] = uint32_t(pairs);
-    if (depth_key[i] == ~0u || HW == 0) continue;
+  // Binning. Work is split in fixed-size blocks (not per thread), so the lists are identical
+  // to a serial pass whatever the thread count.
+  constexpr size_t kBlock = 8192;
+  // Tiles of Gaussian i's footprint that its ellipse really reaches, in row-major order.
+  auto for_each_tile = [&](size_t i, auto&& visit) {
     const int32_t* rc = &rect_by_index[4 * i];
-    const T* gi = &geo_by_index[i * kGeoStride];
-    uint32_t n = 0;
     // The exact ellipse-tile test only pays off for big footprints (measured: on small
     // splats it costs more in binning than it saves in blending).
     const bool test_tiles = (rc[1] - rc[0] + 1) * (rc[3] - rc[2] + 1) >= kTileTestMinTiles;
+    const T* gi = &geo_by_index[i * kGeoStride];
     const T tau = test_tiles ? projected[i].tau : T(0);
     for (int ty = rc[2]; ty <= rc[3]; ++ty)
-      for (int tx = rc[0]; tx <= rc[1]; ++tx) {
-        if (test_tiles && !TileTouched(gi, tau, tx, ty)) continue;
-        ++tile_start[size_t(ty * tiles_x + tx) + 1];
-        ++n;
-      }
-    if (n == 0) {  // the bounding box only grazed tiles the ellipse misses
-      depth_key[i] = ~0u;
-      radius_by_index[i] = 0;
-    }
-    pairs += n;
-    if (pairs >= std::numeric_limits<uint32_t>::max())
-      return RasterStatus::Error("Forward: more than 2^32 Gaussian-tile pairs");
+      for (int tx = rc[0]; tx <= rc[1]; ++tx)
+        if (!test_tiles || TileTouched(gi, tau, tx, ty)) visit(ty * tiles_x + tx);
+  };
+
+  // 2. Pairs per Gaussian; slots are numbered by Gaussian index (so Backward walks memory in
+  // order) and, within a Gaussian, in row-major tile order.
+  slot_offset.resize(N + 1);
+  if (HW > 0) {
+    arena.execute([&] {
+      tbb::parallel_for(size_t(0), (N + kBlock - 1) / kBlock, [&](size_t blk) {
+        for (size_t i = blk * kBlock; i < std::min(N, (blk + 1) * kBlock); ++i) {
+          uint32_t n = 0;
+          if (depth_key[i] != ~0u) for_each_tile(i, [&](int) { ++n; });
+          if (n == 0 && depth_key[i] != ~0u) {  // the box only grazed tiles the ellipse misses
+            depth_key[i] = ~0u;
+            radius_by_index[i] = 0;
+          }
+          slot_offset[i] = n;
+        }
+      });
+    });
+  } else {
+    std::fill(slot_offset.begin(), slot_offset.end(), 0u);
   }
+  uint64_t pairs = 0;
+  for (size_t i = 0; i < N; ++i) {
+    const uint32_t n = slot_offset[i];
+    slot_offset[i] = uint32_t(pairs);
+    pairs += n;
+  }
+  if (pairs >= std::numeric_limits<uint32_t>::max())
+    return RasterStatus::Error("Forward: more than 2^32 Gaussian-tile pairs");
   slot_offset[N] = uint32_t(pairs);
   stats.num_pairs = pairs;
-  for (int t = 0; t < num_tiles; ++t) tile_start[size_t(t) + 1] += tile_start[size_t(t)];
 
-  // 2. Depth order of the visible Gaussians (stable: ties keep index order).
+  // 3. Depth order of the visible Gaussians (stable: ties keep index order).
   rank_gid.clear();
   sort_keys.clear();
   if (HW > 0)
@@ -341,39 +356,63 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
   const size_t ranks = rank_gid.size();
   stats.num_visible = ranks;
 
-  // 4. Rank-ordered records (sequential access in the kernels) and binning: a counting sort
-  // by tile of the depth-ordered Gaussians, so each tile's list is in depth order.
+  // 4. Counting sort of the pairs by tile, in depth order: per block of ranks a tile
+  // histogram, then exclusive offsets per (block, tile), then each block scatters.
+  const size_t blocks = (ranks + kBlock - 1) / kBlock;
+  block_hist.assign(blocks * size_t(num_tiles), 0u);
   geo.resize(ranks * kGeoStride);
   channels.resize(ranks * size_t(C));
   list_rank.resize(pairs);
   list_slot.resize(pairs);
-  tile_cursor.assign(tile_start.begin(), tile_start.end() - 1);
-  for (size_t r = 0; r < ranks; ++r) {
-    // Depth order visits the per-index arrays at random: prefetch ahead.
-    if (r + 16 < ranks) {
-      const size_t ahead = rank_gid[r + 16];
-      __builtin_prefetch(&geo_by_index[ahead * kGeoStride]);
-      __builtin_prefetch(&rect_by_index[4 * ahead]);
-      if (C > 0) __builtin_prefetch(&channels_by_index[ahead * size_t(C)]);
-    }
-    const uint32_t gid = rank_gid[r];
-    std::memcpy(&geo[r * kGeoStride], &geo_by_index[size_t(gid) * kGeoStride],
-                sizeof(T) * kGeoStride);
-    if (C > 0)
-      std::memcpy(&channels[r * size_t(C)], &channels_by_index[size_t(gid) * C], sizeof(T) * C);
-    const int32_t* rc = &rect_by_index[4 * size_t(gid)];
-    const T* gi = &geo_by_index[size_t(gid) * kGeoStride];
-    uint32_t slot = slot_offset[gid];
-    const bool test_tiles = (rc[1] - rc[0] + 1) * (rc[3] - rc[2] + 1) >= kTileTestMinTiles;
-    const T tau = test_tiles ? projected[gid].tau : T(0);
-    for (int ty = rc[2]; ty <= rc[3]; ++ty)
-      for (int tx = rc[0]; tx <= rc[1]; ++tx) {
-        if (test_tiles && !TileTouched(gi, tau, tx, ty)) continue;
-        const uint32_t dst = tile_cursor[size_t(ty * tiles_x + tx)]++;
-        list_rank[dst] = uint32_t(r);
-        list_slot[dst] = slot++;
+  arena.execute([&] {
+    tbb::parallel_for(size_t(0), blocks, [&](size_t blk) {
+      uint32_t* hist = &block_hist[blk * size_t(num_tiles)];
+      const size_t end = std::min(ranks, (blk + 1) * kBlock);
+      for (size_t r = blk * kBlock; r < end; ++r) {
+        // Depth order visits the per-index arrays at random: prefetch ahead.
+        if (r + 16 < end) {
+          const size_t ahead = rank_gid[r + 16];
+          __builtin_prefetch(&geo_by_index[ahead * kGeoStride]);
+          __builtin_prefetch(&rect_by_index[4 * ahead]);
+          if (C > 0) __builtin_prefetch(&channels_by_index[ahead * size_t(C)]);
+        }
+        const uint32_t gid = rank_gid[r];
+        std::memcpy(&geo[r * kGeoStride], &geo_by_index[size_t(gid) * kGeoStride],
+                    sizeof(T) * kGeoStride);
+        if (C > 0)
+          std::memcpy(&channels[r * size_t(C)], &channels_by_index[size_t(gid) * C],
+                      sizeof(T) * C);
+        for_each_tile(gid, [&](int tile) { ++hist[tile]; });
       }
+    });
+  });
+  tile_start.assign(size_t(num_tiles) + 1, 0);
+  uint32_t running = 0;
+  for (int t = 0; t < num_tiles; ++t) {
+    tile_start[size_t(t)] = running;
+    for (size_t blk = 0; blk < blocks; ++blk) {
+      uint32_t& h = block_hist[blk * size_t(num_tiles) + size_t(t)];
+      const uint32_t count = h;
+      h = running;  // becomes this block's cursor in tile t
+      running += count;
+    }
   }
+  tile_start[size_t(num_tiles)] = running;
+  arena.execute([&] {
+    tbb::parallel_for(size_t(0), blocks, [&](size_t blk) {
+      uint32_t* cursor = &block_hist[blk * size_t(num_tiles)];
+      const size_t end = std::min(ranks, (blk + 1) * kBlock);
+      for (size_t r = blk * kBlock; r < end; ++r) {
+        const uint32_t gid = rank_gid[r];
+        uint32_t slot = slot_offset[gid];
+        for_each_tile(gid, [&](int tile) {
+          const uint32_t dst = cursor[tile]++;
+          list_rank[dst] = uint32_t(r);
+          list_slot[dst] = slot++;
+        });
+      }
+    });
+  });
 
   stats.binning_ms = MsSince(t0);
   t0 = PUGS_STAGE_CLOCK::now();
@@ -635,7 +674,7 @@ size_t BasicRasterizer<T>::workspace_bytes() const {
              Bytes(m.depth_key) + Bytes(m.invalid) + Bytes(m.radius_by_index) +
              Bytes(m.rank_gid) + Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) +
              Bytes(m.geo) + Bytes(m.channels) + Bytes(m.slot_offset) + Bytes(m.tile_start) +
-             Bytes(m.tile_cursor) + Bytes(m.tile_evaluations) + Bytes(m.list_rank) +
+             Bytes(m.block_hist) + Bytes(m.tile_evaluations) + Bytes(m.list_rank) +
              Bytes(m.list_slot) + Bytes(m.out_planes) + Bytes(m.final_T) +
              Bytes(m.grad_planes) + Bytes(m.last) + Bytes(m.slot_grads);
   for (const auto& s : m.thread_scratch) b += Bytes(s);
