@@ -301,7 +301,7 @@ def cushion(boolean):
     foam = g.superellipsoid(a, a, c, 0.45, 0.18, 64, 32, center)
     cover = g.superellipsoid(a + t, a + t, c + t, 0.45, 0.18, 64, 32, center) + foam.flipped()
     return {"id": "pugs_cushion_0012",
-            "description": "a square grey fabric seat cushion filled with foam",
+            "description": "a square blue-grey fabric seat cushion filled with foam",
             "parts": [part("cover", "cotton_fabric", {"shader": "fabric", "color": [0.35, 0.42, 0.50]}, cover),
                       part("foam core", "pu_foam", {"shader": "plastic", "color": [0.9, 0.8, 0.4],
                                                     "roughness": 0.9}, foam)],
