@@ -86,9 +86,10 @@ struct UnitRule {
 
 const std::vector<UnitRule>& UnitRules(Quantity quantity) {
   static const std::vector<UnitRule> kDensity = {
-      {"kg/m", 1, 0, false},        {"kgpercubic", 1, 0, false}, {"kgm^-3", 1, 0, false},
+      {"kg/m", 1, 0, false},        {"percubicmet", 1, 0, false}, {"kgm^-3", 1, 0, false},
+      {"percubiccent", 1000, 0, false},
       {"kg/dm", 1000, 0, false},    {"kg/l", 1000, 0, false},    {"g/cm", 1000, 0, false},
-      {"gpercubiccent", 1000, 0, false}, {"g/cc", 1000, 0, false}, {"g/ml", 1000, 0, false},
+      {"g/cc", 1000, 0, false}, {"g/ml", 1000, 0, false},
       {"gcm^-3", 1000, 0, false},   {"g/l", 1, 0, false},        {"t/m", 1000, 0, false},
       {"lb/ft", 16.018463, 0, false}, {"lb/in", 27679.9047, 0, false}};
   static const std::vector<UnitRule> kModulus = {
@@ -158,7 +159,7 @@ bool IsIgnoredWord(const std::string& word) {
       "about",  "approximately", "approx", "around",  "roughly", "ca",      "circa",
       "between", "from",         "range",  "ranges",  "nearly",  "almost",  "typically",
       "typical", "usually",      "of",     "is",      "estimated", "est",   "value",
-      "values",  "per",          "cubic"};
+      "values"};
   return kWords.count(word) > 0;
 }
 
@@ -174,7 +175,8 @@ ScannedText ScanQuantityText(const std::string& s) {
     const bool starts_number = IsDigit(c) || (c == '.' && i + 1 < n && IsDigit(s[i + 1]));
     if (starts_number) {
       const char before = previous_char(i);
-      if (before == '^' || (before == 'm' && i >= 1)) {  // exponent of a unit: m^3, cm3
+      const bool after_caret_minus = before == '-' && i >= 2 && s[i - 2] == '^';
+      if (before == '^' || before == 'm' || after_caret_minus) {  // unit exponent: m^3, cm3, m^-3
         while (i < n && IsDigit(s[i])) out.unit_text.push_back(s[i++]);
         continue;
       }

@@ -28,12 +28,16 @@ TEST_P(VlmQuantityParse, GivesTheDocumentedRange) {
   const QuantityCase& c = GetParam();
   const QuantityResult result = ParseQuantity(c.text, c.quantity);
   if (!c.ok) {
-    EXPECT_FALSE(result.range) << c.text << " -> " << result.range->low;
+    EXPECT_FALSE(result.range) << c.text << " -> " << (result.range ? result.range->low : 0.0);
     EXPECT_FALSE(result.reason.empty());
     EXPECT_EQ(result.reason.find('\n'), std::string::npos);
     return;
   }
   ASSERT_TRUE(result.range) << c.text << ": " << result.reason;
+  // Every accepted form here is unambiguous: no warning about extra numbers.
+  if (std::string(c.label) != "reversed_is_swapped") {
+    EXPECT_TRUE(result.warnings.empty()) << c.text << ": " << result.warnings.front();
+  }
   EXPECT_NEAR(result.range->low, c.low, 1e-9 * std::max(1.0, c.low)) << c.text;
   EXPECT_NEAR(result.range->high, c.high, 1e-9 * std::max(1.0, c.high)) << c.text;
 }
@@ -62,6 +66,8 @@ const QuantityCase kQuantityCases[] = {
     {"volume_times_ten_power", "2.5 \xC3\x97 10^-4 m\xC2\xB3", Quantity::kPureVolume, true, 2.5e-4, 2.5e-4},
     {"volume_cm3", "350 cm^3", Quantity::kPureVolume, true, 3.5e-4, 3.5e-4},
     {"volume_litres", "1.2 liters", Quantity::kPureVolume, true, 1.2e-3, 1.2e-3},
+    {"density_in_words", "about 7.8 grams per cubic centimetre", Quantity::kDensity, true, 7800, 7800},
+    {"volume_in_words", "0.004 cubic meters", Quantity::kPureVolume, true, 0.004, 0.004},
     {"parenthesised_restatement", "0.0003 m^3 (300 cm^3)", Quantity::kPureVolume, true, 3e-4, 3e-4},
     {"only_parenthesised_numbers", "Shore A (40-50)", Quantity::kHardness, true, 40, 50},
     {"decimal_commas", "0,3-0,5", Quantity::kFriction, true, 0.3, 0.5},
