@@ -32,6 +32,10 @@ struct Isa {
     return _mm256_castsi256_ps(_mm256_cmpeq_epi32(b, lane_bits));
   }
   static V Select(M m, V a, V b) { return _mm256_blendv_ps(b, a, m); }
+  // vmaskmovps stores are slow on AMD: blend with the old value instead.
+  static void MaskStore(float* p, M m, V v) {
+    _mm256_storeu_ps(p, _mm256_blendv_ps(_mm256_loadu_ps(p), v, m));
+  }
   static V Zero(M m, V a) { return _mm256_and_ps(m, a); }
   static float Sum(V v) {
     __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));

@@ -30,6 +30,7 @@ struct Isa {
   static unsigned Bits(M m) { return unsigned(m); }
   static M FromBits(unsigned bits) { return M(bits); }
   static V Select(M m, V a, V b) { return _mm512_mask_blend_ps(m, b, a); }
+  static void MaskStore(float* p, M m, V v) { _mm512_mask_storeu_ps(p, m, v); }
   static V Zero(M m, V a) { return _mm512_maskz_mov_ps(m, a); }
   static float Sum(V v) { return _mm512_reduce_add_ps(v); }
   // exp(x) for x <= 0 (Cephes polynomial, ~1 ulp). Clamped at -80 so that every result is a

@@ -106,8 +106,8 @@ void ForwardTileImpl(TileArgs<float>& a) {
           float* p = acc + ch * kRow * kRow + offset;
           Isa::Store(p, Isa::Fmadd(w, Isa::Set1(col[ch]), Isa::Load(p)));
         }
-        Isa::Store(trans + offset, Isa::Select(m, test_t, t));
-        Isa::Store(last + offset, Isa::Select(m, v_index, Isa::Load(last + offset)));
+        Isa::MaskStore(trans + offset, m, test_t);
+        Isa::MaskStore(last + offset, m, v_index);
       }
     }
   }
@@ -244,10 +244,10 @@ void BackwardTileImpl(TileArgs<float>& a) {
               Isa::Store(acc_mem + ch * L, Isa::Fmadd(w, d, Isa::Load(acc_mem + ch * L)));
             }
             dalpha = Isa::Fmadd(Isa::Sub(colour, s), d, dalpha);
-            Isa::Store(s_ptr, Isa::Select(m, Isa::Fmadd(alpha, colour, Isa::Mul(one_minus, s)), s));
+            Isa::MaskStore(s_ptr, m, Isa::Fmadd(alpha, colour, Isa::Mul(one_minus, s)));
           }
           dalpha = Isa::Fmadd(dalpha, t, Isa::Mul(Isa::Load(extra + offset), inv_one_minus));
-          Isa::Store(trans + offset, Isa::Select(m, t, t_old));
+          Isa::MaskStore(trans + offset, m, t);
           const V d_oG = Isa::Zero(Isa::And(m, Isa::Lt(oG, v_max_alpha)), dalpha);
           acc_op = Isa::Fmadd(G, d_oG, acc_op);
           const V d_power = Isa::Mul(oG, d_oG);
