@@ -10,7 +10,7 @@
 namespace pugs::raster {
 namespace {
 
-TEST(ImageLoss, GradientMatchesFiniteDifferences) {
+TEST(RasterImageLoss, GradientMatchesFiniteDifferences) {
   const int C = 2, W = 14, H = 13;
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(0, 1);
@@ -35,7 +35,7 @@ TEST(ImageLoss, GradientMatchesFiniteDifferences) {
   }
 }
 
-TEST(ImageLoss, FloatSimdPathMatchesDouble) {
+TEST(RasterImageLoss, FloatSimdPathMatchesDouble) {
   const int C = 3, W = 45, H = 23;
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> u(0, 1);
@@ -59,7 +59,7 @@ TEST(ImageLoss, FloatSimdPathMatchesDouble) {
   EXPECT_LT(err, 1e-4 * scale);
 }
 
-TEST(ImageLoss, IdenticalImagesHaveZeroLoss) {
+TEST(RasterImageLoss, IdenticalImagesHaveZeroLoss) {
   std::vector<float> x(3 * 20 * 20, 0.3f);
   for (size_t i = 0; i < x.size(); ++i) x[i] = float(i % 7) / 7.f;
   ImageLoss loss;
@@ -67,7 +67,7 @@ TEST(ImageLoss, IdenticalImagesHaveZeroLoss) {
   EXPECT_NEAR(loss.last_ssim(), 1.0, 1e-5);
 }
 
-TEST(Adam, MatchesClosedForm) {
+TEST(RasterAdam, MatchesClosedForm) {
   AdamOptions o;
   o.eps = 1e-8;
   std::vector<float> p = {1.f, -2.f, 0.5f};
