@@ -10,3 +10,8 @@ pugs_add_test(NAME apps_test SRCS apps_test.cpp LINK pugs::io)
 if(TARGET apps_test)
   add_dependencies(apps_test pugs_info pugs_convert)
 endif()
+
+pugs_add_test(NAME samples_test SRCS samples_test.cpp
+  LINK pugs::io nlohmann_json::nlohmann_json opencv_imgcodecs)
+pugs_add_test(NAME samples_volume_test SRCS samples_volume_test.cpp
+  LINK pugs::io CGAL::CGAL nlohmann_json::nlohmann_json)

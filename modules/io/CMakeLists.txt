@@ -2,7 +2,7 @@
 # Ordered by compile time: pcd_io.cpp instantiates PCL's PCD templates.
 pugs_add_module(NAME io
   SRCS src/pcd_io.cpp src/scene.cpp src/colmap.cpp src/ply_io.cpp src/gaussian_io.cpp
-       src/image.cpp src/camera.cpp
+       src/image.cpp src/camera.cpp src/mesh_io.cpp
   PUBLIC_LINK pugs::core opencv_core
   PRIVATE_LINK nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc opencv_calib3d)
 

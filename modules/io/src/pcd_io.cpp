@@ -110,7 +110,12 @@ GaussianCloud LoadGaussianPcd(const std::filesystem::path& path) {
   ValidatePcd(path);
   GaussianCloud cloud;
   pcl::PCDReader reader;
-  if (reader.read(path.string(), cloud) < 0) throw DataError(path, "PCL could not read the body");
+  // Absent optional fields are expected (validated above); keep PCL from warning about each.
+  const auto verbosity = pcl::console::getVerbosityLevel();
+  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);
+  const int status = reader.read(path.string(), cloud);
+  pcl::console::setVerbosityLevel(verbosity);
+  if (status < 0) throw DataError(path, "PCL could not read the body");
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (!IsFinite(cloud[i]))
       throw DataError(path, "point " + std::to_string(i) +

@@ -17,53 +17,19 @@
 #include "pugs/core/error.h"
 #include "pugs/core/log.h"
 #include "pugs/io/gaussian_io.h"
+#include "ply_common.h"
 
 namespace pugs::io {
 namespace {
 
-enum class PlyFormat { kAscii, kBinaryLittle, kBinaryBig };
-
-struct PlyProperty {
-  std::string name;
-  std::string type;        // scalar type, or the item type of a list
-  std::string count_type;  // non-empty for list properties
-};
-
-struct PlyElement {
-  std::string name;
-  std::uint64_t count = 0;
-  std::vector<PlyProperty> properties;
-};
-
-int TypeSize(const std::string& type) {
-  static const std::map<std::string, int> sizes = {
-      {"char", 1},  {"uchar", 1},  {"int8", 1},    {"uint8", 1},   {"short", 2},  {"ushort", 2},
-      {"int16", 2}, {"uint16", 2}, {"int", 4},     {"uint", 4},    {"int32", 4},  {"uint32", 4},
-      {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
-  const auto it = sizes.find(type);
-  return it == sizes.end() ? 0 : it->second;
-}
-
-template <typename T>
-T ReadRaw(const char* bytes, bool swap) {
-  T value;
-  std::array<char, sizeof(T)> buffer;
-  std::memcpy(buffer.data(), bytes, sizeof(T));
-  if (swap) std::reverse(buffer.begin(), buffer.end());
-  std::memcpy(&value, buffer.data(), sizeof(T));
-  return value;
-}
-
-double ReadBinaryScalar(const std::string& type, const char* bytes, bool swap) {
-  if (type == "char" || type == "int8") return ReadRaw<std::int8_t>(bytes, swap);
-  if (type == "uchar" || type == "uint8") return ReadRaw<std::uint8_t>(bytes, swap);
-  if (type == "short" || type == "int16") return ReadRaw<std::int16_t>(bytes, swap);
-  if (type == "ushort" || type == "uint16") return ReadRaw<std::uint16_t>(bytes, swap);
-  if (type == "int" || type == "int32") return ReadRaw<std::int32_t>(bytes, swap);
-  if (type == "uint" || type == "uint32") return ReadRaw<std::uint32_t>(bytes, swap);
-  if (type == "float" || type == "float32") return ReadRaw<float>(bytes, swap);
-  return ReadRaw<double>(bytes, swap);
-}
+using internal::PlyElement;
+using internal::PlyFormat;
+using internal::PlyHeader;
+using internal::PlyProperty;
+using internal::ReadBinaryScalar;
+using internal::ReadPlyHeader;
+using internal::ReadRaw;
+using internal::TypeSize;
 
 std::optional<int> SuffixIndex(const std::string& name, const std::string& prefix) {
   if (name.rfind(prefix, 0) != 0) return std::nullopt;
@@ -86,62 +52,9 @@ GaussianCloud LoadGaussianPly(const std::filesystem::path& path, int* sh_degree_
   std::ifstream in(path, std::ios::binary);
   if (!in) throw DataError(path, "cannot open for reading");
   std::string line;
-  if (!std::getline(in, line) || (line != "ply" && line != "ply\r"))
-    throw DataError(path, "not a PLY file (first line is not 'ply')");
-
-  PlyFormat format = PlyFormat::kAscii;
-  bool have_format = false;
-  std::vector<PlyElement> elements;
-  int line_number = 1;
-  while (true) {
-    if (!std::getline(in, line)) throw DataError(path, "header has no end_header line");
-    ++line_number;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    std::istringstream words(line);
-    std::string keyword;
-    words >> keyword;
-    if (keyword == "end_header") break;
-    if (keyword == "comment" || keyword == "obj_info" || keyword.empty()) continue;
-    if (keyword == "format") {
-      std::string name, version;
-      words >> name >> version;
-      if (name == "ascii") format = PlyFormat::kAscii;
-      else if (name == "binary_little_endian") format = PlyFormat::kBinaryLittle;
-      else if (name == "binary_big_endian") format = PlyFormat::kBinaryBig;
-      else throw DataError(path, "line " + std::to_string(line_number) + ": unknown format '" + name + "'");
-      have_format = true;
-    } else if (keyword == "element") {
-      PlyElement element;
-      long long count = -1;
-      words >> element.name >> count;
-      if (!words || count < 0)
-        throw DataError(path, "line " + std::to_string(line_number) + ": bad element line '" + line + "'");
-      element.count = static_cast<std::uint64_t>(count);
-      elements.push_back(element);
-    } else if (keyword == "property") {
-      if (elements.empty())
-        throw DataError(path, "line " + std::to_string(line_number) + ": property before any element");
-      PlyProperty property;
-      std::string type;
-      words >> type;
-      if (type == "list") {
-        words >> property.count_type >> property.type >> property.name;
-        if (!TypeSize(property.count_type) || !TypeSize(property.type))
-          throw DataError(path, "line " + std::to_string(line_number) + ": bad list property");
-      } else {
-        property.type = type;
-        words >> property.name;
-        if (!TypeSize(type))
-          throw DataError(path, "line " + std::to_string(line_number) + ": unknown type '" + type + "'");
-      }
-      if (property.name.empty())
-        throw DataError(path, "line " + std::to_string(line_number) + ": property without a name");
-      elements.back().properties.push_back(property);
-    } else {
-      throw DataError(path, "line " + std::to_string(line_number) + ": unknown header keyword '" + keyword + "'");
-    }
-  }
-  if (!have_format) throw DataError(path, "header has no format line");
+  const PlyHeader header = ReadPlyHeader(in, path);
+  const PlyFormat format = header.format;
+  const std::vector<PlyElement>& elements = header.elements;
 
   const auto vertex_it = std::find_if(elements.begin(), elements.end(),
                                       [](const PlyElement& e) { return e.name == "vertex"; });
@@ -209,28 +122,10 @@ GaussianCloud LoadGaussianPly(const std::filesystem::path& path, int* sh_degree_
   GaussianCloud cloud;
   if (vertex.count > (1ull << 31)) throw DataError(path, "implausible vertex count " + std::to_string(vertex.count));
   cloud.resize(vertex.count);
-  const bool swap = (format == PlyFormat::kBinaryBig) == (std::endian::native == std::endian::little);
+  const bool swap = internal::NeedsSwap(format);
 
-  auto skip_element = [&](const PlyElement& e) {
-    for (std::uint64_t i = 0; i < e.count; ++i) {
-      if (format == PlyFormat::kAscii) {
-        if (!std::getline(in, line)) throw DataError(path, "file ends inside element '" + e.name + "'");
-        continue;
-      }
-      for (const auto& p : e.properties) {
-        char buffer[8];
-        if (p.count_type.empty()) {
-          in.ignore(TypeSize(p.type));
-        } else {
-          in.read(buffer, TypeSize(p.count_type));
-          const auto n = static_cast<std::uint64_t>(ReadBinaryScalar(p.count_type, buffer, swap));
-          in.ignore(static_cast<std::streamsize>(n * TypeSize(p.type)));
-        }
-      }
-      if (!in) throw DataError(path, "file ends inside element '" + e.name + "'");
-    }
-  };
-  for (auto it = elements.begin(); it != vertex_it; ++it) skip_element(*it);
+  for (auto it = elements.begin(); it != vertex_it; ++it)
+    for (std::uint64_t i = 0; i < it->count; ++i) internal::ReadPlyRow(in, *it, format, nullptr, path);
 
   if (format == PlyFormat::kAscii) {
     for (std::uint64_t i = 0; i < vertex.count; ++i) {
