@@ -6,6 +6,7 @@
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
+#include "pugs/core/log.h"
 #include "pugs/core/options.h"
 
 namespace pugs {
@@ -90,6 +91,42 @@ TEST(AtomicFile, FailedWriteKeepsPreviousContentAndLeavesNoTemporary) {
   EXPECT_EQ(ReadTextFile(path), "second");
   EXPECT_THROW(ReadTextFile(dir / "missing.txt"), DataError);
   std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace pugs
+
+namespace pugs {
+namespace {
+
+TEST(ProgressReporter, PlainLinesWhenNotATtyAndTimingLines) {
+  ::testing::internal::CaptureStderr();
+  {
+    ProgressReporter progress("training", 10, /*plain_interval_s=*/0.0);
+    for (std::size_t i = 1; i <= 10; ++i) progress.Update(i, "loss 0.1");
+  }
+  TicToc timer;
+  timer.LogDone(81234, "points");
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  // ctest's stderr is not a TTY: one plain line per update, no carriage returns.
+  EXPECT_EQ(err.find('\r'), std::string::npos);
+  EXPECT_NE(err.find("training 5/10 (50%) loss 0.1"), std::string::npos) << err;
+  EXPECT_NE(err.find("training 10/10 (100%)"), std::string::npos) << err;
+  EXPECT_NE(err.find(" ms : 81234 points]"), std::string::npos) << err;
+  EXPECT_NE(err.find("  [done, "), std::string::npos) << err;
+}
+
+TEST(ProgressReporter, QuietPrintsNothing) {
+  SetVerbosity(Verbosity::kQuiet);
+  ::testing::internal::CaptureStderr();
+  {
+    ProgressReporter progress("x", 3, 0.0);
+    progress.Update(3);
+    LogInfo("hidden");
+  }
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  SetVerbosity(Verbosity::kNormal);
+  EXPECT_TRUE(err.empty()) << err;
 }
 
 }  // namespace
