@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
       ->default_str("");
   cli.add_option("--temperature", options.client.temperature, "Sampling temperature");
   cli.add_option("--seed", options.client.seed, "Sampling seed (the n-th re-ask uses seed + n)");
-  cli.add_option("--max-tokens", options.client.max_tokens, "Answer length limit in tokens");
+  cli.add_option("--max-tokens", options.client.max_tokens, "Answer length limit in tokens (0 = not sent)");
   cli.add_flag("--json-mode", options.client.json_mode, "Ask the server for a JSON object response_format");
   cli.add_option("--connect-timeout", options.client.connect_timeout_s, "Connect timeout per request, s");
   cli.add_option("--timeout", options.client.request_timeout_s, "Total timeout per request, s");

@@ -224,7 +224,7 @@ bool ChatClientOptions::Check() const {
   PUGS_CHECK_OPTION_GE(max_retry_after_s, 0.0);
   PUGS_CHECK_OPTION_GE(temperature, 0.0);
   PUGS_CHECK_OPTION_LE(temperature, 2.0);
-  PUGS_CHECK_OPTION_GT(max_tokens, 0);
+  PUGS_CHECK_OPTION_GE(max_tokens, 0);
   return true;
 }
 
@@ -271,11 +271,11 @@ std::string ChatRequestBody(const ChatClientOptions& options, const ChatRequest&
   json body = {{"model", options.model},
                {"temperature", options.temperature},
                {"seed", request.seed},
-               {"max_tokens", options.max_tokens},
                {"stream", false},
                {"messages",
                 json::array({{{"role", "system"}, {"content", request.system_message}},
                              {{"role", "user"}, {"content", user_content}}})}};
+  if (options.max_tokens > 0) body["max_tokens"] = options.max_tokens;  // 0: not sent
   if (options.json_mode) body["response_format"] = {{"type", "json_object"}};
   return body.dump(-1, ' ', false, json::error_handler_t::replace);
 }

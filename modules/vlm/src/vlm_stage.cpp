@@ -176,6 +176,7 @@ MaterialsDocument FromModel(const fs::path& input, const VlmOptions& options) {
 
 bool VlmOptions::Check() const {
   PUGS_CHECK_OPTION(response_file.empty() || from_table.empty(), "--response and --from-table exclude each other");
+  PUGS_CHECK_OPTION(!(offline && !use_cache && UsesModel()), "--offline reads the cache; it cannot be used with --no-cache");
   PUGS_CHECK_OPTION_GE(answer_attempts, 1);
   PUGS_CHECK_OPTION_LE(answer_attempts, 10);
   if (pure_volume_m3) {

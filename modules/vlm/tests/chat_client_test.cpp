@@ -176,6 +176,9 @@ TEST(VlmChatClientBody, JsonModeAddsResponseFormat) {
   const nlohmann::json body = nlohmann::json::parse(ChatRequestBody(options, SmallRequest()));
   EXPECT_EQ(body["response_format"]["type"], "json_object");
   EXPECT_EQ(body["stream"], false);
+  EXPECT_EQ(body["max_tokens"], 1024);
+  options.max_tokens = 0;  // left out for models that refuse it
+  EXPECT_FALSE(nlohmann::json::parse(ChatRequestBody(options, SmallRequest())).contains("max_tokens"));
 }
 
 }  // namespace

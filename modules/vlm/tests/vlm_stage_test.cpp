@@ -206,6 +206,20 @@ TEST_F(VlmStage, OfflineWithoutCacheFailsClearlyAndAsksNothing) {
   EXPECT_EQ(server.request_count(), 0);
 }
 
+TEST_F(VlmStage, OfflineWithNoCacheIsAnOptionError) {
+  LoopbackServer server({Answer(kGoodAnswer)});
+  VlmOptions options = Options(server);
+  options.offline = true;
+  options.use_cache = false;
+  {
+    ::testing::internal::CaptureStderr();
+    EXPECT_FALSE(options.Check());
+    EXPECT_THROW(RunVlmStage(scene_, options), OptionError);
+    ::testing::internal::GetCapturedStderr();
+  }
+  EXPECT_EQ(server.request_count(), 0);
+}
+
 TEST_F(VlmStage, CacheKeyDependsOnModelAndPrompt) {
   LoopbackServer server({Answer(kGoodAnswer)});
   VlmOptions options = Options(server);

@@ -22,7 +22,7 @@ struct ChatClientOptions {
   double max_retry_after_s = 60.0;  ///< Cap on a server's Retry-After.
   double temperature = 0.0;
   int seed = 100;
-  int max_tokens = 1024;
+  int max_tokens = 1024;            ///< 0: not sent (models that refuse max_tokens).
   bool json_mode = false;  ///< Send response_format json_object (not every server supports it).
   bool Check() const;
 };
