@@ -16,3 +16,11 @@ if(PUGS_BUILD_BENCHMARKS)
   pugs_add_benchmark(NAME bench_raster SRCS bench/bench_raster.cpp
     LINK pugs::raster nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
 endif()
+
+# Conversion from/to the PCL Gaussian cloud, kept out of pugs::raster so that the rasterizer
+# itself needs neither PCL nor Eigen.
+if(TARGET pugs::core)
+  pugs_add_module(NAME raster_pcl SRCS src/gaussian_cloud.cpp
+    PUBLIC_LINK pugs::raster pugs::core)
+  pugs_add_test(NAME raster_pcl_test SRCS tests/gaussian_cloud_test.cpp LINK pugs::raster_pcl)
+endif()
