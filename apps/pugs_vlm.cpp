@@ -100,7 +100,8 @@ int main(int argc, char** argv) {
       for (const std::string& version : pugs::vlm::ShippedPromptVersions()) std::cout << version << "\n";
       return;
     }
-    if (input.empty() || output.empty()) throw pugs::OptionError("INPUT and OUTPUT are required (see --help)");
+    if (input.empty() || output.empty())
+      throw pugs::OptionError("input and output are required: pugs_vlm INPUT OUTPUT_materials.json (see --help)");
     options.client.endpoint = !url.empty() ? url : EnvOr("PUGS_VLM_URL", options.client.endpoint);
     options.client.model = !model.empty() ? model : EnvOr("PUGS_VLM_MODEL", options.client.model);
     options.client.api_key = !api_key.empty() ? api_key : EnvOr("PUGS_VLM_API_KEY", "");
