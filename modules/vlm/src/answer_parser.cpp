@@ -151,7 +151,8 @@ const char* ForeignUnit(const std::string& unit_text, Quantity quantity) {
 
 struct ScannedText {
   std::vector<double> numbers;
-  std::string unit_text;
+  std::string unit_text;           ///< Unit words and symbols run together: "kg/m^3", "shored".
+  std::vector<std::string> words;  ///< The words among them ("shore", "hardness", "d").
 };
 
 bool IsIgnoredWord(const std::string& word) {
@@ -240,7 +241,10 @@ ScannedText ScanQuantityText(const std::string& s) {
       if (previous_char(i) == '^') {
         out.unit_text.push_back(c);
       } else if (expect_number) {
-        negative = !negative;
+        // A sign only right before a number: "Shore-D 60" has no negative value.
+        std::size_t next = i + 1;
+        while (next < n && s[next] == ' ') ++next;
+        if (next < n && (IsDigit(s[next]) || s[next] == '.')) negative = !negative;
       } else {
         expect_number = true;  // range separator
       }
@@ -258,6 +262,7 @@ ScannedText ScanQuantityText(const std::string& s) {
         expect_number = true;
       } else if (!IsIgnoredWord(word)) {
         out.unit_text += word;
+        out.words.push_back(word);
       }
       continue;
     }
@@ -744,6 +749,10 @@ QuantityResult ParseQuantity(std::string_view text, Quantity quantity, const Phy
   if (scanned.numbers.size() > 2)
     warnings.push_back("more than two numbers in " + name + " " + Excerpt(text) + "; used the first two");
   Range range{scanned.numbers[0], scanned.numbers.size() > 1 ? scanned.numbers[1] : scanned.numbers[0]};
+  // "Shore hardness D 60", "Shore-D": a lone "d" word next to "shore" means the D scale.
+  if (quantity == Quantity::kHardness && scanned.unit_text.find("shored") == std::string::npos &&
+      std::find(scanned.words.begin(), scanned.words.end(), "d") != scanned.words.end())
+    scanned.unit_text = "shored";
   if (quantity != Quantity::kFriction) {
     if (const UnitRule* unit = MatchUnit(scanned.unit_text, quantity)) {
       // Shore D values already on the shared scale (> 100) are not shifted twice.

@@ -61,6 +61,8 @@ const QuantityCase kQuantityCases[] = {
     {"shore_d_shifted", "60-70 Shore D", Quantity::kHardness, true, 160, 170},
     {"shore_a_kept", "Shore A 40-50", Quantity::kHardness, true, 40, 50},
     {"shore_d_letter", "75D", Quantity::kHardness, true, 175, 175},
+    {"shore_hyphen_d", "Shore-D 55-65", Quantity::kHardness, true, 155, 165},
+    {"shore_hardness_words_d", "Shore hardness D 70", Quantity::kHardness, true, 170, 170},
     {"volume_m3", "0.02 m^3", Quantity::kPureVolume, true, 0.02, 0.02},
     {"volume_scientific", "1.5e-3", Quantity::kPureVolume, true, 1.5e-3, 1.5e-3},
     {"volume_times_ten_power", "2.5 \xC3\x97 10^-4 m\xC2\xB3", Quantity::kPureVolume, true, 2.5e-4, 2.5e-4},
