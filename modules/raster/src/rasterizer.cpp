@@ -115,6 +115,7 @@ struct BasicRasterizer<T>::Impl {
   std::vector<uint32_t> depth_key;     // float bits of z, or ~0u for culled Gaussians
   std::vector<uint8_t> invalid;
   std::vector<int> radius_by_index;
+  std::vector<uint64_t> tile_mask;  // which tiles of a big footprint the ellipse reaches
   std::vector<internal::Projected<T>> projected;  // forward intermediates reused by Backward
   std::vector<T> act_scales, act_opacity, act_tau;
   // Per rank (visible Gaussians in depth order).
@@ -299,28 +300,60 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
   // Binning. Work is split in fixed-size blocks (not per thread), so the lists are identical
   // to a serial pass whatever the thread count.
   constexpr size_t kBlock = 8192;
-  // Tiles of Gaussian i's footprint that its ellipse really reaches, in row-major order.
+  // Tiles of Gaussian i's footprint that its ellipse really reaches, in row-major order. The
+  // exact ellipse-tile test only pays off for big footprints (on small splats it costs more in
+  // binning than it saves in blending); its outcome is cached as a bit mask (boxes of up to 64
+  // tiles) by the counting pass, so the later passes only read bits.
+  auto test_tiles_of = [&](size_t i) {
+    const int32_t* rc = &rect_by_index[4 * i];
+    return (rc[1] - rc[0] + 1) * (rc[3] - rc[2] + 1) >= kTileTestMinTiles;
+  };
   auto for_each_tile = [&](size_t i, auto&& visit) {
     const int32_t* rc = &rect_by_index[4 * i];
-    // The exact ellipse-tile test only pays off for big footprints (measured: on small
-    // splats it costs more in binning than it saves in blending).
-    const bool test_tiles = (rc[1] - rc[0] + 1) * (rc[3] - rc[2] + 1) >= kTileTestMinTiles;
-    const T* gi = &geo_by_index[i * kGeoStride];
-    const T tau = test_tiles ? projected[i].tau : T(0);
-    for (int ty = rc[2]; ty <= rc[3]; ++ty)
-      for (int tx = rc[0]; tx <= rc[1]; ++tx)
-        if (!test_tiles || TileTouched(gi, tau, tx, ty)) visit(ty * tiles_x + tx);
+    const int nx = rc[1] - rc[0] + 1, ny = rc[3] - rc[2] + 1;
+    if (!test_tiles_of(i)) {
+      for (int ty = rc[2]; ty <= rc[3]; ++ty)
+        for (int tx = rc[0]; tx <= rc[1]; ++tx) visit(ty * tiles_x + tx);
+    } else if (nx * ny <= 64) {
+      const uint64_t mask = tile_mask[i];
+      for (int k = 0; k < nx * ny; ++k)
+        if (mask >> k & 1u) visit((rc[2] + k / nx) * tiles_x + rc[0] + k % nx);
+    } else {
+      const T* gi = &geo_by_index[i * kGeoStride];
+      const T tau = projected[i].tau;
+      for (int ty = rc[2]; ty <= rc[3]; ++ty)
+        for (int tx = rc[0]; tx <= rc[1]; ++tx)
+          if (TileTouched(gi, tau, tx, ty)) visit(ty * tiles_x + tx);
+    }
+  };
+  auto count_tiles = [&](size_t i) -> uint32_t {
+    const int32_t* rc = &rect_by_index[4 * i];
+    const int nx = rc[1] - rc[0] + 1, ny = rc[3] - rc[2] + 1;
+    if (!test_tiles_of(i)) return uint32_t(nx * ny);
+    if (nx * ny <= 64) {
+      const T* gi = &geo_by_index[i * kGeoStride];
+      const T tau = projected[i].tau;
+      uint64_t mask = 0;
+      for (int k = 0; k < nx * ny; ++k)
+        if (TileTouched(gi, tau, rc[0] + k % nx, rc[2] + k / nx)) mask |= uint64_t(1) << k;
+      tile_mask[i] = mask;
+      return uint32_t(__builtin_popcountll(mask));
+    }
+    uint32_t n = 0;
+    for_each_tile(i, [&](int) { ++n; });
+    return n;
   };
 
   // 2. Pairs per Gaussian; slots are numbered by Gaussian index (so Backward walks memory in
   // order) and, within a Gaussian, in row-major tile order.
   slot_offset.resize(N + 1);
+  tile_mask.resize(N);
   if (HW > 0) {
     arena.execute([&] {
       tbb::parallel_for(size_t(0), (N + kBlock - 1) / kBlock, [&](size_t blk) {
         for (size_t i = blk * kBlock; i < std::min(N, (blk + 1) * kBlock); ++i) {
           uint32_t n = 0;
-          if (depth_key[i] != ~0u) for_each_tile(i, [&](int) { ++n; });
+          if (depth_key[i] != ~0u) n = count_tiles(i);
           if (n == 0 && depth_key[i] != ~0u) {  // the box only grazed tiles the ellipse misses
             depth_key[i] = ~0u;
             radius_by_index[i] = 0;
@@ -674,7 +707,7 @@ size_t BasicRasterizer<T>::workspace_bytes() const {
              Bytes(m.depth_key) + Bytes(m.invalid) + Bytes(m.radius_by_index) +
              Bytes(m.rank_gid) + Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) +
              Bytes(m.geo) + Bytes(m.channels) + Bytes(m.slot_offset) + Bytes(m.tile_start) +
-             Bytes(m.block_hist) + Bytes(m.tile_evaluations) + Bytes(m.list_rank) +
+             Bytes(m.block_hist) + Bytes(m.tile_mask) + Bytes(m.tile_evaluations) + Bytes(m.list_rank) +
              Bytes(m.list_slot) + Bytes(m.out_planes) + Bytes(m.final_T) +
              Bytes(m.grad_planes) + Bytes(m.last) + Bytes(m.slot_grads);
   for (const auto& s : m.thread_scratch) b += Bytes(s);

@@ -96,6 +96,16 @@ TEST(RasterForward, RgbOnlyAndFeaturesOnly) {
   CheckScene(MakeTestCamera(48, 32), scene, depth, "depth only");
 }
 
+// Footprints of 9..64 tiles take the exact ellipse-tile test with cached masks.
+TEST(RasterForward, LargeFootprintsMatchReference) {
+  SceneOptions so;
+  so.log_scale_lo = -1.6;
+  so.log_scale_hi = -0.9;
+  so.opacity_lo = 0.05;
+  so.opacity_hi = 0.6;
+  CheckScene(MakeTestCamera(120, 100, 0.2f), RandomScene(40, 12, so), AllOutputs(), "large");
+}
+
 TEST(RasterForward, DenseOpaqueSceneTerminatesEarly) {
   SceneOptions so;
   so.opacity_lo = 0.9;
