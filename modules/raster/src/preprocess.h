@@ -218,11 +218,16 @@ bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i
   const T lambda_max = mid + std::sqrt(std::max(T(0.1), mid * mid - det));
   p.radius = int(std::ceil(std::sqrt(2 * tau * lambda_max)));
 
-  // View direction from the camera centre (3DGS convention for SH).
-  T d[3];
-  for (int k = 0; k < 3; ++k) d[k] = x[k] - cam.centre[k];
-  p.dir_len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-  for (int k = 0; k < 3; ++k) p.dir[k] = p.dir_len > 0 ? d[k] / p.dir_len : T(0);
+  // View direction from the camera centre (3DGS convention for SH); degree 0 needs none.
+  if (g.sh_degree > 0) {
+    T d[3];
+    for (int k = 0; k < 3; ++k) d[k] = x[k] - cam.centre[k];
+    p.dir_len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    for (int k = 0; k < 3; ++k) p.dir[k] = p.dir_len > 0 ? d[k] / p.dir_len : T(0);
+  } else {
+    p.dir_len = 0;
+    p.dir[0] = p.dir[1] = p.dir[2] = 0;
+  }
 
   geo[0] = p.mean[0];
   geo[1] = p.mean[1];
