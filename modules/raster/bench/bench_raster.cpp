@@ -77,8 +77,8 @@ std::vector<View> LoadViews(const std::string& dir, int resolution, int max_view
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) cam.R[3 * r + c] = float(c2w[c][r]);  // R_cw = R_wc^T
     for (int r = 0; r < 3; ++r)
-      cam.t[r] = -float(cam.R[3 * r] * c2w[0][3] + cam.R[3 * r + 1] * c2w[1][3] +
-                        cam.R[3 * r + 2] * c2w[2][3]);
+      cam.t[r] =
+          -float(cam.R[3 * r] * c2w[0][3] + cam.R[3 * r + 1] * c2w[1][3] + cam.R[3 * r + 2] * c2w[2][3]);
     std::string path = frame.at("file_path").get<std::string>();
     if (path.rfind("./", 0) == 0) path = path.substr(2);
     cv::Mat img = cv::imread(dir + "/" + path + ".png", cv::IMREAD_UNCHANGED);
@@ -92,8 +92,7 @@ std::vector<View> LoadViews(const std::string& dir, int resolution, int max_view
       for (int x = 0; x < resolution; ++x) {
         const cv::Vec4f p = f.at<cv::Vec4f>(y, x);  // BGRA
         const float a = p[3];
-        for (int c = 0; c < 3; ++c)
-          v.rgb[c * hw + size_t(y) * resolution + x] = p[2 - c] * a + (1.f - a);
+        for (int c = 0; c < 3; ++c) v.rgb[c * hw + size_t(y) * resolution + x] = p[2 - c] * a + (1.f - a);
       }
     views.push_back(std::move(v));
   }
@@ -136,8 +135,8 @@ Gaussians MakeRandomGaussians(size_t n, unsigned seed) {
           for (uint32_t j : grid[(size_t(z) * cells + y) * cells + x]) {
             if (j == i) continue;
             const float* q = &g.positions[3 * size_t(j)];
-            const float d = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) +
-                            (p[2] - q[2]) * (p[2] - q[2]);
+            const float d =
+                (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]);
             if (d < best[2]) {
               best[2] = d;
               if (best[2] < best[1]) std::swap(best[1], best[2]);
@@ -155,8 +154,7 @@ Gaussians MakeRandomGaussians(size_t n, unsigned seed) {
 class Trainer {
  public:
   Trainer(Gaussians gaussians, std::vector<View> views)
-      : gaussians_(std::move(gaussians)), views_(std::move(views)),
-        raster_(BenchRasterizerOptions()) {
+      : gaussians_(std::move(gaussians)), views_(std::move(views)), raster_(BenchRasterizerOptions()) {
     options_.background[0] = options_.background[1] = options_.background[2] = 1.f;
   }
   void Step() {
@@ -166,8 +164,8 @@ class Trainer {
     image_grads_.width = images_.width;
     image_grads_.height = images_.height;
     image_grads_.rgb.resize(images_.rgb.size());
-    last_loss_ = loss_.Compute(images_.rgb.data(), v.rgb.data(), 3, v.camera.width,
-                               v.camera.height, image_grads_.rgb.data());
+    last_loss_ = loss_.Compute(images_.rgb.data(), v.rgb.data(), 3, v.camera.width, v.camera.height,
+                               image_grads_.rgb.data());
     raster_.Backward(v.camera, gaussians_, image_grads_, &grads_);
     Update();
   }
@@ -354,16 +352,20 @@ int main(int argc, char** argv) {
   benchmark::Initialize(&n, args.data());
   auto ms = benchmark::kMillisecond;
   benchmark::RegisterBenchmark("BM_TrainStepSynthetic", BM_TrainStepSynthetic)
-      ->Arg(200)->Unit(ms)->UseRealTime();
+      ->Arg(200)
+      ->Unit(ms)
+      ->UseRealTime();
   benchmark::RegisterBenchmark("BM_ImageLoss", BM_ImageLoss)->Arg(200)->Arg(400)->Unit(ms)->UseRealTime();
-  const bool have_data =
-      !g_data_dir.empty() && std::ifstream(g_data_dir + "/transforms_train.json").good();
+  const bool have_data = !g_data_dir.empty() && std::ifstream(g_data_dir + "/transforms_train.json").good();
   if (have_data) {
     benchmark::RegisterBenchmark("BM_TrainStep", BM_TrainStep)->Arg(200)->Arg(400)->Unit(ms)->UseRealTime();
     benchmark::RegisterBenchmark("BM_Forward", BM_Forward)->Arg(200)->Arg(400)->Unit(ms)->UseRealTime();
     benchmark::RegisterBenchmark("BM_Backward", BM_Backward)->Arg(200)->Arg(400)->Unit(ms)->UseRealTime();
     benchmark::RegisterBenchmark("BM_TrainStepMemory", BM_TrainStepMemory)
-        ->Arg(800)->Unit(ms)->UseRealTime()->Iterations(5);
+        ->Arg(800)
+        ->Unit(ms)
+        ->UseRealTime()
+        ->Iterations(5);
   } else {
     std::fprintf(stderr,
                  "bench_raster: no --data DIR with transforms_train.json given; skipping "

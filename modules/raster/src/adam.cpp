@@ -7,8 +7,7 @@
 
 namespace pugs::raster {
 
-void AdamStep(const AdamOptions& o, float lr, const float* grads, size_t n, float* params,
-              AdamMoments* mom) {
+void AdamStep(const AdamOptions& o, float lr, const float* grads, size_t n, float* params, AdamMoments* mom) {
   if (mom->m.size() != n) {
     mom->m.assign(n, 0.f);
     mom->v.assign(n, 0.f);

@@ -54,9 +54,8 @@ void BasicImageLoss<T>::Blur(const T* in, T* out, int width, int height) {
       const int K = options_.window;
       const float* k = kernel_.data();
       const int grain = std::max(1, 16384 / std::max(1, width));
-      tbb::parallel_for(tbb::blocked_range<int>(0, height, grain), [&](const auto& b) {
-        kernels.h(in, tmp_.data(), width, b.begin(), b.end(), k, K);
-      });
+      tbb::parallel_for(tbb::blocked_range<int>(0, height, grain),
+                        [&](const auto& b) { kernels.h(in, tmp_.data(), width, b.begin(), b.end(), k, K); });
       tbb::parallel_for(tbb::blocked_range<int>(0, height, grain), [&](const auto& b) {
         kernels.v(tmp_.data(), out, width, height, b.begin(), b.end(), k, K);
       });
@@ -93,9 +92,8 @@ template <typename F>
 double ChunkedSum(size_t n, std::vector<double>& partial, F&& chunk_sum) {
   const size_t chunks = (n + kChunk - 1) / kChunk;
   partial.assign(chunks, 0.0);
-  tbb::parallel_for(size_t(0), chunks, [&](size_t c) {
-    partial[c] = chunk_sum(c * kChunk, std::min(n, (c + 1) * kChunk));
-  });
+  tbb::parallel_for(size_t(0), chunks,
+                    [&](size_t c) { partial[c] = chunk_sum(c * kChunk, std::min(n, (c + 1) * kChunk)); });
   double total = 0;
   for (double p : partial) total += p;
   return total;
@@ -108,8 +106,7 @@ void ParallelChunks(size_t n, F&& body) {
 }
 
 template <typename T>
-T BasicImageLoss<T>::Compute(const T* x, const T* y, int channels, int width, int height,
-                             T* grad) {
+T BasicImageLoss<T>::Compute(const T* x, const T* y, int channels, int width, int height, T* grad) {
   const size_t plane = size_t(width) * height;
   const size_t total = plane * size_t(channels);
   if (total == 0) {
@@ -128,8 +125,7 @@ T BasicImageLoss<T>::Compute(const T* x, const T* y, int channels, int width, in
     }
     return acc;
   });
-  for (auto* v : {&mu_x_, &mu_y_, &e_xx_, &e_yy_, &e_xy_, &prod_, &a_mu_, &a_xx_, &a_xy_})
-    v->resize(plane);
+  for (auto* v : {&mu_x_, &mu_y_, &e_xx_, &e_yy_, &e_xy_, &prod_, &a_mu_, &a_xx_, &a_xy_}) v->resize(plane);
   const T g = -w_ssim / T(total);  // dL/d(SSIM map value)
   double ssim = 0;
   for (int c = 0; c < channels; ++c) {

@@ -24,12 +24,27 @@ struct ChannelLayout {
 inline ChannelLayout MakeChannelLayout(const RenderOptions& o, int feature_dim) {
   ChannelLayout l;
   l.feature_dim = feature_dim;
-  if (o.rgb) { l.rgb = l.count; l.count += 3; }
-  if (o.depth) { l.depth = l.count; l.count += 1; }
+  if (o.rgb) {
+    l.rgb = l.count;
+    l.count += 3;
+  }
+  if (o.depth) {
+    l.depth = l.count;
+    l.count += 1;
+  }
   // The unbiased plane depth is a per-pixel function of the blended normal and distance.
-  if (o.normal || o.plane_depth) { l.normal = l.count; l.count += 3; }
-  if (o.plane_distance || o.plane_depth) { l.plane = l.count; l.count += 1; }
-  if (o.features && feature_dim > 0) { l.features = l.count; l.count += feature_dim; }
+  if (o.normal || o.plane_depth) {
+    l.normal = l.count;
+    l.count += 3;
+  }
+  if (o.plane_distance || o.plane_depth) {
+    l.plane = l.count;
+    l.count += 1;
+  }
+  if (o.features && feature_dim > 0) {
+    l.features = l.count;
+    l.count += feature_dim;
+  }
   return l;
 }
 
@@ -38,8 +53,8 @@ template <typename T>
 struct CameraT {
   int width, height;
   T fx, fy, cx, cy, R[9], t[3], near_plane, far_plane;
-  T centre[3];            // camera centre in world coordinates, -R^T t
-  T lim_x_lo, lim_x_hi;   // clamp range of x/z for the EWA Jacobian (3DGS uses 1.3 tan(fov/2))
+  T centre[3];           // camera centre in world coordinates, -R^T t
+  T lim_x_lo, lim_x_hi;  // clamp range of x/z for the EWA Jacobian (3DGS uses 1.3 tan(fov/2))
   T lim_y_lo, lim_y_hi;
 };
 
@@ -48,7 +63,10 @@ CameraT<T> MakeCamera(const RasterCamera& c) {
   CameraT<T> k;
   k.width = c.width;
   k.height = c.height;
-  k.fx = c.fx; k.fy = c.fy; k.cx = c.cx; k.cy = c.cy;
+  k.fx = c.fx;
+  k.fy = c.fy;
+  k.cx = c.cx;
+  k.cy = c.cy;
   for (int i = 0; i < 9; ++i) k.R[i] = c.R[i];
   for (int i = 0; i < 3; ++i) k.t[i] = c.t[i];
   k.near_plane = c.near_plane;
@@ -67,35 +85,41 @@ CameraT<T> MakeCamera(const RasterCamera& c) {
 template <typename T>
 inline void QuatToRot(const T qn[4], T R[9]) {
   const T r = qn[0], x = qn[1], y = qn[2], z = qn[3];
-  R[0] = 1 - 2 * (y * y + z * z); R[1] = 2 * (x * y - r * z);     R[2] = 2 * (x * z + r * y);
-  R[3] = 2 * (x * y + r * z);     R[4] = 1 - 2 * (x * x + z * z); R[5] = 2 * (y * z - r * x);
-  R[6] = 2 * (x * z - r * y);     R[7] = 2 * (y * z + r * x);     R[8] = 1 - 2 * (x * x + y * y);
+  R[0] = 1 - 2 * (y * y + z * z);
+  R[1] = 2 * (x * y - r * z);
+  R[2] = 2 * (x * z + r * y);
+  R[3] = 2 * (x * y + r * z);
+  R[4] = 1 - 2 * (x * x + z * z);
+  R[5] = 2 * (y * z - r * x);
+  R[6] = 2 * (x * z - r * y);
+  R[7] = 2 * (y * z + r * x);
+  R[8] = 1 - 2 * (x * x + y * y);
 }
 
 /// Everything forward computes for one Gaussian that backward needs again (recomputed there).
 template <typename T>
 struct Projected {
   bool visible = false;
-  T pc[3];        // camera-space mean
-  T qn[4], qnorm; // normalised quaternion and the norm of the raw one
-  T Rq[9];        // rotation of the Gaussian (columns = axes)
-  T s[3];         // scales
-  T Sigma3[9];    // world covariance
-  T Tm[6];        // J * R_cam (2x3)
+  T pc[3];         // camera-space mean
+  T qn[4], qnorm;  // normalised quaternion and the norm of the raw one
+  T Rq[9];         // rotation of the Gaussian (columns = axes)
+  T s[3];          // scales
+  T Sigma3[9];     // world covariance
+  T Tm[6];         // J * R_cam (2x3)
   bool clamp_x, clamp_y;
-  T txz, tyz;     // clamped x/z and y/z
-  T a, b, c;      // 2D covariance incl. low-pass
-  T conic[3];     // inverse: A, B, C (power = -0.5 (A dx^2 + C dy^2) - B dx dy)
+  T txz, tyz;  // clamped x/z and y/z
+  T a, b, c;   // 2D covariance incl. low-pass
+  T conic[3];  // inverse: A, B, C (power = -0.5 (A dx^2 + C dy^2) - B dx dy)
   T mean[2];
   T opacity;
-  T ext[2];       // half extents (pixels) of the region where opacity * G >= 1/255
-  T tau;          // log(255 opacity)
+  T ext[2];  // half extents (pixels) of the region where opacity * G >= 1/255
+  T tau;     // log(255 opacity)
   int radius;
-  int rect[4];    // pixel range [x0, x1] x [y0, y1], inclusive
+  int rect[4];  // pixel range [x0, x1] x [y0, y1], inclusive
   int normal_axis;
   T normal_sign;
-  T normal[3];    // camera-space, flipped towards the camera
-  T plane;        // |n . pc|
+  T normal[3];        // camera-space, flipped towards the camera
+  T plane;            // |n . pc|
   T dir[3], dir_len;  // unit view direction (world) and the distance
   T color_raw[3];
 };
@@ -127,7 +151,7 @@ bool GaussianIsValid(const BasicGaussians<T>& g, size_t i) {
 /// log(255 opacity).
 template <typename T>
 struct Activations {
-  const T* scales = nullptr;   // 3 per Gaussian
+  const T* scales = nullptr;  // 3 per Gaussian
   const T* opacity = nullptr;
   const T* log_255_opacity = nullptr;
 };
@@ -135,9 +159,8 @@ struct Activations {
 /// Forward projection of Gaussian i. Returns false (not visible) when culled. act may hold
 /// precomputed activations (null pointers: computed here).
 template <typename T>
-bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i,
-                     const ChannelLayout& layout, Projected<T>& p, T* geo, T* channels,
-                     const Activations<T>& act = {}) {
+bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i, const ChannelLayout& layout,
+                     Projected<T>& p, T* geo, T* channels, const Activations<T>& act = {}) {
   p.visible = false;
   const T* x = &g.positions[3 * i];
   const T* R = cam.R;
@@ -150,16 +173,14 @@ bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i
   p.qnorm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
   for (int k = 0; k < 4; ++k) p.qn[k] = q[k] / p.qnorm;
   QuatToRot(p.qn, p.Rq);
-  for (int k = 0; k < 3; ++k)
-    p.s[k] = act.scales ? act.scales[3 * i + k] : std::exp(g.log_scales[3 * i + k]);
+  for (int k = 0; k < 3; ++k) p.s[k] = act.scales ? act.scales[3 * i + k] : std::exp(g.log_scales[3 * i + k]);
   // Sigma3 = M M^T, M = Rq diag(s).
   T M[9];
   for (int r = 0; r < 3; ++r)
     for (int k = 0; k < 3; ++k) M[3 * r + k] = p.Rq[3 * r + k] * p.s[k];
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c)
-      p.Sigma3[3 * r + c] = M[3 * r] * M[3 * c] + M[3 * r + 1] * M[3 * c + 1] +
-                            M[3 * r + 2] * M[3 * c + 2];
+      p.Sigma3[3 * r + c] = M[3 * r] * M[3 * c] + M[3 * r + 1] * M[3 * c + 1] + M[3 * r + 2] * M[3 * c + 2];
 
   // EWA: J of the perspective map at the (frustum-clamped) mean.
   const T xz = p.pc[0] / z, yz = p.pc[1] / z;
@@ -176,8 +197,8 @@ bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i
   T TS[6];  // Tm * Sigma3
   for (int r = 0; r < 2; ++r)
     for (int c = 0; c < 3; ++c)
-      TS[3 * r + c] = p.Tm[3 * r] * p.Sigma3[c] + p.Tm[3 * r + 1] * p.Sigma3[3 + c] +
-                      p.Tm[3 * r + 2] * p.Sigma3[6 + c];
+      TS[3 * r + c] =
+          p.Tm[3 * r] * p.Sigma3[c] + p.Tm[3 * r + 1] * p.Sigma3[3 + c] + p.Tm[3 * r + 2] * p.Sigma3[6 + c];
   // The 0.3 px^2 low-pass of 3DGS keeps every splat at least about a pixel wide.
   p.a = TS[0] * p.Tm[0] + TS[1] * p.Tm[1] + TS[2] * p.Tm[2] + T(0.3);
   p.b = TS[0] * p.Tm[3] + TS[1] * p.Tm[4] + TS[2] * p.Tm[5];
@@ -207,8 +228,7 @@ bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i
   const double hi_x = std::floor(double(p.mean[0] + p.ext[0]) - 0.5);
   const double lo_y = std::ceil(double(p.mean[1] - p.ext[1]) - 0.5);
   const double hi_y = std::floor(double(p.mean[1] + p.ext[1]) - 0.5);
-  if (hi_x < 0 || hi_y < 0 || lo_x > cam.width - 1 || lo_y > cam.height - 1 || lo_x > hi_x ||
-      lo_y > hi_y)
+  if (hi_x < 0 || hi_y < 0 || lo_x > cam.width - 1 || lo_y > cam.height - 1 || lo_x > hi_x || lo_y > hi_y)
     return false;
   p.rect[0] = int(std::max(0.0, lo_x));
   p.rect[1] = int(std::min(double(cam.width - 1), hi_x));
@@ -327,11 +347,17 @@ void BackwardGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t 
   const T dJ12 = dTm[3] * R[6] + dTm[4] * R[7] + dTm[5] * R[8];
   // J00 = fx/z, J02 = -fx tx / z^2 with tx = txz z (txz = x/z or the clamp limit).
   const T tx = p.txz * z, ty = p.tyz * z;
-  dpc[2] += -dJ00 * cam.fx / (z * z) - dJ11 * cam.fy / (z * z) +
-            dJ02 * 2 * cam.fx * tx / (z * z * z) + dJ12 * 2 * cam.fy * ty / (z * z * z);
+  dpc[2] += -dJ00 * cam.fx / (z * z) - dJ11 * cam.fy / (z * z) + dJ02 * 2 * cam.fx * tx / (z * z * z) +
+            dJ12 * 2 * cam.fy * ty / (z * z * z);
   const T dtx = -dJ02 * cam.fx / (z * z), dty = -dJ12 * cam.fy / (z * z);
-  if (p.clamp_x) dpc[2] += dtx * p.txz; else dpc[0] += dtx;
-  if (p.clamp_y) dpc[2] += dty * p.tyz; else dpc[1] += dty;
+  if (p.clamp_x)
+    dpc[2] += dtx * p.txz;
+  else
+    dpc[0] += dtx;
+  if (p.clamp_y)
+    dpc[2] += dty * p.tyz;
+  else
+    dpc[1] += dty;
 
   // Projected mean.
   dpc[0] += g2d[0] * cam.fx / z;
@@ -379,12 +405,12 @@ void BackwardGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t 
   const T* G = dRq;
   T dqn[4];
   dqn[0] = 2 * (-qz * G[1] + qy * G[2] + qz * G[3] - qx * G[5] - qy * G[6] + qx * G[7]);
-  dqn[1] = 2 * (qy * G[1] + qz * G[2] + qy * G[3] - 2 * qx * G[4] - qr * G[5] + qz * G[6] +
-                qr * G[7] - 2 * qx * G[8]);
-  dqn[2] = 2 * (-2 * qy * G[0] + qx * G[1] + qr * G[2] + qx * G[3] + qz * G[5] - qr * G[6] +
-                qz * G[7] - 2 * qy * G[8]);
-  dqn[3] = 2 * (-2 * qz * G[0] - qr * G[1] + qx * G[2] + qr * G[3] - 2 * qz * G[4] + qy * G[5] +
-                qx * G[6] + qy * G[7]);
+  dqn[1] = 2 * (qy * G[1] + qz * G[2] + qy * G[3] - 2 * qx * G[4] - qr * G[5] + qz * G[6] + qr * G[7] -
+                2 * qx * G[8]);
+  dqn[2] = 2 * (-2 * qy * G[0] + qx * G[1] + qr * G[2] + qx * G[3] + qz * G[5] - qr * G[6] + qz * G[7] -
+                2 * qy * G[8]);
+  dqn[3] = 2 * (-2 * qz * G[0] - qr * G[1] + qx * G[2] + qr * G[3] - 2 * qz * G[4] + qy * G[5] + qx * G[6] +
+                qy * G[7]);
   const T proj = dqn[0] * qr + dqn[1] * qx + dqn[2] * qy + dqn[3] * qz;
   for (int k = 0; k < 4; ++k) out.rotations[4 * i + k] = (dqn[k] - p.qn[k] * proj) / p.qnorm;
 
@@ -422,8 +448,7 @@ void BackwardGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t 
   }
   // pc = R x + t.
   for (int k = 0; k < 3; ++k)
-    out.positions[3 * i + k] =
-        R[k] * dpc[0] + R[3 + k] * dpc[1] + R[6 + k] * dpc[2] + dpos_direct[k];
+    out.positions[3 * i + k] = R[k] * dpc[0] + R[3 + k] * dpc[1] + R[6 + k] * dpc[2] + dpos_direct[k];
 }
 
 }  // namespace pugs::raster::internal

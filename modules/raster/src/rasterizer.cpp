@@ -12,9 +12,9 @@
 
 #include <algorithm>
 #include <chrono>
-#include <ctime>
 #include <cmath>
 #include <cstring>
+#include <ctime>
 #include <limits>
 #include <thread>
 
@@ -39,8 +39,8 @@ size_t Bytes(const std::vector<V>& v) {
 }
 
 // Stable LSD radix sort of (key, value) by 32-bit key, 4 passes of 8 bits.
-void RadixSort32(std::vector<uint32_t>& keys, std::vector<uint32_t>& values,
-                 std::vector<uint32_t>& tmp_keys, std::vector<uint32_t>& tmp_values) {
+void RadixSort32(std::vector<uint32_t>& keys, std::vector<uint32_t>& values, std::vector<uint32_t>& tmp_keys,
+                 std::vector<uint32_t>& tmp_values) {
   const size_t n = keys.size();
   tmp_keys.resize(n);
   tmp_values.resize(n);
@@ -79,13 +79,10 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
 #define PUGS_STAGE_CLOCK std::chrono::steady_clock
 #endif
 
-bool CpuHasAvx2() {
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-}
+bool CpuHasAvx2() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
 bool CpuHasAvx512() {
-  return CpuHasAvx2() && __builtin_cpu_supports("avx512f") &&
-         __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512bw") &&
-         __builtin_cpu_supports("avx512vl");
+  return CpuHasAvx2() && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+         __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl");
 }
 
 }  // namespace
@@ -115,7 +112,7 @@ struct BasicRasterizer<T>::Impl {
   std::vector<uint32_t> depth_key;     // float bits of z, or ~0u for culled Gaussians
   std::vector<uint8_t> invalid;
   std::vector<int> radius_by_index;
-  std::vector<uint64_t> tile_mask;  // which tiles of a big footprint the ellipse reaches
+  std::vector<uint64_t> tile_mask;                // which tiles of a big footprint the ellipse reaches
   std::vector<internal::Projected<T>> projected;  // forward intermediates reused by Backward
   std::vector<T> act_scales, act_opacity, act_tau;
   // Per rank (visible Gaussians in depth order).
@@ -134,8 +131,7 @@ struct BasicRasterizer<T>::Impl {
   std::vector<std::vector<T>> thread_scratch;
 
   explicit Impl(const RasterizerOptions& o)
-      : options(o),
-        arena(o.num_threads > 0 ? o.num_threads : tbb::task_arena::automatic) {
+      : options(o), arena(o.num_threads > 0 ? o.num_threads : tbb::task_arena::automatic) {
     arena.initialize();
     threads = arena.max_concurrency();
     if constexpr (std::is_same_v<T, float>) {
@@ -164,9 +160,7 @@ struct BasicRasterizer<T>::Impl {
     return s.data();
   }
 
-  size_t ScratchFloats() const {
-    return size_t(3 * layout.count + 16) * kTileSize * kTileSize + 64;
-  }
+  size_t ScratchFloats() const { return size_t(3 * layout.count + 16) * kTileSize * kTileSize + 64; }
 
   bool TileTouched(const T* g, T tau, int tx, int ty) const {
     const T x0 = T(tx * kTileSize) + T(0.5), y0 = T(ty * kTileSize) + T(0.5);
@@ -197,25 +191,22 @@ struct BasicRasterizer<T>::Impl {
     return a;
   }
 
-  RasterStatus Forward(const RasterCamera& camera, const BasicGaussians<T>& g,
-                       const RenderOptions& ro, BasicRenderImages<T>* images);
+  RasterStatus Forward(const RasterCamera& camera, const BasicGaussians<T>& g, const RenderOptions& ro,
+                       BasicRenderImages<T>* images);
   RasterStatus Backward(const RasterCamera& camera, const BasicGaussians<T>& g,
                         const BasicRenderImages<T>& grads, BasicGaussianGradients<T>* out);
 };
 
 template <typename T>
-RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
-                                               const BasicGaussians<T>& g,
-                                               const RenderOptions& ro,
-                                               BasicRenderImages<T>* images) {
+RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const BasicGaussians<T>& g,
+                                               const RenderOptions& ro, BasicRenderImages<T>* images) {
   have_forward = false;
   if (images == nullptr) return RasterStatus::Error("Forward: images is null");
   if (!camera.Check())
     return RasterStatus::Error(
         "Forward: invalid camera (need width, height >= 0, fx, fy > 0, 0 < near < far, all "
         "finite)");
-  if (!g.Check())
-    return RasterStatus::Error("Forward: Gaussian arrays have inconsistent sizes");
+  if (!g.Check()) return RasterStatus::Error("Forward: Gaussian arrays have inconsistent sizes");
   if (!ro.Check()) return RasterStatus::Error("Forward: non-finite background colour");
   if (ro.features && g.feature_dim > 0 && g.features.size() != g.size() * size_t(g.feature_dim))
     return RasterStatus::Error("Forward: features requested but Gaussians have none");
@@ -258,8 +249,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
         constexpr size_t kChunk = 4096;  // element-wise: the split cannot change results
         tbb::parallel_for(size_t(0), (N + kChunk - 1) / kChunk, [&](size_t c) {
           const size_t b = c * kChunk, n = std::min(kChunk, N - b);
-          activation_kernel(&g.log_scales[3 * b], &g.opacity_logits[b], int64_t(n),
-                            &act_scales[3 * b], &act_opacity[b], &act_tau[b]);
+          activation_kernel(&g.log_scales[3 * b], &g.opacity_logits[b], int64_t(n), &act_scales[3 * b],
+                            &act_opacity[b], &act_tau[b]);
         });
       });
       act.scales = act_scales.data();
@@ -410,11 +401,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
           if (C > 0) __builtin_prefetch(&channels_by_index[ahead * size_t(C)]);
         }
         const uint32_t gid = rank_gid[r];
-        std::memcpy(&geo[r * kGeoStride], &geo_by_index[size_t(gid) * kGeoStride],
-                    sizeof(T) * kGeoStride);
-        if (C > 0)
-          std::memcpy(&channels[r * size_t(C)], &channels_by_index[size_t(gid) * C],
-                      sizeof(T) * C);
+        std::memcpy(&geo[r * kGeoStride], &geo_by_index[size_t(gid) * kGeoStride], sizeof(T) * kGeoStride);
+        if (C > 0) std::memcpy(&channels[r * size_t(C)], &channels_by_index[size_t(gid) * C], sizeof(T) * C);
         for_each_tile(gid, [&](int tile) { ++hist[tile]; });
       }
     });
@@ -462,7 +450,10 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
           TileArgs<T> a = MakeTileArgs(t);
           a.scratch = Scratch(scratch_floats);
           // The SIMD kernels keep list indices in float lanes, exact below 2^24.
-          if (a.count < (1 << 24)) forward_kernel(a); else internal::ForwardTileScalar<T>(a);
+          if (a.count < (1 << 24))
+            forward_kernel(a);
+          else
+            internal::ForwardTileScalar<T>(a);
           tile_evaluations[size_t(t)] = a.evaluations;
         }
       });
@@ -481,15 +472,13 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
       return;
     }
     dst.resize(size_t(count) * HW);
-    std::copy_n(out_planes.begin() + std::ptrdiff_t(size_t(offset) * HW), size_t(count) * HW,
-                dst.begin());
+    std::copy_n(out_planes.begin() + std::ptrdiff_t(size_t(offset) * HW), size_t(count) * HW, dst.begin());
   };
   copy_planes(ro.rgb, layout.rgb, 3, images->rgb);
   copy_planes(ro.depth, layout.depth, 1, images->depth);
   copy_planes(ro.normal, layout.normal, 3, images->normal);
   copy_planes(ro.plane_distance, layout.plane, 1, images->plane_distance);
-  copy_planes(ro.features && layout.features >= 0, layout.features, layout.feature_dim,
-              images->features);
+  copy_planes(ro.features && layout.features >= 0, layout.features, layout.feature_dim, images->features);
   if (ro.alpha) {
     images->alpha.resize(HW);
     for (size_t p = 0; p < HW; ++p) images->alpha[p] = T(1) - final_T[p];
@@ -516,8 +505,7 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera,
 }
 
 template <typename T>
-RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera,
-                                                const BasicGaussians<T>& g,
+RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, const BasicGaussians<T>& g,
                                                 const BasicRenderImages<T>& grads,
                                                 BasicGaussianGradients<T>* out) {
   if (out == nullptr) return RasterStatus::Error("Backward: gradients is null");
@@ -548,7 +536,10 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera,
   // separate clearing pass); otherwise everything is zero.
   const bool rendered = HW > 0 && !rank_gid.empty();
   auto prepare = [&](std::vector<T>& v, size_t n) {
-    if (rendered) v.resize(n); else v.assign(n, T(0));
+    if (rendered)
+      v.resize(n);
+    else
+      v.assign(n, T(0));
   };
   prepare(pg.positions, 3 * N);
   prepare(pg.log_scales, 3 * N);
@@ -610,7 +601,10 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera,
         a.grad_out = grad_planes.data();
         a.grad_alpha = grad_alpha;
         a.slot_grads = slot_grads.data();
-        if (a.count < (1 << 24)) backward_kernel(a); else internal::BackwardTileScalar<T>(a);
+        if (a.count < (1 << 24))
+          backward_kernel(a);
+        else
+          internal::BackwardTileScalar<T>(a);
         tile_evaluations[size_t(t)] = a.evaluations;
       }
     });
@@ -669,16 +663,13 @@ template <typename T>
 BasicRasterizer<T>::~BasicRasterizer() = default;
 
 template <typename T>
-RasterStatus BasicRasterizer<T>::Forward(const RasterCamera& camera,
-                                         const BasicGaussians<T>& gaussians,
-                                         const RenderOptions& options,
-                                         BasicRenderImages<T>* images) {
+RasterStatus BasicRasterizer<T>::Forward(const RasterCamera& camera, const BasicGaussians<T>& gaussians,
+                                         const RenderOptions& options, BasicRenderImages<T>* images) {
   return impl_->Forward(camera, gaussians, options, images);
 }
 
 template <typename T>
-RasterStatus BasicRasterizer<T>::Backward(const RasterCamera& camera,
-                                          const BasicGaussians<T>& gaussians,
+RasterStatus BasicRasterizer<T>::Backward(const RasterCamera& camera, const BasicGaussians<T>& gaussians,
                                           const BasicRenderImages<T>& image_gradients,
                                           BasicGaussianGradients<T>* gradients) {
   return impl_->Backward(camera, gaussians, image_gradients, gradients);
@@ -702,14 +693,13 @@ int BasicRasterizer<T>::num_threads() const {
 template <typename T>
 size_t BasicRasterizer<T>::workspace_bytes() const {
   const Impl& m = *impl_;
-  size_t b = Bytes(m.projected) + Bytes(m.act_scales) + Bytes(m.act_opacity) +
-             Bytes(m.act_tau) + Bytes(m.geo_by_index) + Bytes(m.channels_by_index) + Bytes(m.rect_by_index) +
-             Bytes(m.depth_key) + Bytes(m.invalid) + Bytes(m.radius_by_index) +
-             Bytes(m.rank_gid) + Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) +
-             Bytes(m.geo) + Bytes(m.channels) + Bytes(m.slot_offset) + Bytes(m.tile_start) +
-             Bytes(m.block_hist) + Bytes(m.tile_mask) + Bytes(m.tile_evaluations) + Bytes(m.list_rank) +
-             Bytes(m.list_slot) + Bytes(m.out_planes) + Bytes(m.final_T) +
-             Bytes(m.grad_planes) + Bytes(m.last) + Bytes(m.slot_grads);
+  size_t b = Bytes(m.projected) + Bytes(m.act_scales) + Bytes(m.act_opacity) + Bytes(m.act_tau) +
+             Bytes(m.geo_by_index) + Bytes(m.channels_by_index) + Bytes(m.rect_by_index) +
+             Bytes(m.depth_key) + Bytes(m.invalid) + Bytes(m.radius_by_index) + Bytes(m.rank_gid) +
+             Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) + Bytes(m.geo) + Bytes(m.channels) +
+             Bytes(m.slot_offset) + Bytes(m.tile_start) + Bytes(m.block_hist) + Bytes(m.tile_mask) +
+             Bytes(m.tile_evaluations) + Bytes(m.list_rank) + Bytes(m.list_slot) + Bytes(m.out_planes) +
+             Bytes(m.final_T) + Bytes(m.grad_planes) + Bytes(m.last) + Bytes(m.slot_grads);
   for (const auto& s : m.thread_scratch) b += Bytes(s);
   return b;
 }

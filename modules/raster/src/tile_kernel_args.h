@@ -18,26 +18,26 @@ constexpr int kSlotHeader = 8;
 
 template <typename T>
 struct TileArgs {
-  const T* geo;            // kGeoStride per rank
-  const T* channels;       // num_channels per rank
+  const T* geo;       // kGeoStride per rank
+  const T* channels;  // num_channels per rank
   int num_channels;
-  const uint32_t* ranks;   // the tile's Gaussians, front to back
-  const uint32_t* slots;   // gradient slot of each pair
+  const uint32_t* ranks;  // the tile's Gaussians, front to back
+  const uint32_t* slots;  // gradient slot of each pair
   int count;
-  int x0, y0, w, h;        // pixel rectangle of the tile (w, h <= kTileSize)
+  int x0, y0, w, h;  // pixel rectangle of the tile (w, h <= kTileSize)
   int image_width;
-  int64_t plane_stride;    // W * H
-  const T* background;     // num_channels values added with the final transmittance
+  int64_t plane_stride;  // W * H
+  const T* background;   // num_channels values added with the final transmittance
   // Forward outputs (image-sized planes).
-  T* out;                  // num_channels planes
+  T* out;  // num_channels planes
   T* final_T;
-  uint32_t* last;          // 1 + index in the tile list of the last contributor
+  uint32_t* last;  // 1 + index in the tile list of the last contributor
   // Backward inputs / outputs.
-  const T* grad_out;       // num_channels planes of dL/d(out)
-  const T* grad_alpha;     // dL/d(accumulated alpha) plane, or null
-  T* slot_grads;           // (kSlotHeader + num_channels) per slot
-  T* scratch;              // >= (3 * num_channels + 16) * kTileSize * kTileSize
-  uint64_t evaluations;    // out: Gaussian-pixel evaluations done
+  const T* grad_out;     // num_channels planes of dL/d(out)
+  const T* grad_alpha;   // dL/d(accumulated alpha) plane, or null
+  T* slot_grads;         // (kSlotHeader + num_channels) per slot
+  T* scratch;            // >= (3 * num_channels + 16) * kTileSize * kTileSize
+  uint64_t evaluations;  // out: Gaussian-pixel evaluations done
 };
 
 using TileKernel = void (*)(TileArgs<float>& args);
@@ -50,23 +50,19 @@ void BackwardTileAvx512(TileArgs<float>& args);
 
 // Activations of n Gaussians: scales = exp(log_scales) (3n), opacity = sigmoid(logits),
 // log_255_opacity = log(255 opacity).
-using ActivationKernel = void (*)(const float* log_scales, const float* logits, int64_t n,
-                                  float* scales, float* opacity, float* log_255_opacity);
-void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, float* scales,
-                     float* opacity, float* log_255_opacity);
-void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, float* scales,
-                       float* opacity, float* log_255_opacity);
+using ActivationKernel = void (*)(const float* log_scales, const float* logits, int64_t n, float* scales,
+                                  float* opacity, float* log_255_opacity);
+void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, float* scales, float* opacity,
+                     float* log_255_opacity);
+void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, float* scales, float* opacity,
+                       float* log_255_opacity);
 
 // Row ranges of the separable blur of the SSIM loss (see image_loss.cpp).
-using BlurRowsH = void (*)(const float* in, float* out, int W, int y0, int y1, const float* k,
-                           int K);
-using BlurRowsV = void (*)(const float* in, float* out, int W, int H, int y0, int y1,
-                           const float* k, int K);
+using BlurRowsH = void (*)(const float* in, float* out, int W, int y0, int y1, const float* k, int K);
+using BlurRowsV = void (*)(const float* in, float* out, int W, int H, int y0, int y1, const float* k, int K);
 void BlurRowsHAvx2(const float* in, float* out, int W, int y0, int y1, const float* k, int K);
-void BlurRowsVAvx2(const float* in, float* out, int W, int H, int y0, int y1, const float* k,
-                   int K);
+void BlurRowsVAvx2(const float* in, float* out, int W, int H, int y0, int y1, const float* k, int K);
 void BlurRowsHAvx512(const float* in, float* out, int W, int y0, int y1, const float* k, int K);
-void BlurRowsVAvx512(const float* in, float* out, int W, int H, int y0, int y1, const float* k,
-                     int K);
+void BlurRowsVAvx512(const float* in, float* out, int W, int H, int y0, int y1, const float* k, int K);
 
 }  // namespace pugs::raster::internal

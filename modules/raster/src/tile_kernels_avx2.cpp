@@ -58,8 +58,7 @@ struct Isa {
     y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.6666665459e-1f));
     y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(5.0000001201e-1f));
     y = _mm256_fmadd_ps(y, _mm256_mul_ps(r, r), _mm256_add_ps(r, _mm256_set1_ps(1.f)));
-    const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n),
-                                                         _mm256_set1_epi32(127)), 23);
+    const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
     return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
   }
   // exp over the whole float range: below -80 gives exp(-80), above 88 gives +inf.
@@ -108,16 +107,15 @@ struct Isa {
 
 void ForwardTileAvx2(TileArgs<float>& args) { avx2::ForwardDispatch(args); }
 void BackwardTileAvx2(TileArgs<float>& args) { avx2::BackwardDispatch(args); }
-void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, float* scales,
-                    float* opacity, float* log_255_opacity) {
+void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, float* scales, float* opacity,
+                     float* log_255_opacity) {
   avx2::ActivationsImpl(log_scales, logits, n, scales, opacity, log_255_opacity);
 }
 
 void BlurRowsHAvx2(const float* in, float* out, int W, int y0, int y1, const float* k, int K) {
   avx2::BlurRowsHImpl(in, out, W, y0, y1, k, K);
 }
-void BlurRowsVAvx2(const float* in, float* out, int W, int H, int y0, int y1, const float* k,
-                 int K) {
+void BlurRowsVAvx2(const float* in, float* out, int W, int H, int y0, int y1, const float* k, int K) {
   avx2::BlurRowsVImpl(in, out, W, H, y0, y1, k, K);
 }
 

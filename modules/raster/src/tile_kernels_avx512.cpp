@@ -94,16 +94,15 @@ struct Isa {
 
 void ForwardTileAvx512(TileArgs<float>& args) { avx512::ForwardDispatch(args); }
 void BackwardTileAvx512(TileArgs<float>& args) { avx512::BackwardDispatch(args); }
-void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, float* scales,
-                    float* opacity, float* log_255_opacity) {
+void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, float* scales, float* opacity,
+                       float* log_255_opacity) {
   avx512::ActivationsImpl(log_scales, logits, n, scales, opacity, log_255_opacity);
 }
 
 void BlurRowsHAvx512(const float* in, float* out, int W, int y0, int y1, const float* k, int K) {
   avx512::BlurRowsHImpl(in, out, W, y0, y1, k, K);
 }
-void BlurRowsVAvx512(const float* in, float* out, int W, int H, int y0, int y1, const float* k,
-                 int K) {
+void BlurRowsVAvx512(const float* in, float* out, int W, int H, int y0, int y1, const float* k, int K) {
   avx512::BlurRowsVImpl(in, out, W, H, y0, y1, k, K);
 }
 

@@ -50,9 +50,8 @@ template <typename T>
 void BackwardTileScalar(TileArgs<T>& a) {
   const int C = a.num_channels;
   const int stride = kSlotHeader + C;
-  for (int k = 0; k < a.count; ++k)
-    std::fill_n(a.slot_grads + size_t(a.slots[k]) * stride, stride, T(0));
-  T* S = a.scratch;       // colour accumulated behind the current Gaussian
+  for (int k = 0; k < a.count; ++k) std::fill_n(a.slot_grads + size_t(a.slots[k]) * stride, stride, T(0));
+  T* S = a.scratch;  // colour accumulated behind the current Gaussian
   T* dpix = a.scratch + C;
   uint64_t evaluations = 0;
   for (int py = 0; py < a.h; ++py) {

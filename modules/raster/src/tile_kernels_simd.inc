@@ -36,9 +36,9 @@ void ForwardTileImpl(TileArgs<float>& a) {
   constexpr int L = Isa::kWidth;
   constexpr unsigned kChunkMask = (1u << L) - 1u;
   const int C = kC > 0 ? kC : a.num_channels;
-  float* trans = a.scratch;             // 256
-  float* last = trans + kRow * kRow;    // 256, as floats (exact below 2^24)
-  float* acc = last + kRow * kRow;      // C * 256
+  float* trans = a.scratch;           // 256
+  float* last = trans + kRow * kRow;  // 256, as floats (exact below 2^24)
+  float* acc = last + kRow * kRow;    // C * 256
   for (int i = 0; i < kRow * kRow; ++i) {
     trans[i] = 1.f;
     last[i] = 0.f;
@@ -134,11 +134,11 @@ void BackwardTileImpl(TileArgs<float>& a) {
   constexpr int kPix = kRow * kRow;
   const int C = kC > 0 ? kC : a.num_channels;
   const int stride = kSlotHeader + C;
-  float* trans = a.scratch;     // transmittance behind the current Gaussian
+  float* trans = a.scratch;  // transmittance behind the current Gaussian
   float* last = trans + kPix;
-  float* extra = last + kPix;   // (dL/dalpha_acc - bg . dL/dpix) * T_final
-  float* S = extra + kPix;      // C * 256: colour accumulated behind
-  float* dpix = S + C * kPix;   // C * 256
+  float* extra = last + kPix;        // (dL/dalpha_acc - bg . dL/dpix) * T_final
+  float* S = extra + kPix;           // C * 256: colour accumulated behind
+  float* dpix = S + C * kPix;        // C * 256
   float* acc_mem = dpix + C * kPix;  // runtime-C channel accumulators, C * L
   unsigned rows_alive[kRow];
   int max_last = 0;
@@ -288,22 +288,34 @@ void BackwardTileImpl(TileArgs<float>& a) {
 
 inline void ForwardDispatch(TileArgs<float>& a) {
   switch (a.num_channels) {
-    case 3: ForwardTileImpl<3>(a); break;
-    case 4: ForwardTileImpl<4>(a); break;
-    default: ForwardTileImpl<0>(a); break;
+    case 3:
+      ForwardTileImpl<3>(a);
+      break;
+    case 4:
+      ForwardTileImpl<4>(a);
+      break;
+    default:
+      ForwardTileImpl<0>(a);
+      break;
   }
 }
 
 inline void BackwardDispatch(TileArgs<float>& a) {
   switch (a.num_channels) {
-    case 3: BackwardTileImpl<3>(a); break;
-    case 4: BackwardTileImpl<4>(a); break;
-    default: BackwardTileImpl<0>(a); break;
+    case 3:
+      BackwardTileImpl<3>(a);
+      break;
+    case 4:
+      BackwardTileImpl<4>(a);
+      break;
+    default:
+      BackwardTileImpl<0>(a);
+      break;
   }
 }
 
-inline void ActivationsImpl(const float* log_scales, const float* logits, int64_t n,
-                            float* scales, float* opacity, float* log_255_opacity) {
+inline void ActivationsImpl(const float* log_scales, const float* logits, int64_t n, float* scales,
+                            float* opacity, float* log_255_opacity) {
   using V = typename Isa::V;
   constexpr int L = Isa::kWidth;
   const V one = Isa::Set1(1.f), log255 = Isa::Set1(5.541263545158426f);
@@ -337,8 +349,7 @@ inline void ActivationsImpl(const float* log_scales, const float* logits, int64_
 
 // Rows [y0, y1) of the horizontal pass of a "same" convolution with zero padding:
 // out[x] = sum_j k[j] in[x + j - K/2].
-inline void BlurRowsHImpl(const float* in, float* out, int W, int y0, int y1, const float* k,
-                          int K) {
+inline void BlurRowsHImpl(const float* in, float* out, int W, int y0, int y1, const float* k, int K) {
   using V = typename Isa::V;
   constexpr int L = Isa::kWidth;
   const int r = K / 2;
@@ -365,8 +376,7 @@ inline void BlurRowsHImpl(const float* in, float* out, int W, int y0, int y1, co
 }
 
 // Rows [y0, y1) of the vertical pass: out[y] = sum_j k[j] in[y + j - K/2] (rows outside = 0).
-inline void BlurRowsVImpl(const float* in, float* out, int W, int H, int y0, int y1,
-                          const float* k, int K) {
+inline void BlurRowsVImpl(const float* in, float* out, int W, int H, int y0, int y1, const float* k, int K) {
   using V = typename Isa::V;
   constexpr int L = Isa::kWidth;
   const int r = K / 2;

@@ -52,8 +52,7 @@ bool RenderOptions::Check() const {
 }
 
 bool RasterizerOptions::Check() const {
-  return num_threads >= 0 &&
-         (isa == "auto" || isa == "avx512" || isa == "avx2" || isa == "scalar");
+  return num_threads >= 0 && (isa == "auto" || isa == "avx512" || isa == "avx2" || isa == "scalar");
 }
 
 }  // namespace pugs::raster

@@ -26,9 +26,8 @@ double MaxAbsDiff(const std::vector<A>& a, const std::vector<B>& b) {
 }
 
 template <typename T>
-void ExpectMatchesReference(const BasicRenderImages<T>& got,
-                            const BasicRenderImages<double>& ref, const std::string& what,
-                            double tol = 1e-4) {
+void ExpectMatchesReference(const BasicRenderImages<T>& got, const BasicRenderImages<double>& ref,
+                            const std::string& what, double tol = 1e-4) {
   EXPECT_LT(MaxAbsDiff(got.rgb, ref.rgb), tol) << what << " rgb";
   EXPECT_LT(MaxAbsDiff(got.alpha, ref.alpha), tol) << what << " alpha";
   EXPECT_LT(MaxAbsDiff(got.depth, ref.depth), tol) << what << " depth";
@@ -48,8 +47,8 @@ std::vector<std::string> AvailableIsas() {
   return isas;
 }
 
-void CheckScene(const RasterCamera& cam, const BasicGaussians<double>& scene,
-                const RenderOptions& opts, const std::string& name) {
+void CheckScene(const RasterCamera& cam, const BasicGaussians<double>& scene, const RenderOptions& opts,
+                const std::string& name) {
   const auto ref = ReferenceRender(cam, scene, opts);
   {
     BasicRasterizer<double> r;
@@ -75,8 +74,8 @@ TEST(RasterForward, RandomScenesMatchReference) {
     so.sh_degree = int(seed % 4);
     so.feature_dim = seed == 2 ? 5 : 0;
     const auto scene = RandomScene(150, seed, so);
-    CheckScene(MakeTestCamera(37 + int(seed) * 5, 29 + int(seed) * 3, 0.1f * seed), scene,
-               AllOutputs(), "seed " + std::to_string(seed));
+    CheckScene(MakeTestCamera(37 + int(seed) * 5, 29 + int(seed) * 3, 0.1f * seed), scene, AllOutputs(),
+               "seed " + std::to_string(seed));
   }
 }
 
@@ -115,8 +114,7 @@ TEST(RasterForward, DenseOpaqueSceneTerminatesEarly) {
   CheckScene(MakeTestCamera(40, 40), RandomScene(300, 5, so), AllOutputs(), "dense");
 }
 
-BasicGaussians<double> OneGaussian(double x, double y, double z, double log_scale,
-                                   double opacity = 0.7) {
+BasicGaussians<double> OneGaussian(double x, double y, double z, double log_scale, double opacity = 0.7) {
   BasicGaussians<double> g;
   g.Resize(1);
   g.positions = {x, y, z};

@@ -104,8 +104,7 @@ void CheckAgainstFiniteDifferences(const RasterCamera& cam, BasicGaussians<doubl
     for (double g : *c.grad) scale = std::max(scale, std::abs(g));
     for (size_t i = 0; i < c.param->size(); ++i) {
       // SH coefficients beyond the active degree are not used.
-      if (c.name == "sh_rest" && int(i % 15) >= (scene.sh_degree + 1) * (scene.sh_degree + 1) - 1)
-        continue;
+      if (c.name == "sh_rest" && int(i % 15) >= (scene.sh_degree + 1) * (scene.sh_degree + 1) - 1) continue;
       const double saved = (*c.param)[i];
       (*c.param)[i] = saved + h;
       const double lp = eval();
@@ -122,8 +121,8 @@ void CheckAgainstFiniteDifferences(const RasterCamera& cam, BasicGaussians<doubl
     }
   }
   EXPECT_GT(nonzero, checked / 2);
-  std::printf("finite differences: %d parameters, %d non-zero, worst relative error %.2e\n",
-              checked, nonzero, worst);
+  std::printf("finite differences: %d parameters, %d non-zero, worst relative error %.2e\n", checked, nonzero,
+              worst);
   for (size_t i = 0; i < scene.size(); ++i) {
     EXPECT_GE(grads.mean2d_abs[2 * i] + 1e-12, std::abs(grads.mean2d[2 * i]));
     EXPECT_GE(grads.mean2d_abs[2 * i + 1] + 1e-12, std::abs(grads.mean2d[2 * i + 1]));
@@ -137,8 +136,7 @@ TEST(RasterGradient, AllParametersAllOutputsMatchFiniteDifferences) {
   so.extent = 0.5;
   so.log_scale_lo = -2.2;
   so.log_scale_hi = -1.4;
-  CheckAgainstFiniteDifferences(MakeTestCamera(26, 21, 0.2f), RandomScene(7, 21, so),
-                                AllOutputs(), 99);
+  CheckAgainstFiniteDifferences(MakeTestCamera(26, 21, 0.2f), RandomScene(7, 21, so), AllOutputs(), 99);
 }
 
 TEST(RasterGradient, RgbOnlyDegreeOneMatchesFiniteDifferences) {
@@ -147,8 +145,7 @@ TEST(RasterGradient, RgbOnlyDegreeOneMatchesFiniteDifferences) {
   so.extent = 0.5;
   so.log_scale_lo = -2.2;
   so.log_scale_hi = -1.4;
-  CheckAgainstFiniteDifferences(MakeTestCamera(24, 24), RandomScene(6, 5, so), RenderOptions{},
-                                7);
+  CheckAgainstFiniteDifferences(MakeTestCamera(24, 24), RandomScene(6, 5, so), RenderOptions{}, 7);
 }
 
 TEST(RasterGradient, OpaqueSceneWithEarlyTerminationMatchesFiniteDifferences) {
@@ -200,8 +197,7 @@ TEST(RasterGradient, FloatKernelsMatchDoublePath) {
       ASSERT_TRUE(rf.Forward(cam, fscene, opts, &fimg).ok());
       GaussianGradients fg;
       ASSERT_TRUE(rf.Backward(cam, fscene, fw, &fg).ok());
-      auto compare = [&](const std::vector<float>& f, const std::vector<double>& d,
-                         const char* what) {
+      auto compare = [&](const std::vector<float>& f, const std::vector<double>& d, const char* what) {
         ASSERT_EQ(f.size(), d.size()) << what;
         double scale = 0, err = 0;
         for (size_t i = 0; i < d.size(); ++i) scale = std::max(scale, std::abs(d[i]));

@@ -27,7 +27,7 @@ TEST(RasterRobustness, NonFiniteParametersAreSkipped) {
   g.opacity_logits[3] = nan;
   g.sh_dc[3 * 4 + 1] = inf;
   for (int k = 0; k < 4; ++k) g.rotations[4 * 5 + k] = 0.f;  // zero quaternion
-  g.log_scales[3 * 6] = 200.f;                                // overflows exp
+  g.log_scales[3 * 6] = 200.f;                               // overflows exp
   Rasterizer r;
   RenderImages img;
   const RasterCamera cam = MakeTestCamera(40, 30);

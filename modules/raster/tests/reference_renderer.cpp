@@ -19,8 +19,7 @@ struct RefGaussian {
 
 }  // namespace
 
-BasicRenderImages<double> ReferenceRender(const RasterCamera& cam,
-                                          const BasicGaussians<double>& g,
+BasicRenderImages<double> ReferenceRender(const RasterCamera& cam, const BasicGaussians<double>& g,
                                           const RenderOptions& o) {
   const int W = cam.width, H = cam.height;
   const size_t HW = size_t(W) * H;
@@ -41,9 +40,9 @@ BasicRenderImages<double> ReferenceRender(const RasterCamera& cam,
     const double qn = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
     if (!(qn > 1e-10)) continue;
     const double w = q[0] / qn, x = q[1] / qn, y = q[2] / qn, z = q[3] / qn;
-    const double Rq[9] = {1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-                          2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-                          2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)};
+    const double Rq[9] = {1 - 2 * (y * y + z * z), 2 * (x * y - w * z),     2 * (x * z + w * y),
+                          2 * (x * y + w * z),     1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+                          2 * (x * z - w * y),     2 * (y * z + w * x),     1 - 2 * (x * x + y * y)};
     double s[3];
     for (int k = 0; k < 3; ++k) s[k] = std::exp(g.log_scales[3 * i + k]);
     // Camera-space covariance R Rq S^2 Rq^T R^T.
@@ -107,8 +106,7 @@ BasicRenderImages<double> ReferenceRender(const RasterCamera& cam,
       for (double& v : n) v = -v;
     for (int a = 0; a < 3; ++a) rg.normal[a] = n[a];
     rg.plane = std::abs(n[0] * pc[0] + n[1] * pc[1] + n[2] * pc[2]);
-    rg.feat = g.feature_dim > 0 && !g.features.empty() ? &g.features[size_t(g.feature_dim) * i]
-                                                       : nullptr;
+    rg.feat = g.feature_dim > 0 && !g.features.empty() ? &g.features[size_t(g.feature_dim) * i] : nullptr;
     list.push_back(rg);
   }
   std::stable_sort(list.begin(), list.end(), [](const RefGaussian& a, const RefGaussian& b) {
@@ -135,8 +133,7 @@ BasicRenderImages<double> ReferenceRender(const RasterCamera& cam,
       std::fill(feat.begin(), feat.end(), 0.0);
       for (const RefGaussian& rg : list) {
         const double dx = X - rg.mean[0], dy = Y - rg.mean[1];
-        const double power =
-            -0.5 * (rg.conic[0] * dx * dx + rg.conic[2] * dy * dy) - rg.conic[1] * dx * dy;
+        const double power = -0.5 * (rg.conic[0] * dx * dx + rg.conic[2] * dy * dy) - rg.conic[1] * dx * dy;
         const double alpha = std::min(0.99, rg.opacity * std::exp(power));
         if (alpha < 1.0 / 255.0) continue;
         const double next_T = T * (1 - alpha);

@@ -6,8 +6,7 @@
 
 namespace pugs::raster::testing {
 
-BasicRenderImages<double> ReferenceRender(const RasterCamera& camera,
-                                          const BasicGaussians<double>& gaussians,
+BasicRenderImages<double> ReferenceRender(const RasterCamera& camera, const BasicGaussians<double>& gaussians,
                                           const RenderOptions& options);
 
 BasicGaussians<double> ToDouble(const Gaussians& g);

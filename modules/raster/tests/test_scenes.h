@@ -30,7 +30,7 @@ inline RasterCamera MakeTestCamera(int width, int height, float tilt = 0.f) {
 struct SceneOptions {
   int sh_degree = 0;
   int feature_dim = 0;
-  double extent = 0.8;        // positions uniform in [-extent, extent]^3
+  double extent = 0.8;  // positions uniform in [-extent, extent]^3
   double log_scale_lo = -3.0, log_scale_hi = -1.6;
   double opacity_lo = 0.2, opacity_hi = 0.95;
   double sh_rest_scale = 0.1;

@@ -14,7 +14,9 @@ struct ImageLossOptions {
   double c1 = 0.01 * 0.01;
   double c2 = 0.03 * 0.03;
 
-  bool Check() const { return ssim_weight >= 0 && ssim_weight <= 1 && window >= 1 && window % 2 == 1 && sigma > 0; }
+  bool Check() const {
+    return ssim_weight >= 0 && ssim_weight <= 1 && window >= 1 && window % 2 == 1 && sigma > 0;
+  }
 };
 
 /// \brief L = (1 - w) mean|x - y| + w (1 - mean SSIM(x, y)) over planar images of `channels`

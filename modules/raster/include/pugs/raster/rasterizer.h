@@ -42,8 +42,7 @@ class BasicRasterizer {
   /// \brief Gradients of a scalar loss given dL/d(image) for any subset of the rendered
   /// images (empty vectors = zero gradient). Overwrites *gradients.
   RasterStatus Backward(const RasterCamera& camera, const BasicGaussians<T>& gaussians,
-                        const BasicRenderImages<T>& image_gradients,
-                        BasicGaussianGradients<T>* gradients);
+                        const BasicRenderImages<T>& image_gradients, BasicGaussianGradients<T>* gradients);
 
   const RenderStats& stats() const;
   /// \brief Kernel instruction set in use ("avx512", "avx2" or "scalar").

@@ -55,12 +55,12 @@ using Gaussians = BasicGaussians<float>;
 /// \brief Which images Forward renders and with what background.
 struct RenderOptions {
   bool rgb = true;
-  bool alpha = false;           ///< Accumulated opacity sum_i T_i alpha_i.
-  bool depth = false;           ///< Alpha-blended camera z (not normalised by alpha).
-  bool normal = false;          ///< PGSR: alpha-blended camera-space normal (not renormalised).
-  bool plane_distance = false;  ///< PGSR: alpha-blended |n . mu_cam|.
-  bool plane_depth = false;     ///< PGSR unbiased depth D / -(N . r + 1e-8).
-  bool features = false;        ///< D-channel feature image (background 0).
+  bool alpha = false;                     ///< Accumulated opacity sum_i T_i alpha_i.
+  bool depth = false;                     ///< Alpha-blended camera z (not normalised by alpha).
+  bool normal = false;                    ///< PGSR: alpha-blended camera-space normal (not renormalised).
+  bool plane_distance = false;            ///< PGSR: alpha-blended |n . mu_cam|.
+  bool plane_depth = false;               ///< PGSR unbiased depth D / -(N . r + 1e-8).
+  bool features = false;                  ///< D-channel feature image (background 0).
   float background[3] = {0.f, 0.f, 0.f};  ///< RGB background colour.
 
   bool Check() const;
@@ -99,9 +99,9 @@ using GaussianGradients = BasicGaussianGradients<float>;
 
 /// \brief Counters of the last Forward (for logging and benchmarks).
 struct RenderStats {
-  size_t num_visible = 0;    ///< Gaussians that reach at least one tile.
-  size_t num_invalid = 0;    ///< Gaussians skipped for NaN/Inf parameters.
-  size_t num_pairs = 0;      ///< Gaussian-tile pairs.
+  size_t num_visible = 0;               ///< Gaussians that reach at least one tile.
+  size_t num_invalid = 0;               ///< Gaussians skipped for NaN/Inf parameters.
+  size_t num_pairs = 0;                 ///< Gaussian-tile pairs.
   size_t num_forward_evaluations = 0;   ///< Gaussian-pixel evaluations in Forward.
   size_t num_backward_evaluations = 0;  ///< Gaussian-pixel evaluations in Backward.
   // Wall times of the stages of the last Forward / Backward, milliseconds.
