@@ -27,10 +27,11 @@ while [[ $# -gt 0 ]]; do
 done
 
 build="${root}/build-bench"
+mkdir -p "${build}"
 cmake -S "${root}" -B "${build}" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DPUGS_MODULES=raster -DPUGS_BUILD_APPS=OFF -DPUGS_BUILD_TESTS=OFF \
-  -DPUGS_BUILD_BENCHMARKS=ON > "${build}.configure.log" 2>&1 || {
-  cat "${build}.configure.log" >&2; exit 1; }
+  -DPUGS_BUILD_BENCHMARKS=ON > "${build}/configure.log" 2>&1 || {
+  cat "${build}/configure.log" >&2; exit 1; }
 cmake --build "${build}" --target bench_raster -j"$(nproc)"
 bench="${build}/bench/bench_raster"
 
