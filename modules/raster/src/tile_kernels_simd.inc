@@ -137,8 +137,8 @@ void BackwardTileImpl(TileArgs<float>& a) {
   float* trans = a.scratch;  // transmittance behind the current Gaussian
   float* last = trans + kPix;
   float* extra = last + kPix;        // (dL/dalpha_acc - bg . dL/dpix) * T_final
-  float* S = extra + kPix;           // C * 256: colour accumulated behind
-  float* dpix = S + C * kPix;        // C * 256
+  float* behind = extra + kPix;      // sum_c dL/dpix_c * (colour blended behind)_c
+  float* dpix = behind + kPix;       // C * 256
   float* acc_mem = dpix + C * kPix;  // runtime-C channel accumulators, C * L
   unsigned rows_alive[kRow];
   int max_last = 0;
@@ -146,10 +146,8 @@ void BackwardTileImpl(TileArgs<float>& a) {
     rows_alive[r] = 0u;
     for (int x = 0; x < kRow; ++x) {
       const int i = r * kRow + x;
-      for (int ch = 0; ch < C; ++ch) {
-        S[ch * kPix + i] = 0.f;
-        dpix[ch * kPix + i] = 0.f;
-      }
+      for (int ch = 0; ch < C; ++ch) dpix[ch * kPix + i] = 0.f;
+      behind[i] = 0.f;
       trans[i] = 1.f;
       last[i] = 0.f;
       extra[i] = 0.f;
@@ -232,21 +230,23 @@ void BackwardTileImpl(TileArgs<float>& a) {
           const V t_old = Isa::Load(trans + offset);
           const V t = Isa::Mul(t_old, inv_one_minus);
           const V w = Isa::Zero(m, Isa::Mul(alpha, t));
-          V dalpha = v_zero;
+          // dL/dalpha = T sum_c (colour_c - S_c) dpix_c with S the colour blended behind. Only
+          // its projection Q = sum_c dpix_c S_c is needed, and it obeys the same recursion
+          // Q <- alpha P + (1 - alpha) Q with P = sum_c dpix_c colour_c: one state per pixel
+          // instead of one per channel.
+          V P = v_zero;
           for (int ch = 0; ch < C; ++ch) {
-            float* s_ptr = S + ch * kPix + offset;
             const V d = Isa::Load(dpix + ch * kPix + offset);
-            const V s = Isa::Load(s_ptr);
-            const V colour = Isa::Set1(col[ch]);
+            P = Isa::Fmadd(d, Isa::Set1(col[ch]), P);
             if constexpr (kC > 0) {
               acc_ch[ch] = Isa::Fmadd(w, d, acc_ch[ch]);
             } else {
               Isa::Store(acc_mem + ch * L, Isa::Fmadd(w, d, Isa::Load(acc_mem + ch * L)));
             }
-            dalpha = Isa::Fmadd(Isa::Sub(colour, s), d, dalpha);
-            Isa::MaskStore(s_ptr, m, Isa::Fmadd(alpha, colour, Isa::Mul(one_minus, s)));
           }
-          dalpha = Isa::Fmadd(dalpha, t, Isa::Mul(Isa::Load(extra + offset), inv_one_minus));
+          const V q = Isa::Load(behind + offset);
+          const V dalpha = Isa::Fmadd(Isa::Sub(P, q), t, Isa::Mul(Isa::Load(extra + offset), inv_one_minus));
+          Isa::MaskStore(behind + offset, m, Isa::Fmadd(alpha, P, Isa::Mul(one_minus, q)));
           Isa::MaskStore(trans + offset, m, t);
           const V d_oG = Isa::Zero(Isa::And(m, Isa::Lt(oG, v_max_alpha)), dalpha);
           acc_op = Isa::Fmadd(G, d_oG, acc_op);
