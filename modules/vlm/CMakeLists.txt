@@ -31,6 +31,7 @@ endif()
 
 pugs_add_test(NAME vlm_test
   SRCS tests/answer_parser_test.cpp tests/encoding_test.cpp tests/material_table_test.cpp
+       tests/prompts_test.cpp
        tests/view_selection_test.cpp tests/chat_client_test.cpp tests/vlm_stage_test.cpp
   LINK pugs::vlm nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_imgproc
        Threads::Threads)
