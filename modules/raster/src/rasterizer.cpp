@@ -202,6 +202,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
                                                const RenderOptions& ro, BasicRenderImages<T>* images) {
   have_forward = false;
   if (images == nullptr) return RasterStatus::Error("Forward: images is null");
+  if (!options.Check())
+    return RasterStatus::Error("Forward: invalid RasterizerOptions (num_threads < 0 or unknown isa)");
   if (!camera.Check())
     return RasterStatus::Error(
         "Forward: invalid camera (need width, height >= 0, fx, fy > 0, 0 < near < far, all "

@@ -140,6 +140,8 @@ TEST(RasterRobustness, ClearErrors) {
   RasterizerOptions ro;
   ro.isa = "neon";
   EXPECT_FALSE(ro.Check());
+  Rasterizer bad_options(ro);
+  EXPECT_FALSE(bad_options.Forward(MakeTestCamera(10, 10), g, RenderOptions{}, &img).ok());
 }
 
 }  // namespace

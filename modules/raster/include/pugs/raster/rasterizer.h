@@ -24,7 +24,8 @@ struct RasterizerOptions {
 /// precision (used for finite-difference checks). The object owns a reusable workspace, so
 /// repeated Forward/Backward calls of similar size do not allocate. Backward uses the state of
 /// the last Forward and must get the same camera and Gaussians. Results do not depend on the
-/// number of threads.
+/// number of threads. One object must not be used from several threads at once (it is
+/// parallel inside); use one per thread.
 template <typename T>
 class BasicRasterizer {
  public:
