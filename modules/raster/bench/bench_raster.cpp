@@ -3,12 +3,18 @@
 // benchmarks BM_TrainStep/200 and /400 (forward, L1 + 0.2 SSIM, backward, Adam) and the
 // forward/backward-only ones run on its views, as does the 800x800 memory measurement.
 //
+// Names are exactly BM_TrainStep/200 etc.; "real_time" in the JSON is the wall time per step
+// (the target), "cpu_time" the main thread's. The counter process_cpu_ms is the CPU time of
+// the whole process (all threads) per step, which shows the work independently of how busy
+// the machine is.
+//
 // The transforms.json parsing here is a small local stand-in until the io module's loader is
 // used.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -214,13 +220,37 @@ class Trainer {
   float last_loss_ = 0;
 };
 
-void AddCounters(benchmark::State& state, const Rasterizer& r, bool forward, bool backward) {
+double ProcessCpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+// Wall and process CPU time of the timed loop (pauses excluded by the caller).
+struct LoopClock {
+  std::chrono::steady_clock::time_point wall0 = std::chrono::steady_clock::now();
+  double cpu0 = ProcessCpuSeconds();
+  double wall = 0, cpu = 0;
+  void Pause() {
+    wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+    cpu += ProcessCpuSeconds() - cpu0;
+  }
+  void Resume() {
+    wall0 = std::chrono::steady_clock::now();
+    cpu0 = ProcessCpuSeconds();
+  }
+};
+
+void AddCounters(benchmark::State& state, const Rasterizer& r, bool forward, bool backward,
+                 const LoopClock& clock) {
   const RenderStats& s = r.stats();
   double evals = 0;
   if (forward) evals += double(s.num_forward_evaluations);
   if (backward) evals += double(s.num_backward_evaluations);
-  state.counters["evals_per_s"] =
-      benchmark::Counter(evals * double(state.iterations()), benchmark::Counter::kIsRate);
+  const double iterations = double(std::max<int64_t>(1, int64_t(state.iterations())));
+  state.counters["evals_per_s"] = clock.wall > 0 ? evals * iterations / clock.wall : 0.0;
+  state.counters["process_cpu_ms"] = 1e3 * clock.cpu / iterations;
   state.counters["fwd_evals"] = double(s.num_forward_evaluations);
   state.counters["bwd_evals"] = double(s.num_backward_evaluations);
   state.counters["threads"] = r.num_threads();
@@ -251,8 +281,10 @@ void BM_TrainStep(benchmark::State& state) {
     return;
   }
   for (int i = 0; i < 3; ++i) trainer->Step();  // warm the workspace
+  LoopClock clock;
   for (auto _ : state) trainer->Step();
-  AddCounters(state, trainer->raster(), true, true);
+  clock.Pause();
+  AddCounters(state, trainer->raster(), true, true, clock);
   state.counters["loss"] = trainer->last_loss();
 }
 
@@ -263,8 +295,10 @@ void BM_TrainStepMemory(benchmark::State& state) {
     state.SkipWithError("could not load the views");
     return;
   }
+  LoopClock clock;
   for (auto _ : state) trainer->Step();
-  AddCounters(state, trainer->raster(), true, true);
+  clock.Pause();
+  AddCounters(state, trainer->raster(), true, true, clock);
 }
 
 void BM_Forward(benchmark::State& state) {
@@ -274,8 +308,10 @@ void BM_Forward(benchmark::State& state) {
     return;
   }
   trainer->ForwardOnly();
+  LoopClock clock;
   for (auto _ : state) trainer->ForwardOnly();
-  AddCounters(state, trainer->raster(), true, false);
+  clock.Pause();
+  AddCounters(state, trainer->raster(), true, false, clock);
 }
 
 void BM_Backward(benchmark::State& state) {
@@ -286,13 +322,17 @@ void BM_Backward(benchmark::State& state) {
   }
   trainer->PrepareBackward();
   trainer->BackwardOnly();
+  LoopClock clock;
+  clock.Pause();
   for (auto _ : state) {
     state.PauseTiming();
     trainer->PrepareBackward();
+    clock.Resume();
     state.ResumeTiming();
     trainer->BackwardOnly();
+    clock.Pause();
   }
-  AddCounters(state, trainer->raster(), false, true);
+  AddCounters(state, trainer->raster(), false, true, clock);
 }
 
 // Synthetic scene (no data needed): camera at distance 4 looking at the cube's centre.
@@ -317,8 +357,10 @@ std::vector<View> SyntheticViews(int resolution) {
 void BM_TrainStepSynthetic(benchmark::State& state) {
   Trainer t(MakeRandomGaussians(kNumGaussians, 42), SyntheticViews(int(state.range(0))));
   for (int i = 0; i < 2; ++i) t.Step();
+  LoopClock clock;
   for (auto _ : state) t.Step();
-  AddCounters(state, t.raster(), true, true);
+  clock.Pause();
+  AddCounters(state, t.raster(), true, true, clock);
 }
 
 void BM_ImageLoss(benchmark::State& state) {
@@ -351,20 +393,17 @@ int main(int argc, char** argv) {
   int n = int(args.size());
   benchmark::Initialize(&n, args.data());
   auto ms = benchmark::kMillisecond;
-  benchmark::RegisterBenchmark("BM_TrainStepSynthetic", BM_TrainStepSynthetic)
-      ->Arg(200)
-      ->Unit(ms)
-      ->UseRealTime();
-  benchmark::RegisterBenchmark("BM_ImageLoss", BM_ImageLoss)->Arg(200)->Arg(400)->Unit(ms)->UseRealTime();
+  benchmark::RegisterBenchmark("BM_TrainStepSynthetic", BM_TrainStepSynthetic)->Arg(200)->Unit(ms);
+  benchmark::RegisterBenchmark("BM_ImageLoss", BM_ImageLoss)->Arg(200)->Arg(400)->Unit(ms);
   const bool have_data = !g_data_dir.empty() && std::ifstream(g_data_dir + "/transforms_train.json").good();
   if (have_data) {
-    benchmark::RegisterBenchmark("BM_TrainStep", BM_TrainStep)->Arg(200)->Arg(400)->Unit(ms)->UseRealTime();
-    benchmark::RegisterBenchmark("BM_Forward", BM_Forward)->Arg(200)->Arg(400)->Unit(ms)->UseRealTime();
-    benchmark::RegisterBenchmark("BM_Backward", BM_Backward)->Arg(200)->Arg(400)->Unit(ms)->UseRealTime();
+    benchmark::RegisterBenchmark("BM_TrainStep", BM_TrainStep)->Arg(200)->Arg(400)->Unit(ms);
+    benchmark::RegisterBenchmark("BM_Forward", BM_Forward)->Arg(200)->Arg(400)->Unit(ms);
+    benchmark::RegisterBenchmark("BM_Backward", BM_Backward)->Arg(200)->Arg(400)->Unit(ms);
     benchmark::RegisterBenchmark("BM_TrainStepMemory", BM_TrainStepMemory)
         ->Arg(800)
         ->Unit(ms)
-        ->UseRealTime()
+
         ->Iterations(5);
   } else {
     std::fprintf(stderr,
