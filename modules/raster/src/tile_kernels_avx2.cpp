@@ -43,9 +43,25 @@ struct Isa {
     s = _mm_add_ss(s, _mm_movehdup_ps(s));
     return _mm_cvtss_f32(s);
   }
-  // exp(x) for x <= 0 (Cephes polynomial, ~1 ulp). Clamped at -80 so that every result is a
-  // normal float: denormals cost microcode assists.
+  // Fast exp for the blending kernels (x <= 0): 2^(x log2 e) with a degree-5 polynomial for
+  // the fractional part (relative error < 3.3e-6, far below the 1/255 alpha resolution).
+  // Clamped at -80 so that every result is a normal float: denormals cost microcode assists.
   static V Exp(V x) {
+    const V t = _mm256_mul_ps(_mm256_max_ps(x, _mm256_set1_ps(-80.f)), _mm256_set1_ps(1.44269504088896341f));
+    const V n = _mm256_round_ps(t, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    const V f = _mm256_sub_ps(t, n);
+    V y = _mm256_set1_ps(1.3333558146e-3f);
+    y = _mm256_fmadd_ps(y, f, _mm256_set1_ps(9.6181291076e-3f));
+    y = _mm256_fmadd_ps(y, f, _mm256_set1_ps(5.5504108665e-2f));
+    y = _mm256_fmadd_ps(y, f, _mm256_set1_ps(2.4022650696e-1f));
+    y = _mm256_fmadd_ps(y, f, _mm256_set1_ps(6.9314718056e-1f));
+    y = _mm256_fmadd_ps(y, f, _mm256_set1_ps(1.f));
+    const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+    return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
+  }
+  // Accurate exp (Cephes polynomial, ~1 ulp) for the activations. Clamped at -80 so that every result is a
+  // normal float: denormals cost microcode assists.
+  static V ExpAccurate(V x) {
     x = _mm256_max_ps(x, _mm256_set1_ps(-80.f));
     const V n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
                                 _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
@@ -65,7 +81,7 @@ struct Isa {
   static V ExpFull(V x) {
     const V big = _mm256_set1_ps(88.f);
     const V overflow = _mm256_cmp_ps(x, big, _CMP_GT_OQ);
-    const V r = Exp(_mm256_min_ps(x, big));
+    const V r = ExpAccurate(_mm256_min_ps(x, big));
     return _mm256_blendv_ps(r, _mm256_set1_ps(__builtin_inff()), overflow);
   }
   // Natural log for x >= 1 (Cephes logf polynomial, ~1 ulp).

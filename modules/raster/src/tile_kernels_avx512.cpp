@@ -33,9 +33,24 @@ struct Isa {
   static void MaskStore(float* p, M m, V v) { _mm512_mask_storeu_ps(p, m, v); }
   static V Zero(M m, V a) { return _mm512_maskz_mov_ps(m, a); }
   static float Sum(V v) { return _mm512_reduce_add_ps(v); }
-  // exp(x) for x <= 0 (Cephes polynomial, ~1 ulp). Clamped at -80 so that every result is a
-  // normal float: denormals cost microcode assists.
+  // Fast exp for the blending kernels (x <= 0): 2^(x log2 e) with a degree-5 polynomial for
+  // the fractional part (relative error < 3.3e-6, far below the 1/255 alpha resolution).
+  // Clamped at -80 so that every result is a normal float: denormals cost microcode assists.
   static V Exp(V x) {
+    const V t = _mm512_mul_ps(_mm512_max_ps(x, _mm512_set1_ps(-80.f)), _mm512_set1_ps(1.44269504088896341f));
+    const V n = _mm512_roundscale_ps(t, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    const V f = _mm512_sub_ps(t, n);
+    V y = _mm512_set1_ps(1.3333558146e-3f);
+    y = _mm512_fmadd_ps(y, f, _mm512_set1_ps(9.6181291076e-3f));
+    y = _mm512_fmadd_ps(y, f, _mm512_set1_ps(5.5504108665e-2f));
+    y = _mm512_fmadd_ps(y, f, _mm512_set1_ps(2.4022650696e-1f));
+    y = _mm512_fmadd_ps(y, f, _mm512_set1_ps(6.9314718056e-1f));
+    y = _mm512_fmadd_ps(y, f, _mm512_set1_ps(1.f));
+    return _mm512_scalef_ps(y, n);
+  }
+  // Accurate exp (Cephes polynomial, ~1 ulp) for the activations. Clamped at -80 so that every result is a
+  // normal float: denormals cost microcode assists.
+  static V ExpAccurate(V x) {
     x = _mm512_max_ps(x, _mm512_set1_ps(-80.f));
     const V n = _mm512_roundscale_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504088896341f)),
                                      _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
@@ -54,7 +69,7 @@ struct Isa {
   static V ExpFull(V x) {
     const V big = _mm512_set1_ps(88.f);
     const __mmask16 overflow = _mm512_cmp_ps_mask(x, big, _CMP_GT_OQ);
-    const V r = Exp(_mm512_min_ps(x, big));
+    const V r = ExpAccurate(_mm512_min_ps(x, big));
     return _mm512_mask_blend_ps(overflow, r, _mm512_set1_ps(__builtin_inff()));
   }
   // Natural log for x >= 1 (Cephes logf polynomial, ~1 ulp).
