@@ -100,9 +100,16 @@ function(pugs_add_app)
   if(NOT ok)
     return()
   endif()
-  add_executable(${A_NAME} ${A_SRCS})
-  target_link_libraries(${A_NAME} PRIVATE ${A_LINK})
-  set_target_properties(${A_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+  # A module may share the verb's name (module reconstruct, app pugs_reconstruct): then the
+  # executable target is <name>_app, and the program is still bin/<name>.
+  set(target ${A_NAME})
+  if(TARGET ${target})
+    set(target ${A_NAME}_app)
+  endif()
+  add_executable(${target} ${A_SRCS})
+  target_link_libraries(${target} PRIVATE ${A_LINK})
+  set_target_properties(${target} PROPERTIES OUTPUT_NAME ${A_NAME}
+    RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 endfunction()
 
 # pugs_add_benchmark(NAME bench_raster SRCS ... [LINK ...]): Google Benchmark program in <build>/bench.

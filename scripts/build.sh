@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Configures and builds pugs (Release) in BUILD_DIR (default: build/).
 #   scripts/build.sh [BUILD_DIR] [extra cmake args...]
-# Set PUGS_JOBS to change the parallelism (default: number of cores).
+# Set PUGS_JOBS to change the parallelism (default: number of cores) and PUGS_TARGETS to
+# build only some targets (default: all).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build_dir="${1:-$root/build}"
@@ -13,4 +14,6 @@ if [ -f "$build_dir/CMakeCache.txt" ] && ! grep -q "CMAKE_HOME_DIRECTORY:INTERNA
   exit 2
 fi
 cmake -S "$root" -B "$build_dir" "${generator[@]}" -DCMAKE_BUILD_TYPE=Release "$@"
-cmake --build "$build_dir" -j "${PUGS_JOBS:-$(nproc)}"
+targets=()
+for t in ${PUGS_TARGETS:-}; do targets+=(--target "$t"); done
+cmake --build "$build_dir" -j "${PUGS_JOBS:-$(nproc)}" "${targets[@]}"
