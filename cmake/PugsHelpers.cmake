@@ -82,7 +82,7 @@ function(pugs_add_test)
   if(NOT labels)
     set(labels unit)
   endif()
-  gtest_discover_tests(${T_NAME} DISCOVERY_TIMEOUT 120
+  gtest_discover_tests(${T_NAME} DISCOVERY_TIMEOUT 120 TEST_PREFIX "${T_NAME}."
     PROPERTIES LABELS "${labels}" TIMEOUT ${T_TIMEOUT}
     WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
 endfunction()
