@@ -19,8 +19,8 @@ endif()
 
 # Conversion from/to the PCL Gaussian cloud, kept out of pugs::raster so that the rasterizer
 # itself needs neither PCL nor Eigen.
-if(TARGET pugs::core)
+if(TARGET pugs::io)
   pugs_add_module(NAME raster_pcl SRCS src/gaussian_cloud.cpp
-    PUBLIC_LINK pugs::raster pugs::core)
+    PUBLIC_LINK pugs::raster pugs::core pugs::io)
   pugs_add_test(NAME raster_pcl_test SRCS tests/gaussian_cloud_test.cpp LINK pugs::raster_pcl)
 endif()

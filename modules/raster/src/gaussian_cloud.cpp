@@ -1,5 +1,7 @@
 #include "pugs/raster/gaussian_cloud.h"
 
+#include <stdexcept>
+
 #include <algorithm>
 
 namespace pugs::raster {
@@ -46,6 +48,23 @@ bool CopyToCloud(const Gaussians& g, GaussianCloud* cloud) {
       std::copy_n(&g.features[size_t(kFeatureDim) * i], kFeatureDim, p.feat);
   }
   return true;
+}
+
+RasterCamera ToRasterCamera(const io::Camera& camera, const Rigid3d& cam_from_world) {
+  if (!camera.IsPinhole()) throw std::invalid_argument("ToRasterCamera: camera is not pinhole; undistort first");
+  RasterCamera raster;
+  raster.width = camera.width;
+  raster.height = camera.height;
+  raster.fx = static_cast<float>(camera.fx());
+  raster.fy = static_cast<float>(camera.fy());
+  raster.cx = static_cast<float>(camera.cx());
+  raster.cy = static_cast<float>(camera.cy());
+  const Eigen::Matrix3d rotation = cam_from_world.linear();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) raster.R[3 * r + c] = static_cast<float>(rotation(r, c));
+    raster.t[r] = static_cast<float>(cam_from_world.translation()[r]);
+  }
+  return raster;
 }
 
 }  // namespace pugs::raster

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "pugs/raster/rasterizer.h"
 
 namespace pugs::raster {
@@ -39,6 +42,37 @@ TEST(RasterGaussianCloud, RoundTripAndRender) {
   RenderImages img;
   ASSERT_TRUE(r.Forward(cam, g, RenderOptions{}, &img).ok());
   EXPECT_EQ(r.stats().num_visible, 3u);
+}
+
+// A small Gaussian seen through an io camera and pose lands where the pinhole projection of
+// its centre says (the two camera types share one convention).
+TEST(RasterGaussianCloud, IoCameraConvertsWithTheSameProjection) {
+  const io::Camera camera = io::Camera::Pinhole(64, 48, 50.0, 52.0, 30.5, 20.25);
+  Rigid3d cam_from_world = Rigid3d::Identity();
+  cam_from_world.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d(0.2, 1.0, 0.1).normalized()).toRotationMatrix();
+  cam_from_world.translation() = Eigen::Vector3d(0.1, -0.2, 2.5);
+  const Eigen::Vector3d point_cam(0.35, 0.12, 2.0);
+  const Eigen::Vector3d point_world = cam_from_world.inverse() * point_cam;
+  GaussianCloud cloud(1, 1);
+  cloud[0].x = static_cast<float>(point_world.x());
+  cloud[0].y = static_cast<float>(point_world.y());
+  cloud[0].z = static_cast<float>(point_world.z());
+  for (float& s : cloud[0].scale) s = std::log(0.004f);
+  cloud[0].opacity = 4.f;
+  const RasterCamera raster_camera = ToRasterCamera(camera, cam_from_world);
+  Rasterizer rasterizer;
+  RenderOptions options;
+  options.alpha = true;
+  RenderImages images;
+  ASSERT_TRUE(rasterizer.Forward(raster_camera, ToRasterGaussians(cloud, 0, false), options, &images).ok());
+  const auto peak = std::max_element(images.alpha.begin(), images.alpha.end()) - images.alpha.begin();
+  const Eigen::Vector2d uv = ProjectPinhole(point_cam, 50.0, 52.0, 30.5, 20.25);
+  EXPECT_EQ(peak % 64, static_cast<long>(std::floor(uv.x())));
+  EXPECT_EQ(peak / 64, static_cast<long>(std::floor(uv.y())));
+  io::Camera distorted = camera;
+  distorted.model = io::CameraModel::kOpenCv;
+  distorted.params.insert(distorted.params.end(), {0.1, 0.0, 0.0, 0.0});
+  EXPECT_THROW(ToRasterCamera(distorted, cam_from_world), std::invalid_argument);
 }
 
 }  // namespace
