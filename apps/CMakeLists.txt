@@ -2,3 +2,4 @@
 pugs_add_app(NAME pugs_vlm SRCS pugs_vlm.cpp LINK pugs::vlm)
 pugs_add_app(NAME pugs_info SRCS pugs_info.cpp LINK pugs::io nlohmann_json::nlohmann_json)
 pugs_add_app(NAME pugs_convert SRCS pugs_convert.cpp LINK pugs::io)
+pugs_add_app(NAME pugs_reconstruct SRCS pugs_reconstruct.cpp LINK pugs::reconstruct)
