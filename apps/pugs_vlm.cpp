@@ -9,6 +9,7 @@
 #include "pugs/core/app.h"
 #include "pugs/core/error.h"
 #include "pugs/core/log.h"
+#include "pugs/core/options.h"
 #include "pugs/vlm/answer_cache.h"
 #include "pugs/vlm/chat_client.h"
 #include "pugs/vlm/material_table.h"
@@ -128,7 +129,7 @@ int main(int argc, char** argv) {
       if (!name.empty()) options.from_table.push_back(name);
     }
     if (!from_table.empty() && options.from_table.empty()) throw pugs::OptionError("--from-table lists no material");
-    if (!options.Check()) throw pugs::OptionError("invalid options (see above)");
+    pugs::CheckOptions(options);
 
     const pugs::vlm::MaterialsDocument document = pugs::vlm::RunVlmStage(input, options);
     pugs::TicToc timer;

@@ -8,7 +8,7 @@
 #   forward, L1 + 0.2 SSIM, backward, Adam, 100k random Gaussians), forward-only and
 #   backward-only benchmarks and the 800x800 peak-memory run (in its own process, so that its
 #   peak RSS is not inflated by the other runs). Without --data those are skipped.
-# The build goes to build-bench/ (Release, only the raster module).
+# The build goes to build-bench/ (Release, only the core, io and raster modules).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 data=""
@@ -29,7 +29,7 @@ done
 build="${root}/build-bench"
 mkdir -p "${build}"
 cmake -S "${root}" -B "${build}" -G Ninja -DCMAKE_BUILD_TYPE=Release \
-  -DPUGS_MODULES=raster -DPUGS_BUILD_APPS=OFF -DPUGS_BUILD_TESTS=OFF \
+  -DPUGS_MODULES='core;io;raster' -DPUGS_BUILD_APPS=OFF -DPUGS_BUILD_TESTS=OFF \
   -DPUGS_BUILD_BENCHMARKS=ON > "${build}/configure.log" 2>&1 || {
   cat "${build}/configure.log" >&2; exit 1; }
 cmake --build "${build}" --target bench_raster -j"$(nproc)"

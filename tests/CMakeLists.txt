@@ -1,4 +1,8 @@
 # Cross-module and end-to-end tests; unit tests sit beside their module (modules/*/tests).
+# They need the io module (skipped in partial builds without it).
+if(NOT TARGET pugs::io)
+  return()
+endif()
 
 # Generator of the shipped COLMAP fixture (tests/data/colmap_cube); not run by the tests.
 add_executable(render_colmap_fixture tools/render_colmap_fixture.cpp)

@@ -12,10 +12,6 @@ pugs_add_test(NAME raster_test
        tests/image_loss_test.cpp
   LINK pugs::raster)
 
-if(PUGS_BUILD_BENCHMARKS)
-  pugs_add_benchmark(NAME bench_raster SRCS bench/bench_raster.cpp
-    LINK pugs::raster nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
-endif()
 
 # Conversion from/to the PCL Gaussian cloud, kept out of pugs::raster so that the rasterizer
 # itself needs neither PCL nor Eigen.
@@ -23,4 +19,6 @@ if(TARGET pugs::io)
   pugs_add_module(NAME raster_pcl SRCS src/gaussian_cloud.cpp
     PUBLIC_LINK pugs::raster pugs::core pugs::io)
   pugs_add_test(NAME raster_pcl_test SRCS tests/gaussian_cloud_test.cpp LINK pugs::raster_pcl)
+  # The training-step benchmark loads its views through pugs::io.
+  pugs_add_benchmark(NAME bench_raster SRCS bench/bench_raster.cpp LINK pugs::raster_pcl)
 endif()

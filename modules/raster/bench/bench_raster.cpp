@@ -8,8 +8,7 @@
 // the whole process (all threads) per step, which shows the work independently of how busy
 // the machine is.
 //
-// The transforms.json parsing here is a small local stand-in until the io module's loader is
-// used.
+// Views load through pugs::io, the same loader the apps use.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
@@ -21,15 +20,16 @@
 #include <cstring>
 #include <fstream>
 #include <memory>
-#include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "pugs/io/image.h"
+#include "pugs/io/scene.h"
 #include "pugs/raster/adam.h"
+#include "pugs/raster/gaussian_cloud.h"
 #include "pugs/raster/image_loss.h"
 #include "pugs/raster/rasterizer.h"
 
@@ -57,48 +57,25 @@ struct View {
   std::vector<float> rgb;  // planar, composited on white
 };
 
-// NeRF-synthetic cameras: OpenGL camera-to-world; flip the y and z axes (c2w[:3, 1:3] *= -1)
-// to get OpenCV axes, then invert.
+// The scene through the io loader (transforms_train.json, Blender form), each view downscaled to
+// resolution x resolution and composited on white.
 std::vector<View> LoadViews(const std::string& dir, int resolution, int max_views) {
-  std::ifstream in(dir + "/transforms_train.json");
-  if (!in) return {};
-  nlohmann::json j;
-  in >> j;
-  const double angle_x = j.at("camera_angle_x").get<double>();
+  const pugs::io::Scene scene = pugs::io::LoadScene(dir);
   std::vector<View> views;
-  for (const auto& frame : j.at("frames")) {
+  for (const pugs::io::View& view : scene.views) {
     if (int(views.size()) >= max_views) break;
-    double c2w[3][4];
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) c2w[r][c] = frame.at("transform_matrix")[r][c].get<double>();
-    for (int r = 0; r < 3; ++r) {
-      c2w[r][1] = -c2w[r][1];
-      c2w[r][2] = -c2w[r][2];
-    }
+    if (view.camera.width % resolution != 0) throw std::invalid_argument("resolution must divide the image size");
+    pugs::io::Camera camera;
+    pugs::io::Image image = pugs::io::LoadViewImage(view, view.camera.width / resolution, &camera);
+    pugs::io::CompositeOnBackground(image, cv::Vec3f(1, 1, 1));
     View v;
-    RasterCamera& cam = v.camera;
-    cam.width = cam.height = resolution;
-    cam.fx = cam.fy = float(0.5 * resolution / std::tan(0.5 * angle_x));
-    cam.cx = cam.cy = 0.5f * resolution;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) cam.R[3 * r + c] = float(c2w[c][r]);  // R_cw = R_wc^T
-    for (int r = 0; r < 3; ++r)
-      cam.t[r] =
-          -float(cam.R[3 * r] * c2w[0][3] + cam.R[3 * r + 1] * c2w[1][3] + cam.R[3 * r + 2] * c2w[2][3]);
-    std::string path = frame.at("file_path").get<std::string>();
-    if (path.rfind("./", 0) == 0) path = path.substr(2);
-    cv::Mat img = cv::imread(dir + "/" + path + ".png", cv::IMREAD_UNCHANGED);
-    if (img.empty() || img.channels() != 4) continue;
-    cv::Mat f;
-    img.convertTo(f, CV_32FC4, 1.0 / 255.0);
-    cv::resize(f, f, cv::Size(resolution, resolution), 0, 0, cv::INTER_AREA);
-    const size_t hw = size_t(resolution) * resolution;
+    v.camera = pugs::raster::ToRasterCamera(camera, view.cam_from_world);
+    const size_t hw = size_t(camera.width) * camera.height;
     v.rgb.resize(3 * hw);
-    for (int y = 0; y < resolution; ++y)
-      for (int x = 0; x < resolution; ++x) {
-        const cv::Vec4f p = f.at<cv::Vec4f>(y, x);  // BGRA
-        const float a = p[3];
-        for (int c = 0; c < 3; ++c) v.rgb[c * hw + size_t(y) * resolution + x] = p[2 - c] * a + (1.f - a);
+    for (int y = 0; y < camera.height; ++y)
+      for (int x = 0; x < camera.width; ++x) {
+        const cv::Vec3f p = image.rgb.at<cv::Vec3f>(y, x);  // RGB
+        for (int c = 0; c < 3; ++c) v.rgb[c * hw + size_t(y) * camera.width + x] = p[c];
       }
     views.push_back(std::move(v));
   }

@@ -189,7 +189,7 @@ bool VlmOptions::Check() const {
 }
 
 MaterialsDocument RunVlmStage(const fs::path& input, const VlmOptions& options) {
-  if (!options.Check()) throw OptionError("invalid options (see above)");
+  CheckOptions(options);
   MaterialsDocument document;
   if (!options.from_table.empty()) document = FromTable(options);
   else if (!options.response_file.empty()) document = FromResponseFile(options);
