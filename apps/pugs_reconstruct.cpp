@@ -216,7 +216,6 @@ int main(int argc, char** argv) {
     CheckOptions(train);
     CheckOptions(init);
     const fs::path outdir(out_path);
-    CheckWritableFolder(outdir);
 
     TicToc timer;
     LogHighlight("Loading scene " + scene_path);
@@ -248,6 +247,9 @@ int main(int argc, char** argv) {
       LogInfo("  resumed at iteration " + std::to_string(trainer.iteration()));
     }
     const double init_ms = timer.TocMs();
+    // Only now that the inputs are known good: an output folder we cannot write to fails
+    // before the training, and a bad scene leaves no folder behind.
+    CheckWritableFolder(outdir);
 
     timer.Tic();
     LogHighlight("Training " + std::to_string(train.iterations) + " iterations on " + std::to_string(train_views.size()) + " views");
@@ -334,12 +336,17 @@ int main(int argc, char** argv) {
       for (size_t i = 0; i < g.size(); ++i)
         if (1 / (1 + std::exp(-g.opacity_logits[i])) > opt.opaque_threshold)
           opaque.insert(opaque.end(), &g.positions[3 * i], &g.positions[3 * i] + 3);
-      const ChamferResult c = ChamferToMesh(opaque, io::LoadTriangleMesh(mesh_path));
-      eval["chamfer_m"] = c.chamfer;
-      eval["centres_to_mesh_m"] = c.points_to_mesh;
-      eval["mesh_to_centres_m"] = c.mesh_to_points;
-      eval["opaque_gaussians"] = c.num_points;
-      LogInfo("  Chamfer distance " + std::to_string(c.chamfer) + " (" + std::to_string(c.num_points) + " opaque centres)");
+      if (opaque.empty()) {
+        LogWarn("no Gaussian is opaque enough for the Chamfer distance");
+      } else {
+        const ChamferResult c = ChamferToMesh(opaque, io::LoadTriangleMesh(mesh_path));
+        eval["chamfer_m"] = c.chamfer;
+        eval["centres_to_mesh_m"] = c.points_to_mesh;
+        eval["mesh_to_centres_m"] = c.mesh_to_points;
+        eval["opaque_gaussians"] = c.num_points;
+        LogInfo("  Chamfer distance " + std::to_string(c.chamfer) + " m (" + std::to_string(c.num_points) +
+                " opaque centres)");
+      }
     }
     const double eval_ms = timer.TocMs();
 

@@ -10,5 +10,5 @@ if(TARGET pugs_reconstruction)
 endif()
 
 pugs_add_test(NAME reconstruct_test
-  SRCS tests/losses_test.cpp tests/trainer_test.cpp
+  SRCS tests/losses_test.cpp tests/trainer_test.cpp tests/setup_test.cpp
   LINK pugs::reconstruct)

@@ -53,6 +53,8 @@ std::vector<TrainingView> LoadTrainingViews(const io::Scene& scene, int downscal
       t.alpha.resize(plane);
       for (int y = 0; y < camera.height; ++y)
         for (int x = 0; x < camera.width; ++x) t.alpha[size_t(y) * camera.width + x] = image.alpha.at<float>(y, x);
+      if (std::none_of(t.alpha.begin(), t.alpha.end(), [](float a) { return a > 0.5f; }))
+        throw DataError(v.image_path, "the alpha mask is empty: this camera sees nothing of the object");
     }
     views.push_back(std::move(t));
   }
@@ -65,6 +67,8 @@ bool InitOptions::Check() const {
   PUGS_CHECK_OPTION_GT(num_points, 0);
   PUGS_CHECK_OPTION_GT(opacity, 0.f);
   PUGS_CHECK_OPTION_LT(opacity, 1.f);
+  PUGS_CHECK_OPTION_GE(min_view_fraction, 0.0);
+  PUGS_CHECK_OPTION_LE(min_view_fraction, 1.0);
   return true;
 }
 
@@ -83,7 +87,7 @@ long Project(const raster::RasterCamera& c, const float* p) {
 }
 
 // Whether a point is kept, and its mean colour over the views it falls in.
-bool Survives(const std::vector<TrainingView>& views, bool use_masks, const float* p, float* rgb) {
+bool Survives(const std::vector<TrainingView>& views, bool use_masks, int min_seen, const float* p, float* rgb) {
   int seen = 0;
   double sum[3] = {0, 0, 0};
   for (const TrainingView& v : views) {
@@ -97,7 +101,7 @@ bool Survives(const std::vector<TrainingView>& views, bool use_masks, const floa
     for (int c = 0; c < 3; ++c) sum[c] += v.rgb[c * plane + i];
     ++seen;
   }
-  if (seen == 0) return false;
+  if (seen < std::max(1, min_seen)) return false;
   for (int c = 0; c < 3; ++c) rgb[c] = float(sum[c] / seen);
   return true;
 }
@@ -121,6 +125,8 @@ std::string InitialPoints(const io::Scene& scene, const std::vector<TrainingView
   }
   if (method == "hull" && !all_masked) throw DataError(scene.root, "--init hull needs an alpha mask in every image");
   const bool use_masks = method == "hull";
+  // Points outside most frustums are not on an object that every camera is aimed at.
+  const int min_seen = int(std::ceil(options.min_view_fraction * double(views.size())));
 
   // Search box: a cube around the mean camera centre reaching the nearest camera (the object
   // is inside the ring of cameras); refined to the bounding box of a coarse grid's survivors.
@@ -145,7 +151,7 @@ std::string InitialPoints(const io::Scene& scene, const std::vector<TrainingView
       for (int k = 0; k < kGrid; ++k) {
         const Eigen::Vector3d p = lo + cell.cwiseProduct(Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5));
         const float pf[3] = {float(p.x()), float(p.y()), float(p.z())};
-        if (!Survives(views, use_masks, pf, colour)) continue;
+        if (!Survives(views, use_masks, min_seen, pf, colour)) continue;
         found_lo = found_lo.cwiseMin(p);
         found_hi = found_hi.cwiseMax(p);
       }
@@ -160,7 +166,7 @@ std::string InitialPoints(const io::Scene& scene, const std::vector<TrainingView
   for (long t = 0; t < max_tries && xyz->size() < 3 * size_t(options.num_points); ++t) {
     const float pf[3] = {float(lo.x() + unit(rng) * (hi.x() - lo.x())), float(lo.y() + unit(rng) * (hi.y() - lo.y())),
                          float(lo.z() + unit(rng) * (hi.z() - lo.z()))};
-    if (!Survives(views, use_masks, pf, colour)) continue;
+    if (!Survives(views, use_masks, min_seen, pf, colour)) continue;
     xyz->insert(xyz->end(), pf, pf + 3);
     rgb->insert(rgb->end(), colour, colour + 3);
   }

@@ -28,6 +28,9 @@ struct InitOptions {
   std::string method = "auto";  ///< auto | colmap | hull | volume
   int num_points = 5000;        ///< Random points for hull / volume (reference: 2000).
   float opacity = 0.1f;         ///< Reference 0.1.
+  /// Hull: a point must also fall inside the images of at least this fraction of the views
+  /// (the reference keeps points seen inside one mask, which admits far-away points).
+  double min_view_fraction = 0.5;
   uint64_t seed = 0;
 
   bool Check() const;
@@ -36,7 +39,8 @@ struct InitOptions {
 /// \brief Initial points and colours in [0, 1]. "auto" = the scene's sparse points if any,
 /// else the visual hull when every view has an alpha mask, else the common view volume.
 /// Hull: a point survives if it projects inside the mask (alpha > 0.5) in every view whose
-/// image it falls in; volume: if it falls inside every view's image. Colours are the mean of
+/// image it falls in, and falls in at least min_view_fraction of the images; volume: if it
+/// falls inside every view's image. Colours are the mean of
 /// the images at the projections. Returns the method used; throws DataError when nothing
 /// survives.
 std::string InitialPoints(const io::Scene& scene, const std::vector<TrainingView>& views,
