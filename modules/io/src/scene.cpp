@@ -325,12 +325,14 @@ void WriteSceneAsTransforms(const Scene& scene, const std::filesystem::path& jso
   WriteTextAtomically(json_path, doc.dump(2) + "\n");
 }
 
-std::optional<double> Dataset::MassKg(const std::string& scene_id) const {
+std::optional<double> FindMassKg(const std::map<std::string, double>& weights_kg, const std::string& scene_id) {
   if (auto it = weights_kg.find(scene_id); it != weights_kg.end()) return it->second;
   const std::string asin = scene_id.substr(0, scene_id.find('_'));
   if (auto it = weights_kg.find(asin); it != weights_kg.end()) return it->second;
   return std::nullopt;
 }
+
+std::optional<double> Dataset::MassKg(const std::string& scene_id) const { return FindMassKg(weights_kg, scene_id); }
 
 Dataset LoadDataset(const std::filesystem::path& root) {
   Dataset dataset;

@@ -92,6 +92,10 @@ struct Dataset {
   std::optional<double> MassKg(const std::string& scene_id) const;
 };
 
+/// \brief A scene's mass in `weights_kg` ({id or ASIN: kg}): by the whole id, else by the part
+/// before the first '_' (the ABO-500 ASIN), as the reference evaluation looks it up.
+std::optional<double> FindMassKg(const std::map<std::string, double>& weights_kg, const std::string& scene_id);
+
 /// \brief Loads a dataset root (with a `scenes/` folder). Throws DataError.
 Dataset LoadDataset(const std::filesystem::path& root);
 
