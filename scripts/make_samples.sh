@@ -10,7 +10,8 @@
 #   --shipped        regenerate the shipped copies in samples/ (mug,stool,pan; 48 views)
 # Installs Blender through scripts/setup.sh --blender when it is missing.  Writes
 # DIR/MANIFEST.sha256 (sha256 of every file, relative paths, C-locale sorted).
-# Measured: about 60-90 s per object at the defaults on 2 CPU cores (all 12: ~15 min).
+# Measured on 2 CPU cores shared with compile jobs: 1.5-3 min per object at the defaults
+# (all 12: 25 min of rendering + 20 min of verification); --shipped: 32 min (all-view verify).
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -41,7 +42,10 @@ start=$(date +%s)
 blender -b --python-exit-code 1 -P "$root/scripts/blender/pugs_samples.py" -- \
   --out "$out" --objects "$objects" --views "$views" --resolution "$resolution" \
   --samples "$samples" --colmap "$colmap" 2>&1 | grep -v '^Fra:' || { echo "make_samples.sh: blender failed" >&2; exit 1; }
-/usr/bin/python3 "$root/scripts/blender/verify_samples.py" "$out" --every "$every" | tee "$out/verify.jsonl"
+status=0
+/usr/bin/python3 "$root/scripts/blender/verify_samples.py" "$out" --every "$every" | tee "$out/verify.jsonl" || status=1
 if [ "$shipped" = 1 ]; then /usr/bin/python3 "$root/scripts/blender/gt_table.py" "$out" --readme; fi
 (cd "$out" && find . -type f ! -name MANIFEST.sha256 -printf '%P\n' | LC_ALL=C sort | xargs -d '\n' sha256sum > MANIFEST.sha256)
 echo "make_samples.sh: wrote $out in $(( $(date +%s) - start )) s"
+[ "$status" = 0 ] || echo "make_samples.sh: verification FAILED (see $out/verify.jsonl)" >&2
+exit "$status"

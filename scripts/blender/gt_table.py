@@ -49,8 +49,7 @@ def main():
             r["id"], r["volume_max_rel_err"], r["depth_pixels_inside_alpha"],
             r["depth_reprojected_inside_other_alpha"], r["normal_vs_depth_median_deg"],
             "%.1e" % r["colmap_max_pose_err"] if "colmap_max_pose_err" in r else "-"))
-    full = "15 minutes"
-    tpl = tpl.replace("@TABLES@", text).replace("@VERIFY@", "\n".join(rows)).replace("@FULLTIME@", full)
+    tpl = tpl.replace("@TABLES@", text).replace("@VERIFY@", "\n".join(rows))
     with open(os.path.join(root, "README.md"), "w") as f:
         f.write(tpl)
 

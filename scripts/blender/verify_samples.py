@@ -110,13 +110,18 @@ def check_scene(sdir, every):
         nd /= np.linalg.norm(nd, axis=2, keepdims=True) + 1e-30
         inner = valid[1:-1, 1:-1] & valid[1:-1, 2:] & valid[1:-1, :-2] & valid[2:, 1:-1] & valid[:-2, 1:-1]
         ni = n[1:-1, 1:-1]
-        # only smooth neighbourhoods (depth continuous) count
-        flat = inner & (np.abs(du[:, :, 2]) < 0.005) & (np.abs(dv[:, :, 2]) < 0.005)
+        # only locally planar neighbourhoods count (no depth edges, no thin wires across
+        # which the 3x3 stencil cannot estimate a normal): small second differences
+        d2u = np.abs(d[1:-1, 2:] + d[1:-1, :-2] - 2 * d[1:-1, 1:-1])
+        d2v = np.abs(d[2:, 1:-1] + d[:-2, 1:-1] - 2 * d[1:-1, 1:-1])
+        flat = inner & (np.abs(du[:, :, 2]) < 0.005) & (np.abs(dv[:, :, 2]) < 0.005) & \
+            (d2u < 3e-4) & (d2v < 3e-4)
         cosang = np.clip(np.einsum("ijk,ijk->ij", nd, ni)[flat], -1, 1)
         ang.append(np.degrees(np.arccos(cosang)))
         unit = np.abs(np.linalg.norm(n[valid], axis=1) - 1.0).max() if valid.any() else 0
         ok &= unit < 1e-3
-    ang = np.concatenate(ang) if ang else np.zeros(1)
+    ang = np.concatenate(ang)
+    ang = ang if len(ang) else np.zeros(1)
     res["depth_pixels_inside_alpha"] = float(d_in_a / max(n_d, 1))
     res["part_gt0_equals_depth_gt0"] = float(part_eq / max(n_pix, 1))
     res["normal_vs_depth_median_deg"] = float(np.median(ang))
