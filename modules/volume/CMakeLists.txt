@@ -1,0 +1,17 @@
+# pugs::volume: Gaussian volume integration and mass (the paper's), the OpenVDB occupancy
+# cross-check and CGAL hull references (issue 9). OpenVDB lives only in occupancy.cpp and CGAL
+# only in hull.cpp (the two slow TUs, listed first so they start first).
+if(NOT TARGET OpenVDB::openvdb OR NOT TARGET CGAL::CGAL)
+  message(WARNING "pugs: skipping pugs_volume: needs OpenVDB and CGAL (libopenvdb-dev, libcgal-dev)")
+  return()
+endif()
+pugs_add_module(NAME volume
+  SRCS src/occupancy.cpp src/hull.cpp src/gaussian_integration.cpp src/volume_report.cpp
+  PUBLIC_LINK pugs::io
+  PRIVATE_LINK OpenVDB::openvdb CGAL::CGAL nlohmann_json::nlohmann_json TBB::tbb)
+
+pugs_add_test(NAME volume_test
+  SRCS tests/gaussian_integration_test.cpp tests/occupancy_test.cpp tests/report_test.cpp
+  LINK pugs::volume nlohmann_json::nlohmann_json)
+pugs_add_test(NAME volume_samples_test SRCS tests/samples_test.cpp
+  LINK pugs::volume nlohmann_json::nlohmann_json LABELS slow TIMEOUT 900)

@@ -1,0 +1,86 @@
+/// \file gaussian_integration.h
+/// \brief The paper's (and reference code's) Gaussian volume integration and mass.
+///
+/// Only Gaussians with opacity above a threshold (0.95) count. Each has the volume
+/// v_i = (4/3) pi s1 s2 s3 * opacity * 0.6826^3 (s = 1-sigma radii; 0.6826^3 is the probability
+/// mass inside +-1 sigma on every axis) and the density range rho_i = sum_k p_ik [low_k, high_k]
+/// (material probabilities times the candidate ranges). With c = sum v_i and m_hat =
+/// sum v_i rho_i, the mass for any volume V is m = V / c * m_hat = V * (volume-weighted mean
+/// density); the paper uses V = the language model's pure volume (reference-pipeline.md 1.8).
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pugs/core/gaussian_point.h"
+
+namespace pugs::volume {
+
+/// \brief A closed interval [low, high] with its midpoint.
+struct Interval {
+  double low = 0.0;
+  double high = 0.0;
+  double Mid() const { return 0.5 * (low + high); }
+  Interval Scaled(double factor) const { return {low * factor, high * factor}; }
+};
+
+/// \brief The 1-sigma mass factor per axis (erf(1/sqrt 2)), cubed in the volume weight.
+inline constexpr double kOneSigmaMass = 0.6826;
+
+struct GaussianIntegrationOptions {
+  double opacity_threshold = 0.95;  ///< Keep Gaussians with opacity strictly above this.
+  bool Check() const;
+};
+
+/// \brief Candidate materials and the pure volume, as `materials.json` (pugs.materials/1)
+/// carries them; only the fields the volume stage needs.
+struct MaterialCandidates {
+  std::vector<std::string> names;
+  std::vector<Interval> density_kg_m3;  ///< Same order as names = the mat_prob slot.
+  std::optional<double> pure_volume_m3;
+};
+
+/// \brief Reads the names, density ranges and pure volume of a `materials.json`.
+/// Throws DataError naming the file for a missing or malformed field or more than
+/// kMaxMaterials materials.
+MaterialCandidates LoadMaterialCandidates(const std::filesystem::path& path);
+
+/// \brief Where the per-Gaussian densities came from.
+enum class DensitySource {
+  kNone,           ///< No densities: volumes only.
+  kProbabilities,  ///< mat_prob x candidate density ranges.
+  kDensityField,   ///< The cloud's own density[2] field (no materials given).
+};
+
+struct GaussianIntegral {
+  std::size_t total_count = 0;
+  std::size_t opaque_count = 0;         ///< Gaussians above the opacity threshold.
+  double volume_sum_m3 = 0.0;           ///< c = sum v_i over the opaque Gaussians.
+  DensitySource density_source = DensitySource::kNone;
+  Interval weighted_mass_kg;            ///< m_hat = sum v_i rho_i.
+  Interval mean_density_kg_m3;          ///< m_hat / c: the volume-weighted mean density.
+  std::vector<double> material_volume_fraction;  ///< sum v_i p_ik / c per material.
+
+  /// \brief m = volume * (m_hat / c) as [low, high]; only with densities.
+  Interval MassForVolume(double volume_m3) const { return mean_density_kg_m3.Scaled(volume_m3); }
+};
+
+/// \brief Volume weight of one Gaussian: (4/3) pi s1 s2 s3 * opacity * 0.6826^3.
+double GaussianVolumeWeight(const GaussianPoint& point);
+
+/// \brief Integrates the opaque Gaussians. With `materials`, densities come from mat_prob
+/// (every opaque Gaussian must carry probabilities, and none on slots beyond the candidates);
+/// without, from the density field if every opaque Gaussian has one, else none.
+/// Throws DataError (prefixed with `cloud_name`) when no Gaussian is opaque, or when
+/// materials are given but probabilities are missing.
+GaussianIntegral IntegrateGaussians(const GaussianCloud& cloud, const GaussianIntegrationOptions& options,
+                                    const MaterialCandidates* materials = nullptr,
+                                    const std::filesystem::path& cloud_name = "cloud");
+
+/// \brief The opaque Gaussians (opacity above the threshold), in input order.
+GaussianCloud OpaqueGaussians(const GaussianCloud& cloud, double opacity_threshold);
+
+}  // namespace pugs::volume

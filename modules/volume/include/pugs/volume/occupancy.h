@@ -1,0 +1,111 @@
+/// \file occupancy.h
+/// \brief OpenVDB occupancy volume of a Gaussian cloud, the cross-check of the Gaussian
+/// integration: every Gaussian is rasterised into a voxel grid as its k-sigma ellipsoid; the
+/// occupied (shell) volume is active voxels x voxel volume; the shell is closed (dilate, then
+/// erode) and the exterior flood-filled from the grid boundary, and everything the exterior
+/// cannot reach is the enclosed volume. OpenVDB stays inside occupancy.cpp; this header is
+/// free of it.
+///
+/// \code
+///   pugs::volume::OccupancyOptions options;   // k = 2, automatic voxel size
+///   auto result = pugs::volume::ComputeOccupancy(opaque_gaussians, options);
+///   double enclosed = result.levels.back().enclosed_volume_m3;
+/// \endcode
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+#include <vector>
+
+#include "pugs/core/gaussian_point.h"
+
+namespace pugs::volume {
+
+/// \brief OpenVDB-style particle adapter over a GaussianCloud (like a ParticleList):
+/// size(), getPos(n, xyz) and getPosRad(n, xyz, radius), radius = k x the largest 1-sigma scale.
+class GaussianParticleList {
+ public:
+  GaussianParticleList(const GaussianCloud& cloud, double sigma_k) : cloud_(cloud), sigma_k_(sigma_k) {}
+  std::size_t size() const { return cloud_.size(); }
+  template <typename VecT>
+  void getPos(std::size_t n, VecT& xyz) const {
+    xyz = VecT(cloud_[n].x, cloud_[n].y, cloud_[n].z);
+  }
+  template <typename VecT, typename RealT>
+  void getPosRad(std::size_t n, VecT& xyz, RealT& radius) const {
+    getPos(n, xyz);
+    radius = static_cast<RealT>(sigma_k_ * ActivatedScales(cloud_[n]).maxCoeff());
+  }
+  const GaussianPoint& gaussian(std::size_t n) const { return cloud_[n]; }
+  double sigma_k() const { return sigma_k_; }
+
+ private:
+  const GaussianCloud& cloud_;
+  double sigma_k_;
+};
+
+struct OccupancyOptions {
+  double sigma_k = 2.0;           ///< Rasterise each Gaussian as its k-sigma ellipsoid.
+  double voxel_size = 0.0;        ///< Finest voxel edge, metres; 0 = automatic (AutoVoxelSize).
+  double closing_distance = 0.0;  ///< Gap the closing bridges (dilate/erode radius), metres;
+                                  ///< 0 = automatic: the median k-sigma radius.
+  int convergence_levels = 4;     ///< Table rows: voxel sizes 2^(L-1) h, ..., 2h, h.
+  double max_memory_mb = 4096.0;  ///< Refuse a level whose grids would need more than this.
+  bool Check() const;
+};
+
+/// \brief One voxel size of the convergence table.
+struct OccupancyLevel {
+  double voxel_size = 0.0;
+  int closing_iterations = 0;           ///< Dilate/erode steps (face neighbours).
+  std::size_t occupied_voxels = 0;      ///< Active voxels of the rasterised shell.
+  std::size_t closed_voxels = 0;        ///< After the closing.
+  std::size_t enclosed_voxels = 0;      ///< Not reachable from outside (shell included).
+  double occupied_volume_m3 = 0.0;      ///< Shell volume.
+  double closed_volume_m3 = 0.0;
+  double enclosed_volume_m3 = 0.0;
+  std::size_t too_small_count = 0;      ///< Gaussians whose k-sigma radius < half a voxel
+                                        ///< (rasterised as the voxel holding their centre).
+  std::size_t thin_count = 0;           ///< Gaussians with some axis widened to half a voxel.
+  int dims[3] = {0, 0, 0};              ///< Dense flood-fill grid, voxels per axis.
+  double memory_mb = 0.0;               ///< Estimated peak memory of this level.
+  double seconds = 0.0;
+};
+
+struct OccupancyResult {
+  double sigma_k = 0.0;
+  double voxel_size = 0.0;        ///< Finest level's voxel size.
+  bool voxel_size_automatic = false;
+  double closing_distance = 0.0;
+  bool closing_automatic = false;
+  std::vector<OccupancyLevel> levels;  ///< Coarsest first; levels.back() is the finest.
+};
+
+/// \brief Automatic voxel size: half the median k-sigma radius (largest axis) of the
+/// Gaussians, so a typical Gaussian spans about four voxels. Throws DataError on an empty cloud.
+double AutoVoxelSize(const GaussianCloud& cloud, double sigma_k);
+
+/// \brief Median k-sigma radius (largest axis), the default closing distance.
+double MedianSigmaRadius(const GaussianCloud& cloud, double sigma_k);
+
+/// \brief Estimated peak memory (MiB) and dense grid size of one level; used to refuse.
+double EstimateOccupancyMemoryMb(const GaussianCloud& cloud, double sigma_k, double voxel_size,
+                                 int closing_iterations, int dims[3] = nullptr);
+
+/// \brief Rasterises `cloud` (pass only the opaque Gaussians) at every level. If `vdb_path`
+/// is not empty, the finest level's grids ("occupied", "closed", "enclosed", BoolGrids with
+/// the voxel size as transform) are written there atomically. Throws OptionError when a
+/// level would need more than max_memory_mb (naming the need and the smallest voxel size
+/// that fits), DataError on an empty cloud or a non-finite Gaussian.
+OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOptions& options,
+                                 const std::filesystem::path& vdb_path = {});
+
+/// \brief Active voxel count and voxel size of a named BoolGrid in a .vdb (for tests and
+/// checks). Throws DataError if the file or grid is missing.
+struct VdbGridSummary {
+  std::size_t active_voxels = 0;
+  double voxel_size = 0.0;
+};
+VdbGridSummary ReadVdbGridSummary(const std::filesystem::path& path, const std::string& grid_name);
+
+}  // namespace pugs::volume

@@ -1,0 +1,48 @@
+/// \file volume_report.h
+/// \brief Everything pugs_volume measures, side by side, and its `volume.json`
+/// (`pugs.volume/1`, fields in docs/volume.md): every volume with its method and parameters,
+/// the occupancy convergence table, counts, and the mass estimates that the available
+/// densities allow.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "pugs/volume/gaussian_integration.h"
+#include "pugs/volume/hull.h"
+#include "pugs/volume/occupancy.h"
+
+namespace pugs::volume {
+
+inline constexpr const char* kVolumeFormat = "pugs.volume/1";
+
+struct VolumeReport {
+  std::string input;                 ///< Gaussian cloud path, as given.
+  std::string materials_path;        ///< materials.json path, empty if none.
+  GaussianIntegrationOptions integration_options;
+  GaussianIntegral integral;
+  std::optional<MaterialCandidates> materials;
+  OccupancyOptions occupancy_options;
+  std::optional<OccupancyResult> occupancy;
+  std::string vdb_file;              ///< Written grids, empty if none.
+  std::optional<HullVolume> convex_hull;
+  std::optional<HullVolume> alpha_shape;
+  double alpha_radius = 0.0;
+};
+
+/// \brief One mass estimate: a volume times the volume-weighted mean density.
+struct MassEstimate {
+  std::string name;     ///< "paper", "gaussian_sum", "enclosed", "closed_shell".
+  std::string method;   ///< In words.
+  double volume_m3 = 0.0;
+  Interval mass_kg;
+};
+
+/// \brief The mass estimates the report can give (none without densities; "paper" only with
+/// a pure volume; the occupancy ones only with occupancy).
+std::vector<MassEstimate> MassEstimates(const VolumeReport& report);
+
+/// \brief `volume.json` text (pretty-printed, trailing newline).
+std::string VolumeReportToJson(const VolumeReport& report);
+
+}  // namespace pugs::volume

@@ -1,0 +1,133 @@
+#include "pugs/volume/gaussian_integration.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <numbers>
+
+#include "pugs/core/atomic_file.h"
+#include "pugs/core/error.h"
+#include "pugs/core/options.h"
+
+namespace pugs::volume {
+
+bool GaussianIntegrationOptions::Check() const {
+  PUGS_CHECK_OPTION_GE(opacity_threshold, 0.0);
+  PUGS_CHECK_OPTION_LT(opacity_threshold, 1.0);
+  return true;
+}
+
+MaterialCandidates LoadMaterialCandidates(const std::filesystem::path& path) {
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(ReadTextFile(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw DataError(path, std::string("not valid JSON: ") + e.what());
+  }
+  if (!doc.is_object() || !doc.contains("materials") || !doc["materials"].is_array())
+    throw DataError(path, "no \"materials\" array (expected pugs.materials/1, see docs/vlm.md)");
+  MaterialCandidates out;
+  const auto& materials = doc["materials"];
+  if (materials.empty()) throw DataError(path, "\"materials\" is empty");
+  if (materials.size() > static_cast<std::size_t>(kMaxMaterials))
+    throw DataError(path, std::to_string(materials.size()) + " materials, at most " +
+                              std::to_string(kMaxMaterials) + " fit a Gaussian's mat_prob");
+  for (std::size_t k = 0; k < materials.size(); ++k) {
+    const auto& m = materials[k];
+    const std::string where = "materials[" + std::to_string(k) + "]";
+    if (!m.is_object() || !m.contains("name") || !m["name"].is_string())
+      throw DataError(path, where + " has no \"name\"");
+    const auto range = m.contains("density_kg_m3") ? m["density_kg_m3"] : nlohmann::json();
+    if (!range.is_array() || range.size() != 2 || !range[0].is_number() || !range[1].is_number())
+      throw DataError(path, where + ".density_kg_m3 must be [low, high]");
+    const Interval density{range[0].get<double>(), range[1].get<double>()};
+    if (!(density.low > 0.0) || !(density.high >= density.low) || !std::isfinite(density.high))
+      throw DataError(path, where + ".density_kg_m3 must satisfy 0 < low <= high");
+    out.names.push_back(m["name"].get<std::string>());
+    out.density_kg_m3.push_back(density);
+  }
+  if (doc.contains("pure_volume_m3") && !doc["pure_volume_m3"].is_null()) {
+    const auto& v = doc["pure_volume_m3"];
+    if (!v.is_number() || !(v.get<double>() > 0.0) || !std::isfinite(v.get<double>()))
+      throw DataError(path, "pure_volume_m3 must be a positive number or null");
+    out.pure_volume_m3 = v.get<double>();
+  }
+  return out;
+}
+
+double GaussianVolumeWeight(const GaussianPoint& point) {
+  const Eigen::Vector3f s = ActivatedScales(point);
+  return 4.0 / 3.0 * std::numbers::pi * double(s[0]) * s[1] * s[2] * ActivatedOpacity(point) *
+         kOneSigmaMass * kOneSigmaMass * kOneSigmaMass;
+}
+
+GaussianCloud OpaqueGaussians(const GaussianCloud& cloud, double opacity_threshold) {
+  GaussianCloud out;
+  for (const auto& p : cloud)
+    if (ActivatedOpacity(p) > opacity_threshold && IsFinite(p)) out.push_back(p);
+  return out;
+}
+
+namespace {
+double ProbabilitySum(const GaussianPoint& p, int from = 0) {
+  double sum = 0.0;
+  for (int k = from; k < kMaxMaterials; ++k) sum += p.mat_prob[k];
+  return sum;
+}
+}  // namespace
+
+GaussianIntegral IntegrateGaussians(const GaussianCloud& cloud, const GaussianIntegrationOptions& options,
+                                    const MaterialCandidates* materials,
+                                    const std::filesystem::path& cloud_name) {
+  CheckOptions(options);
+  GaussianIntegral out;
+  out.total_count = cloud.size();
+  const GaussianCloud opaque = OpaqueGaussians(cloud, options.opacity_threshold);
+  out.opaque_count = opaque.size();
+  if (opaque.empty())
+    throw DataError(cloud_name, "no Gaussian has opacity above " + std::to_string(options.opacity_threshold) +
+                                    " (of " + std::to_string(cloud.size()) + "); nothing to integrate");
+  std::size_t without_probabilities = 0, without_density = 0, beyond_candidates = 0;
+  const int candidates = materials ? static_cast<int>(materials->names.size()) : 0;
+  for (const auto& p : opaque) {
+    if (!(ProbabilitySum(p) > 0.0)) ++without_probabilities;
+    if (!(p.density[0] > 0.0f) || !(p.density[1] >= p.density[0])) ++without_density;
+    if (materials && ProbabilitySum(p, candidates) > 1e-6) ++beyond_candidates;
+  }
+  if (materials) {
+    if (without_probabilities > 0)
+      throw DataError(cloud_name, std::to_string(without_probabilities) + " of " + std::to_string(opaque.size()) +
+                                      " opaque Gaussians carry no material probabilities (mat_prob all zero); "
+                                      "a mass needs the propagated probabilities (run pugs_propagate first)");
+    if (beyond_candidates > 0)
+      throw DataError(cloud_name, std::to_string(beyond_candidates) + " opaque Gaussians have probability on "
+                                      "mat_prob slots beyond the " + std::to_string(candidates) +
+                                      " candidate materials");
+    out.density_source = DensitySource::kProbabilities;
+    out.material_volume_fraction.assign(candidates, 0.0);
+  } else if (without_density == 0) {
+    out.density_source = DensitySource::kDensityField;
+  }
+  for (const auto& p : opaque) {
+    const double v = GaussianVolumeWeight(p);
+    out.volume_sum_m3 += v;
+    if (out.density_source == DensitySource::kProbabilities) {
+      // Probabilities, not an argmax, weight the ranges (reference code, section 1.8).
+      for (int k = 0; k < candidates; ++k) {
+        out.weighted_mass_kg.low += v * p.mat_prob[k] * materials->density_kg_m3[k].low;
+        out.weighted_mass_kg.high += v * p.mat_prob[k] * materials->density_kg_m3[k].high;
+        out.material_volume_fraction[k] += v * p.mat_prob[k];
+      }
+    } else if (out.density_source == DensitySource::kDensityField) {
+      out.weighted_mass_kg.low += v * p.density[0];
+      out.weighted_mass_kg.high += v * p.density[1];
+    }
+  }
+  if (out.density_source != DensitySource::kNone) {
+    out.mean_density_kg_m3 = out.weighted_mass_kg.Scaled(1.0 / out.volume_sum_m3);
+    for (double& f : out.material_volume_fraction) f /= out.volume_sum_m3;
+  }
+  return out;
+}
+
+}  // namespace pugs::volume

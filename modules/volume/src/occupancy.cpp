@@ -1,0 +1,322 @@
+// The only TU that instantiates OpenVDB templates (about 2 min and 2.4 GB to compile, deps.md
+// section 5): everything behind the non-template facade of occupancy.h.
+#include "pugs/volume/occupancy.h"
+
+#include <openvdb/io/File.h>
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Morphology.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <sstream>
+
+#include "pugs/core/atomic_file.h"
+#include "pugs/core/error.h"
+#include "pugs/core/log.h"
+#include "pugs/core/options.h"
+
+namespace pugs::volume {
+
+bool OccupancyOptions::Check() const {
+  PUGS_CHECK_OPTION_GT(sigma_k, 0.0);
+  PUGS_CHECK_OPTION_LE(sigma_k, 5.0);
+  PUGS_CHECK_OPTION_GE(voxel_size, 0.0);
+  PUGS_CHECK_OPTION_GE(closing_distance, 0.0);
+  PUGS_CHECK_OPTION_GE(convergence_levels, 1);
+  PUGS_CHECK_OPTION_LE(convergence_levels, 8);
+  PUGS_CHECK_OPTION_GT(max_memory_mb, 0.0);
+  PUGS_CHECK_OPTION(std::isfinite(voxel_size) && std::isfinite(closing_distance), "sizes must be finite");
+  return true;
+}
+
+namespace {
+
+std::vector<double> SigmaRadii(const GaussianCloud& cloud, double sigma_k) {
+  if (cloud.empty()) throw DataError("occupancy: no Gaussians to rasterise");
+  std::vector<double> radii;
+  radii.reserve(cloud.size());
+  for (const auto& p : cloud) radii.push_back(sigma_k * ActivatedScales(p).maxCoeff());
+  return radii;
+}
+
+double Median(std::vector<double> values) {
+  auto mid = values.begin() + values.size() / 2;
+  std::nth_element(values.begin(), mid, values.end());
+  return *mid;
+}
+
+/// One Gaussian's k-sigma ellipsoid with every semi-axis at least half a voxel, so that flat
+/// (surface) Gaussians still leave a gap-free layer of voxel centres.
+struct VoxelEllipsoid {
+  Eigen::Vector3d centre;
+  Eigen::Matrix3d unit_from_world;  // diag(1/a) R^T: inside iff |M (x - c)| <= 1
+  Eigen::Vector3d half_extent;      // world axis-aligned bounding box half size
+  bool too_small = false;           // k-sigma radius below half a voxel
+  bool thin = false;                // some axis widened
+};
+
+VoxelEllipsoid MakeEllipsoid(const GaussianPoint& p, double sigma_k, double voxel_size) {
+  VoxelEllipsoid e;
+  e.centre = Eigen::Vector3d(p.x, p.y, p.z);
+  const Eigen::Matrix3d rotation = UnitRotation(p).toRotationMatrix().cast<double>();
+  Eigen::Vector3d axes = sigma_k * ActivatedScales(p).cast<double>();
+  const double half_voxel = 0.5 * voxel_size;
+  e.too_small = axes.maxCoeff() < half_voxel;
+  e.thin = !e.too_small && axes.minCoeff() < half_voxel;
+  axes = axes.cwiseMax(half_voxel);
+  e.unit_from_world = axes.cwiseInverse().asDiagonal() * rotation.transpose();
+  for (int j = 0; j < 3; ++j) e.half_extent[j] = (rotation.row(j).transpose().cwiseProduct(axes)).norm();
+  return e;
+}
+
+struct IndexBox {
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
+};
+
+IndexBox WorldBounds(const GaussianCloud& cloud, double sigma_k, double voxel_size) {
+  IndexBox box;
+  for (const auto& p : cloud) {
+    const VoxelEllipsoid e = MakeEllipsoid(p, sigma_k, voxel_size);
+    box.lo = box.lo.cwiseMin(e.centre - e.half_extent);
+    box.hi = box.hi.cwiseMax(e.centre + e.half_extent);
+  }
+  return box;
+}
+
+// Dense flood-fill grid: 1 byte state + 4 byte stack entry per voxel at worst, plus three
+// sparse VDB grids (bounded by about 1 bit per voxel each, with node overhead).
+constexpr double kBytesPerVoxel = 6.0;
+
+double MemoryMb(const IndexBox& box, double voxel_size, int closing_iterations, int dims[3]) {
+  double voxels = 1.0;
+  for (int j = 0; j < 3; ++j) {
+    const double n = std::ceil((box.hi[j] - box.lo[j]) / voxel_size) + 1 + 2.0 * (closing_iterations + 2);
+    if (dims) dims[j] = n > 2e9 ? 2000000000 : static_cast<int>(n);
+    voxels *= n;
+  }
+  return voxels * kBytesPerVoxel / (1024.0 * 1024.0);
+}
+
+int ClosingIterations(double closing_distance, double voxel_size) {
+  return std::max(1, static_cast<int>(std::lround(closing_distance / voxel_size)));
+}
+
+void CheckMemory(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
+                 double closing_distance, double* memory_mb, int dims[3]) {
+  const IndexBox box = WorldBounds(cloud, options.sigma_k, voxel_size);
+  *memory_mb = MemoryMb(box, voxel_size, ClosingIterations(closing_distance, voxel_size), dims);
+  if (*memory_mb <= options.max_memory_mb) return;
+  // Smallest voxel size that fits: grow by 2% steps from the cube-root estimate.
+  double fit = voxel_size * std::cbrt(*memory_mb / options.max_memory_mb);
+  for (int i = 0; i < 200; ++i, fit *= 1.02) {
+    const IndexBox b = WorldBounds(cloud, options.sigma_k, fit);
+    if (MemoryMb(b, fit, ClosingIterations(closing_distance, fit), nullptr) <= options.max_memory_mb) break;
+  }
+  std::ostringstream msg;
+  msg << "voxel size " << voxel_size << " m needs about " << std::lround(*memory_mb) << " MiB (" << dims[0] << " x "
+      << dims[1] << " x " << dims[2] << " voxels), more than the cap of " << options.max_memory_mb
+      << " MiB; use a voxel size of at least " << fit << " m or raise the memory cap";
+  throw OptionError(msg.str());
+}
+
+using Coord = openvdb::Coord;
+
+struct LevelGrids {
+  openvdb::BoolGrid::Ptr occupied, closed, enclosed;
+};
+
+OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
+                              double closing_distance, bool keep_enclosed, LevelGrids* grids) {
+  TicToc timer;
+  OccupancyLevel level;
+  level.voxel_size = voxel_size;
+  level.closing_iterations = ClosingIterations(closing_distance, voxel_size);
+  CheckMemory(cloud, options, voxel_size, closing_distance, &level.memory_mb, level.dims);
+
+  // Voxel (i, j, k) has its centre at (i, j, k) * voxel_size.
+  const auto transform = openvdb::math::Transform::createLinearTransform(voxel_size);
+  auto occupied = openvdb::BoolGrid::create(false);
+  occupied->setTransform(transform);
+  {
+    auto accessor = occupied->getAccessor();
+    for (const auto& p : cloud) {
+      const VoxelEllipsoid e = MakeEllipsoid(p, options.sigma_k, voxel_size);
+      if (e.too_small) ++level.too_small_count;
+      if (e.thin) ++level.thin_count;
+      // The voxel holding the centre is always set: a sub-voxel Gaussian still occupies it.
+      accessor.setValueOn(Coord(static_cast<int>(std::lround(e.centre[0] / voxel_size)),
+                                static_cast<int>(std::lround(e.centre[1] / voxel_size)),
+                                static_cast<int>(std::lround(e.centre[2] / voxel_size))),
+                          true);
+      if (e.too_small) continue;
+      Eigen::Vector3i lo, hi;
+      for (int j = 0; j < 3; ++j) {
+        lo[j] = static_cast<int>(std::ceil((e.centre[j] - e.half_extent[j]) / voxel_size));
+        hi[j] = static_cast<int>(std::floor((e.centre[j] + e.half_extent[j]) / voxel_size));
+      }
+      for (int i = lo[0]; i <= hi[0]; ++i)
+        for (int j = lo[1]; j <= hi[1]; ++j)
+          for (int k = lo[2]; k <= hi[2]; ++k) {
+            const Eigen::Vector3d offset = Eigen::Vector3d(i, j, k) * voxel_size - e.centre;
+            if ((e.unit_from_world * offset).squaredNorm() <= 1.0) accessor.setValueOn(Coord(i, j, k), true);
+          }
+    }
+  }
+  level.occupied_voxels = occupied->activeVoxelCount();
+
+  // Closing bridges the gaps between neighbouring Gaussians before the exterior is filled.
+  openvdb::BoolGrid::Ptr closed = occupied->deepCopy();
+  openvdb::tools::dilateActiveValues(closed->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
+                                     openvdb::tools::IGNORE_TILES);
+  openvdb::tools::erodeActiveValues(closed->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
+                                    openvdb::tools::IGNORE_TILES);
+  closed->tree().prune();
+  level.closed_voxels = closed->activeVoxelCount();
+
+  // Exterior flood fill (face neighbours) on a dense copy padded by one free voxel per side,
+  // so the grid boundary is outside and connected.
+  openvdb::CoordBBox bbox = closed->evalActiveVoxelBoundingBox();
+  bbox.expand(1);
+  const Coord origin = bbox.min();
+  const Coord extent = bbox.dim();
+  const std::int64_t nx = extent.x(), ny = extent.y(), nz = extent.z();
+  const std::int64_t total = nx * ny * nz;
+  if (total >= (std::int64_t(1) << 32)) throw OptionError("occupancy: grid too large for the flood fill");
+  enum : std::uint8_t { kFree = 0, kShell = 1, kExterior = 2 };
+  std::vector<std::uint8_t> state(static_cast<std::size_t>(total), kFree);
+  auto index = [&](std::int64_t x, std::int64_t y, std::int64_t z) { return (x * ny + y) * nz + z; };
+  for (auto it = closed->cbeginValueOn(); it; ++it) {
+    const openvdb::CoordBBox b = it.getBoundingBox();  // one voxel, or a whole tile
+    for (int x = b.min().x(); x <= b.max().x(); ++x)
+      for (int y = b.min().y(); y <= b.max().y(); ++y)
+        for (int z = b.min().z(); z <= b.max().z(); ++z)
+          state[index(x - origin.x(), y - origin.y(), z - origin.z())] = kShell;
+  }
+  std::vector<std::uint32_t> stack;
+  stack.push_back(0);
+  state[0] = kExterior;
+  std::size_t exterior = 1;
+  while (!stack.empty()) {
+    const std::int64_t v = stack.back();
+    stack.pop_back();
+    const std::int64_t z = v % nz, y = (v / nz) % ny, x = v / (ny * nz);
+    auto visit = [&](std::int64_t w) {
+      if (state[w] == kFree) {
+        state[w] = kExterior;
+        ++exterior;
+        stack.push_back(static_cast<std::uint32_t>(w));
+      }
+    };
+    if (x > 0) visit(v - ny * nz);
+    if (x + 1 < nx) visit(v + ny * nz);
+    if (y > 0) visit(v - nz);
+    if (y + 1 < ny) visit(v + nz);
+    if (z > 0) visit(v - 1);
+    if (z + 1 < nz) visit(v + 1);
+  }
+  level.enclosed_voxels = static_cast<std::size_t>(total) - exterior;
+
+  const double voxel_volume = voxel_size * voxel_size * voxel_size;
+  level.occupied_volume_m3 = level.occupied_voxels * voxel_volume;
+  level.closed_volume_m3 = level.closed_voxels * voxel_volume;
+  level.enclosed_volume_m3 = level.enclosed_voxels * voxel_volume;
+
+  if (keep_enclosed && grids) {
+    auto enclosed = openvdb::BoolGrid::create(false);
+    enclosed->setTransform(transform);
+    auto accessor = enclosed->getAccessor();
+    for (std::int64_t x = 0; x < nx; ++x)
+      for (std::int64_t y = 0; y < ny; ++y)
+        for (std::int64_t z = 0; z < nz; ++z)
+          if (state[index(x, y, z)] != kExterior)
+            accessor.setValueOn(Coord(origin.x() + x, origin.y() + y, origin.z() + z), true);
+    grids->occupied = occupied;
+    grids->closed = closed;
+    grids->enclosed = enclosed;
+  }
+  level.seconds = timer.TocMs() / 1000.0;
+  return level;
+}
+
+}  // namespace
+
+double MedianSigmaRadius(const GaussianCloud& cloud, double sigma_k) { return Median(SigmaRadii(cloud, sigma_k)); }
+
+double AutoVoxelSize(const GaussianCloud& cloud, double sigma_k) { return 0.5 * MedianSigmaRadius(cloud, sigma_k); }
+
+double EstimateOccupancyMemoryMb(const GaussianCloud& cloud, double sigma_k, double voxel_size,
+                                 int closing_iterations, int dims[3]) {
+  if (cloud.empty()) throw DataError("occupancy: no Gaussians to rasterise");
+  return MemoryMb(WorldBounds(cloud, sigma_k, voxel_size), voxel_size, closing_iterations, dims);
+}
+
+OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOptions& options,
+                                 const std::filesystem::path& vdb_path) {
+  CheckOptions(options);
+  if (cloud.empty()) throw DataError("occupancy: no Gaussians to rasterise (none is opaque?)");
+  for (const auto& p : cloud)
+    if (!IsFinite(p)) throw DataError("occupancy: a Gaussian has a non-finite position, scale or rotation");
+  openvdb::initialize();
+  OccupancyResult result;
+  result.sigma_k = options.sigma_k;
+  result.voxel_size_automatic = options.voxel_size == 0.0;
+  result.voxel_size = result.voxel_size_automatic ? AutoVoxelSize(cloud, options.sigma_k) : options.voxel_size;
+  result.closing_automatic = options.closing_distance == 0.0;
+  result.closing_distance =
+      result.closing_automatic ? MedianSigmaRadius(cloud, options.sigma_k) : options.closing_distance;
+  if (!(result.voxel_size > 0.0) || !std::isfinite(result.voxel_size))
+    throw DataError("occupancy: the automatic voxel size is not positive (all scales zero?)");
+
+  // Refuse before any work if the finest level does not fit.
+  {
+    double memory_mb = 0.0;
+    int dims[3];
+    CheckMemory(cloud, options, result.voxel_size, result.closing_distance, &memory_mb, dims);
+  }
+  LevelGrids grids;
+  for (int l = options.convergence_levels - 1; l >= 0; --l) {
+    const double h = result.voxel_size * std::ldexp(1.0, l);
+    const bool finest = l == 0;
+    result.levels.push_back(
+        RasteriseLevel(cloud, options, h, result.closing_distance, finest && !vdb_path.empty(), &grids));
+    const auto& level = result.levels.back();
+    LogVerbose("  voxel " + std::to_string(h) + " m: enclosed " + std::to_string(level.enclosed_volume_m3) +
+               " m^3 in " + std::to_string(level.seconds) + " s");
+  }
+  if (!vdb_path.empty()) {
+    openvdb::GridPtrVec to_write;
+    const std::pair<const char*, openvdb::BoolGrid::Ptr> named[] = {
+        {"occupied", grids.occupied}, {"closed", grids.closed}, {"enclosed", grids.enclosed}};
+    for (const auto& [name, grid] : named) {
+      grid->setName(name);
+      grid->insertMeta("pugs_sigma_k", openvdb::DoubleMetadata(options.sigma_k));
+      grid->insertMeta("pugs_closing_distance_m", openvdb::DoubleMetadata(result.closing_distance));
+      grid->insertMeta("pugs_units", openvdb::StringMetadata("metres"));
+      to_write.push_back(grid);
+    }
+    WriteFileAtomically(vdb_path, [&](const std::filesystem::path& tmp) {
+      openvdb::io::File file(tmp.string());
+      file.write(to_write);
+      file.close();
+    });
+  }
+  return result;
+}
+
+VdbGridSummary ReadVdbGridSummary(const std::filesystem::path& path, const std::string& grid_name) {
+  openvdb::initialize();
+  try {
+    openvdb::io::File file(path.string());
+    file.open();
+    if (!file.hasGrid(grid_name)) throw DataError(path, "no grid named \"" + grid_name + "\"");
+    auto grid = openvdb::gridPtrCast<openvdb::BoolGrid>(file.readGrid(grid_name));
+    file.close();
+    if (!grid) throw DataError(path, "grid \"" + grid_name + "\" is not a BoolGrid");
+    return {static_cast<std::size_t>(grid->activeVoxelCount()), grid->voxelSize()[0]};
+  } catch (const openvdb::Exception& e) {
+    throw DataError(path, std::string("cannot read: ") + e.what());
+  }
+}
+
+}  // namespace pugs::volume

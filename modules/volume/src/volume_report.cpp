@@ -1,0 +1,142 @@
+#include "pugs/volume/volume_report.h"
+
+#include <nlohmann/json.hpp>
+
+#include "pugs/core/app.h"
+
+namespace pugs::volume {
+
+namespace {
+using nlohmann::json;
+
+json RangeJson(const Interval& r) { return {{"low", r.low}, {"high", r.high}, {"mid", r.Mid()}}; }
+
+const char* DensitySourceName(DensitySource source) {
+  switch (source) {
+    case DensitySource::kProbabilities: return "mat_prob x materials.json density ranges";
+    case DensitySource::kDensityField: return "the cloud's density field";
+    case DensitySource::kNone: break;
+  }
+  return "none";
+}
+}  // namespace
+
+std::vector<MassEstimate> MassEstimates(const VolumeReport& report) {
+  std::vector<MassEstimate> out;
+  const GaussianIntegral& g = report.integral;
+  if (g.density_source == DensitySource::kNone) return out;
+  auto add = [&](std::string name, std::string method, double volume) {
+    out.push_back({std::move(name), std::move(method), volume, g.MassForVolume(volume)});
+  };
+  if (report.materials && report.materials->pure_volume_m3)
+    add("paper", "pure volume (materials.json) x volume-weighted mean density (PUGS)",
+        *report.materials->pure_volume_m3);
+  add("gaussian_sum", "sum of opaque Gaussian volumes x mean density", g.volume_sum_m3);
+  if (report.occupancy && !report.occupancy->levels.empty()) {
+    const OccupancyLevel& finest = report.occupancy->levels.back();
+    add("enclosed", "occupancy enclosed volume (finest voxel size) x mean density", finest.enclosed_volume_m3);
+    add("closed_shell", "occupancy closed shell volume (finest voxel size) x mean density",
+        finest.closed_volume_m3);
+  }
+  return out;
+}
+
+std::string VolumeReportToJson(const VolumeReport& report) {
+  const GaussianIntegral& g = report.integral;
+  json doc;
+  doc["format"] = kVolumeFormat;
+  doc["generator"] = "pugs_volume " + VersionString();
+  doc["input"] = report.input;
+  doc["materials_file"] = report.materials_path.empty() ? json(nullptr) : json(report.materials_path);
+  doc["counts"] = {{"gaussians", g.total_count}, {"opaque", g.opaque_count}};
+
+  json volumes = json::array();
+  volumes.push_back({{"name", "gaussian_sum"},
+                     {"method", "sum over opaque Gaussians of (4/3) pi s1 s2 s3 x opacity x 0.6826^3 (PUGS)"},
+                     {"volume_m3", g.volume_sum_m3},
+                     {"parameters", {{"opacity_threshold", report.integration_options.opacity_threshold}}}});
+  json table = json::array();
+  if (report.occupancy && !report.occupancy->levels.empty()) {
+    const OccupancyResult& o = *report.occupancy;
+    const OccupancyLevel& finest = o.levels.back();
+    const json parameters = {{"sigma_k", o.sigma_k},
+                             {"voxel_size_m", o.voxel_size},
+                             {"voxel_size_automatic", o.voxel_size_automatic},
+                             {"closing_distance_m", o.closing_distance},
+                             {"closing_automatic", o.closing_automatic},
+                             {"closing_iterations", finest.closing_iterations},
+                             {"max_memory_mb", report.occupancy_options.max_memory_mb}};
+    volumes.push_back({{"name", "occupied_shell"},
+                       {"method", "OpenVDB: active voxels of the k-sigma ellipsoids x voxel volume"},
+                       {"volume_m3", finest.occupied_volume_m3},
+                       {"parameters", parameters}});
+    volumes.push_back({{"name", "closed_shell"},
+                       {"method", "OpenVDB: occupied voxels after closing (dilate, erode; face neighbours)"},
+                       {"volume_m3", finest.closed_volume_m3},
+                       {"parameters", parameters}});
+    volumes.push_back({{"name", "enclosed"},
+                       {"method", "OpenVDB: voxels the exterior flood fill cannot reach (closed shell included)"},
+                       {"volume_m3", finest.enclosed_volume_m3},
+                       {"parameters", parameters}});
+    for (const auto& l : o.levels)
+      table.push_back({{"voxel_size_m", l.voxel_size},
+                       {"closing_iterations", l.closing_iterations},
+                       {"occupied_voxels", l.occupied_voxels},
+                       {"closed_voxels", l.closed_voxels},
+                       {"enclosed_voxels", l.enclosed_voxels},
+                       {"occupied_volume_m3", l.occupied_volume_m3},
+                       {"closed_volume_m3", l.closed_volume_m3},
+                       {"enclosed_volume_m3", l.enclosed_volume_m3},
+                       {"too_small_gaussians", l.too_small_count},
+                       {"thin_gaussians", l.thin_count},
+                       {"grid_dims", {l.dims[0], l.dims[1], l.dims[2]}},
+                       {"memory_mb", l.memory_mb},
+                       {"seconds", l.seconds}});
+    doc["counts"]["too_small_for_grid"] = finest.too_small_count;
+    doc["counts"]["widened_thin_axes"] = finest.thin_count;
+  }
+  if (report.convex_hull)
+    volumes.push_back({{"name", "convex_hull"},
+                       {"method", "CGAL convex hull of the opaque Gaussian centres (upper bound)"},
+                       {"volume_m3", report.convex_hull->volume_m3},
+                       {"parameters", {{"points", report.convex_hull->points}, {"faces", report.convex_hull->faces}}}});
+  if (report.alpha_shape)
+    volumes.push_back({{"name", "alpha_shape"},
+                       {"method", "CGAL regularised alpha shape of the opaque Gaussian centres (interior cells)"},
+                       {"volume_m3", report.alpha_shape->volume_m3},
+                       {"parameters", {{"alpha_radius_m", report.alpha_radius},
+                                       {"points", report.alpha_shape->points},
+                                       {"interior_cells", report.alpha_shape->faces}}}});
+  if (report.materials && report.materials->pure_volume_m3)
+    volumes.push_back({{"name", "pure_volume"},
+                       {"method", "language model's pure volume (materials.json)"},
+                       {"volume_m3", *report.materials->pure_volume_m3},
+                       {"parameters", json::object()}});
+  doc["volumes"] = volumes;
+  doc["convergence"] = table;
+  doc["vdb_file"] = report.vdb_file.empty() ? json(nullptr) : json(report.vdb_file);
+
+  json density = {{"source", DensitySourceName(g.density_source)}};
+  if (g.density_source != DensitySource::kNone) {
+    density["volume_weighted_mean_kg_m3"] = RangeJson(g.mean_density_kg_m3);
+    density["weighted_mass_kg"] = RangeJson(g.weighted_mass_kg);
+    if (report.materials) {
+      json fractions = json::object();
+      for (std::size_t k = 0; k < g.material_volume_fraction.size(); ++k)
+        fractions[report.materials->names[k]] = g.material_volume_fraction[k];
+      density["material_volume_fraction"] = fractions;
+    }
+  }
+  doc["density"] = density;
+
+  json masses = json::array();
+  for (const auto& m : MassEstimates(report))
+    masses.push_back({{"name", m.name}, {"method", m.method}, {"volume_m3", m.volume_m3}, {"mass_kg", RangeJson(m.mass_kg)}});
+  doc["mass"] = masses;
+  if (report.materials && report.materials->pure_volume_m3 && report.occupancy && !report.occupancy->levels.empty() &&
+      report.occupancy->levels.back().enclosed_volume_m3 > 0.0)
+    doc["fill_factor"] = *report.materials->pure_volume_m3 / report.occupancy->levels.back().enclosed_volume_m3;
+  return doc.dump(2) + "\n";
+}
+
+}  // namespace pugs::volume

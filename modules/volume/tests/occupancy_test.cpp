@@ -1,0 +1,174 @@
+#include "pugs/volume/occupancy.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "pugs/core/error.h"
+#include "pugs/volume/hull.h"
+#include "test_clouds.h"
+
+namespace pugs::volume {
+namespace {
+
+double RelativeError(double value, double truth) { return std::abs(value - truth) / truth; }
+
+void PrintTable(const char* name, const OccupancyResult& result, double shell_truth, double enclosed_truth) {
+  std::printf("%s (shell truth %.6g, enclosed truth %.6g)\n", name, shell_truth, enclosed_truth);
+  for (const auto& l : result.levels)
+    std::printf("  h %.5f  occupied %.6g (%+.2f%%)  closed %.6g  enclosed %.6g (%+.2f%%)  small %zu  %.2f s\n",
+                l.voxel_size, l.occupied_volume_m3, 100 * (l.occupied_volume_m3 / shell_truth - 1),
+                l.closed_volume_m3, l.enclosed_volume_m3, 100 * (l.enclosed_volume_m3 / enclosed_truth - 1),
+                l.too_small_count, l.seconds);
+}
+
+// Finest level within 2%, and no worse than the coarsest.
+void ExpectConverges(const OccupancyResult& result, double shell_truth, double enclosed_truth) {
+  const auto& coarse = result.levels.front();
+  const auto& fine = result.levels.back();
+  EXPECT_LT(RelativeError(fine.occupied_volume_m3, shell_truth), 0.02);
+  EXPECT_LT(RelativeError(fine.enclosed_volume_m3, enclosed_truth), 0.02);
+  EXPECT_LE(RelativeError(fine.enclosed_volume_m3, enclosed_truth),
+            RelativeError(coarse.enclosed_volume_m3, enclosed_truth) + 1e-3);
+  EXPECT_LE(RelativeError(fine.occupied_volume_m3, shell_truth),
+            RelativeError(coarse.occupied_volume_m3, shell_truth) + 1e-3);
+  for (std::size_t i = 1; i < result.levels.size(); ++i)
+    EXPECT_NEAR(result.levels[i].voxel_size * 2, result.levels[i - 1].voxel_size, 1e-12);
+}
+
+TEST(Occupancy, SolidSphere) {
+  const GaussianCloud cloud = test::SolidSphere(0.1, 0.01);
+  OccupancyOptions options;
+  options.voxel_size = 0.0025;
+  options.convergence_levels = 3;
+  const OccupancyResult result = ComputeOccupancy(cloud, options);
+  ASSERT_EQ(result.levels.size(), 3u);
+  const double truth = test::BallVolume(0.1);
+  PrintTable("solid sphere R 0.1", result, truth, truth);
+  ExpectConverges(result, truth, truth);
+  EXPECT_EQ(result.levels.back().too_small_count, 0u);
+}
+
+TEST(Occupancy, SolidBox) {
+  const Eigen::Vector3d edges(0.2, 0.1, 0.06);
+  const GaussianCloud cloud = test::SolidBox(edges, 0.0025);
+  OccupancyOptions options;
+  options.voxel_size = 0.000625;
+  options.convergence_levels = 3;
+  const OccupancyResult result = ComputeOccupancy(cloud, options);
+  // The cloud fills the box with edges rounded to 2 sigma; that shape is 0.6% below the box.
+  const double truth = test::RoundedBoxVolume(edges, 0.005);
+  EXPECT_NEAR(truth / edges.prod(), 0.9936, 1e-3);
+  PrintTable("box 0.2 x 0.1 x 0.06", result, truth, truth);
+  ExpectConverges(result, truth, truth);
+  EXPECT_LT(RelativeError(result.levels.back().enclosed_volume_m3, edges.prod()), 0.02);
+}
+
+TEST(Occupancy, HollowShellEnclosesItsCavity) {
+  const double r_in = 0.07, r_out = 0.1;
+  const GaussianCloud cloud = test::HollowShell(r_in, r_out, 0.003);
+  OccupancyOptions options;
+  options.voxel_size = 0.001;
+  options.convergence_levels = 3;
+  const OccupancyResult result = ComputeOccupancy(cloud, options);
+  const double shell = test::BallVolume(r_out) - test::BallVolume(r_in), enclosed = test::BallVolume(r_out);
+  PrintTable("hollow shell 0.07-0.1", result, shell, enclosed);
+  ExpectConverges(result, shell, enclosed);
+  EXPECT_LT(RelativeError(result.levels.back().closed_volume_m3, shell), 0.02);
+}
+
+TEST(Occupancy, AutomaticVoxelSizeAndClosing) {
+  const GaussianCloud cloud = test::SolidSphere(0.1, 0.01);
+  EXPECT_NEAR(AutoVoxelSize(cloud, 2.0), 0.01, 1e-6);  // half the median 2-sigma radius
+  OccupancyOptions options;
+  options.convergence_levels = 2;
+  const OccupancyResult result = ComputeOccupancy(cloud, options);
+  EXPECT_TRUE(result.voxel_size_automatic);
+  EXPECT_TRUE(result.closing_automatic);
+  EXPECT_NEAR(result.voxel_size, 0.01, 1e-6);
+  EXPECT_NEAR(result.closing_distance, 0.02, 1e-6);
+  EXPECT_EQ(result.levels.back().closing_iterations, 2);
+}
+
+TEST(Occupancy, CountsGaussiansTooSmallForTheGrid) {
+  GaussianCloud cloud = test::SolidSphere(0.1, 0.01);
+  for (int i = 0; i < 10; ++i) cloud.push_back(test::Isotropic({0.3 + 0.01 * i, 0, 0}, 1e-4));
+  OccupancyOptions options;
+  options.voxel_size = 0.005;
+  options.convergence_levels = 1;
+  const OccupancyResult result = ComputeOccupancy(cloud, options);
+  EXPECT_EQ(result.levels.back().too_small_count, 10u);
+  // Each still occupies the voxel holding its centre.
+  const double ball = test::BallVolume(0.1), voxel = std::pow(0.005, 3);
+  EXPECT_NEAR(result.levels.back().occupied_volume_m3, ball, 0.03 * ball + 10 * voxel);
+}
+
+TEST(Occupancy, RefusesAVoxelSizeOverTheMemoryCap) {
+  const GaussianCloud cloud = test::SolidSphere(0.1, 0.01);
+  OccupancyOptions options;
+  options.voxel_size = 1e-5;
+  options.max_memory_mb = 64;
+  try {
+    ComputeOccupancy(cloud, options, std::filesystem::temp_directory_path() / "pugs_never_written.vdb");
+    FAIL() << "expected OptionError";
+  } catch (const OptionError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("needs about"), std::string::npos) << what;
+    EXPECT_NE(what.find("MiB"), std::string::npos) << what;
+    EXPECT_NE(what.find("at least"), std::string::npos) << what;
+  }
+  EXPECT_FALSE(std::filesystem::exists(std::filesystem::temp_directory_path() / "pugs_never_written.vdb"));
+  // The voxel size the message suggests fits.
+  int dims[3];
+  const double need = EstimateOccupancyMemoryMb(cloud, 2.0, 1e-5, 1, dims);
+  EXPECT_GT(need, 64);
+}
+
+TEST(Occupancy, RefusesEmptyInputAndBadOptions) {
+  EXPECT_THROW(ComputeOccupancy(GaussianCloud(), {}), DataError);
+  OccupancyOptions options;
+  options.sigma_k = 0;
+  EXPECT_THROW(ComputeOccupancy(test::SolidSphere(0.1, 0.01), options), OptionError);
+}
+
+TEST(Occupancy, WritesGridsThatReadBack) {
+  const GaussianCloud cloud = test::SolidSphere(0.05, 0.005);
+  const auto dir = std::filesystem::temp_directory_path() / "pugs_volume_vdb_test";
+  std::filesystem::remove_all(dir);
+  OccupancyOptions options;
+  options.convergence_levels = 2;
+  const auto path = dir / "occupancy.vdb";
+  const OccupancyResult result = ComputeOccupancy(cloud, options, path);
+  ASSERT_TRUE(std::filesystem::exists(path));
+  const auto& fine = result.levels.back();
+  const VdbGridSummary occupied = ReadVdbGridSummary(path, "occupied");
+  const VdbGridSummary enclosed = ReadVdbGridSummary(path, "enclosed");
+  const VdbGridSummary closed = ReadVdbGridSummary(path, "closed");
+  EXPECT_EQ(occupied.active_voxels, fine.occupied_voxels);
+  EXPECT_EQ(closed.active_voxels, fine.closed_voxels);
+  EXPECT_EQ(enclosed.active_voxels, fine.enclosed_voxels);
+  EXPECT_NEAR(occupied.voxel_size, result.voxel_size, 1e-12);
+  EXPECT_THROW(ReadVdbGridSummary(path, "nonexistent"), DataError);
+  EXPECT_THROW(ReadVdbGridSummary(dir / "missing.vdb", "occupied"), DataError);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Hull, ConvexHullAndAlphaShapeOfASphere) {
+  GaussianCloud cloud;
+  test::AddSphereSurface(cloud, 0.1, 0.005, 0.001);
+  const HullVolume hull = ConvexHullVolume(cloud);
+  EXPECT_LT(RelativeError(hull.volume_m3, test::BallVolume(0.1)), 0.01);
+  // Centres on a surface only: the alpha shape is empty unless alpha exceeds the radius.
+  EXPECT_LT(AlphaShapeVolume(cloud, 0.05).volume_m3, 0.01 * test::BallVolume(0.1));
+  // Centres filling the ball of radius 0.08 on a 0.01 lattice: alpha 0.02 recovers it.
+  const GaussianCloud solid = test::SolidSphere(0.1, 0.01);
+  const HullVolume alpha = AlphaShapeVolume(solid, 0.02);
+  EXPECT_LT(RelativeError(alpha.volume_m3, test::BallVolume(0.08)), 0.02);
+  EXPECT_LE(alpha.volume_m3, ConvexHullVolume(solid).volume_m3 * (1 + 1e-9));
+  GaussianCloud flat;
+  for (int i = 0; i < 10; ++i) flat.push_back(test::Isotropic({0.01 * i, 0.02 * (i % 3), 0}, 0.001));
+  EXPECT_THROW(ConvexHullVolume(flat), DataError);
+}
+
+}  // namespace
+}  // namespace pugs::volume

@@ -1,0 +1,110 @@
+// Measurement on the shipped samples with Gaussians sampled on the ground-truth mesh
+// (scripts/mesh_to_gaussians.py, into a temporary folder): enclosed volume vs the ground
+// truth's enclosed volume, shell volumes vs the pure volume, and the paper's mass with the
+// hand-written reference answers (materials assigned by the part colour the script uses).
+// The numbers are reported in docs/volume.md.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+
+#include "pugs/core/atomic_file.h"
+#include "pugs/io/gaussian_io.h"
+#include "pugs/volume/volume_report.h"
+
+namespace pugs::volume {
+namespace {
+
+const std::filesystem::path kSource(PUGS_SOURCE_DIR);
+
+// scripts/mesh_to_gaussians.py PALETTE, indexed by part_id % 8.
+const float kPalette[8][3] = {{0.85f, 0.85f, 0.82f}, {0.55f, 0.35f, 0.2f}, {0.6f, 0.6f, 0.65f}, {0.2f, 0.3f, 0.7f},
+                              {0.8f, 0.3f, 0.2f},    {0.3f, 0.6f, 0.3f},   {0.9f, 0.8f, 0.3f},  {0.5f, 0.2f, 0.6f}};
+
+int PartOf(const GaussianPoint& p) {
+  const Eigen::Vector3f rgb = DcColour(p);
+  int best = 0;
+  float best_d = 1e9f;
+  for (int i = 0; i < 8; ++i) {
+    const float d = (rgb - Eigen::Vector3f(kPalette[i][0], kPalette[i][1], kPalette[i][2])).squaredNorm();
+    if (d < best_d) best_d = d, best = i;
+  }
+  return best;
+}
+
+struct Row {
+  std::string id;
+  double gt_pure, gt_enclosed, gt_mass;
+  double enclosed, closed, occupied, hull, paper_mass_mid, paper_low, paper_high;
+};
+
+Row Measure(const std::string& id, int count) {
+  const auto scene = kSource / "samples/scenes" / id;
+  const auto dir = std::filesystem::temp_directory_path() / ("pugs_volume_samples_" + id);
+  std::filesystem::create_directories(dir);
+  const auto ply = dir / "gaussians.ply";
+  const std::string command = "python3 " + (kSource / "scripts/mesh_to_gaussians.py").string() + " " +
+                              (scene / "mesh.ply").string() + " " + ply.string() + " --count " +
+                              std::to_string(count) + " > /dev/null";
+  EXPECT_EQ(std::system(command.c_str()), 0) << command;
+  GaussianCloud cloud = io::LoadGaussians(ply);
+  const auto gt = nlohmann::json::parse(ReadTextFile(scene / "ground_truth.json"));
+  // One material per part, in the order of ground_truth.json's parts (the reference answers
+  // list them in that order).
+  std::vector<int> part_ids;
+  for (const auto& part : gt["parts"]) part_ids.push_back(part["part_id"].get<int>() % 8);
+  for (auto& p : cloud) {
+    const int part = PartOf(p);
+    for (std::size_t k = 0; k < part_ids.size(); ++k)
+      if (part_ids[k] == part) p.mat_prob[k] = 1.0f;
+  }
+  VolumeReport report;
+  report.materials = LoadMaterialCandidates(scene / "reference_answer.json");
+  report.integral = IntegrateGaussians(cloud, {}, &*report.materials, ply);
+  const GaussianCloud opaque = OpaqueGaussians(cloud, 0.95);
+  report.occupancy_options.convergence_levels = 4;
+  report.occupancy = ComputeOccupancy(opaque, report.occupancy_options, dir / "occupancy.vdb");
+  report.convex_hull = ConvexHullVolume(opaque);
+  WriteTextAtomically(dir / "volume.json", VolumeReportToJson(report));
+  const auto& fine = report.occupancy->levels.back();
+  const Interval paper = report.integral.MassForVolume(*report.materials->pure_volume_m3);
+  std::printf("%s: %zu Gaussians, voxel %.5f m (auto), closing %.5f m; written to %s\n", id.c_str(), cloud.size(),
+              report.occupancy->voxel_size, report.occupancy->closing_distance, dir.c_str());
+  for (const auto& l : report.occupancy->levels)
+    std::printf("  h %.5f occupied %.4g closed %.4g enclosed %.4g (gt enclosed %.4g, pure %.4g) small %zu %.2fs\n",
+                l.voxel_size, l.occupied_volume_m3, l.closed_volume_m3, l.enclosed_volume_m3,
+                gt["enclosed_volume_m3"].get<double>(), gt["pure_volume_m3"].get<double>(), l.too_small_count,
+                l.seconds);
+  return {id,
+          gt["pure_volume_m3"].get<double>(),
+          gt["enclosed_volume_m3"].get<double>(),
+          gt["total_mass_kg"].get<double>(),
+          fine.enclosed_volume_m3,
+          fine.closed_volume_m3,
+          fine.occupied_volume_m3,
+          report.convex_hull->volume_m3,
+          paper.Mid(),
+          paper.low,
+          paper.high};
+}
+
+TEST(Samples, VolumesAndPaperMassOnMeshSampledGaussians) {
+  const int count = std::getenv("PUGS_VOLUME_SAMPLE_COUNT") ? std::atoi(std::getenv("PUGS_VOLUME_SAMPLE_COUNT")) : 40000;
+  std::printf("| sample | enclosed (gt) | enclosed | err | closed shell | occupied | pure (gt) | hull | "
+              "paper mass [low, high] (gt) |\n");
+  for (const std::string id : {"pugs_mug_0001", "pugs_stool_0002", "pugs_pan_0003"}) {
+    const Row r = Measure(id, count);
+    std::printf("| %s | %.4g | %.4g | %+.1f%% | %.4g (%+.1f%% of pure) | %.4g | %.4g | %.4g | %.3f [%.3f, %.3f] (%.3f, %+.1f%%) |\n",
+                r.id.c_str(), r.gt_enclosed, r.enclosed, 100 * (r.enclosed / r.gt_enclosed - 1), r.closed,
+                100 * (r.closed / r.gt_pure - 1), r.occupied, r.gt_pure, r.hull, r.paper_mass_mid, r.paper_low,
+                r.paper_high, r.gt_mass, 100 * (r.paper_mass_mid / r.gt_mass - 1));
+    EXPECT_GT(r.hull, r.enclosed * 0.99) << id;  // the hull bounds the enclosed volume
+    if (r.gt_pure == r.gt_enclosed) {            // solid object: the enclosed volume is the solid
+      EXPECT_LT(std::abs(r.enclosed / r.gt_enclosed - 1), 0.10) << id;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace pugs::volume
