@@ -183,7 +183,7 @@ def pot(boolean):
 
 
 def shelf(boolean):
-    """Open shelf 80 x 30 x 90 cm: black steel square-tube frame with pine slats on three levels."""
+    """Open shelf 80 x 30 x 90 cm: black steel square-tube frame (1.5 mm wall) with pine slats."""
     W, D, H, p = 0.80, 0.30, 0.90, 0.025
     frame, slats = [], []
     for sx in (-1, 1):
@@ -194,13 +194,13 @@ def shelf(boolean):
     for zl in (0.10, 0.45, 0.80):
         for sx in (-1, 1):
             x0 = W / 2 - p if sx > 0 else -W / 2
-            frame.append(g.box((x0, -D / 2 + p, zl - 0.0125), (x0 + p, D / 2 - p, zl + 0.0125)))
+            frame.append(g.square_tube((x0, -D / 2 + p, zl - 0.0125), (p, 0.025), 0.0015, D - 2 * p, "y"))
         for k in range(5):
             y0 = -0.12 + k * 0.05
             slats.append(g.box((-W / 2, y0, zl + 0.0125), (W / 2, y0 + 0.04, zl + 0.0305)))
     for sy in (-1, 1):  # back/front top stretchers
         y0 = D / 2 - p if sy > 0 else -D / 2
-        frame.append(g.box((-W / 2 + p, y0, H - 0.02), (W / 2 - p, y0 + p, H)))
+        frame.append(g.square_tube((-W / 2 + p, y0, H - 0.02), (p, 0.02), 0.0015, W - 2 * p, "x"))
     return {"id": "pugs_shelf_0008",
             "description": "an open shelf with a black metal frame and wooden slat shelves",
             "parts": [part("frame", "steel_carbon", {"shader": "painted_metal", "color": [0.02, 0.02, 0.02]},
