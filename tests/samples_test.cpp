@@ -1,11 +1,10 @@
 // The shipped samples agree with themselves: cameras, conventions, renders and ground truth.
 // (1) Ground-truth depth of each view, back-projected and re-projected into other views,
-//     lands inside their alpha masks (within one pixel) for >= 99% of mask pixels.
+//     lands inside their alpha masks for >= 99% of mask pixels.
 // (Volumes: samples_volume_test.cpp.)
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 
 #include "pugs/core/atomic_file.h"
@@ -33,9 +32,7 @@ TEST_P(Sample, GroundTruthDepthReprojectsInsideTheMasks) {
     const pugs::io::Image image = pugs::io::LoadImage(view.image_path);
     ASSERT_TRUE(image.has_alpha()) << view.image_path;
     masks.push_back(image.alpha > 0.5f);
-    cv::Mat grown;
-    cv::dilate(masks.back(), grown, cv::Mat::ones(3, 3, CV_8U));
-    targets.push_back(grown);
+    targets.push_back(image.alpha > 0.0f);
   }
   long long mask_pixels = 0, with_depth = 0, checked = 0, inside = 0, inside_strict = 0;
   const int n = static_cast<int>(scene.views.size());
@@ -73,14 +70,14 @@ TEST_P(Sample, GroundTruthDepthReprojectsInsideTheMasks) {
   }
   ASSERT_GT(mask_pixels, 1000);
   EXPECT_GE(static_cast<double>(with_depth) / mask_pixels, 0.99) << "mask pixels without depth";
-  // Silhouettes are antialiased (alpha > 0.5 is the mask), so a point on the rim may land one
-  // pixel outside another view's thresholded mask: the check allows one pixel. Without that
-  // allowance about 97% land inside, which a wrong convention (a flipped axis, a swapped
-  // pose direction) would drive far lower.
+  // Silhouettes are antialiased: the source pixels are those with alpha > 0.5, and a point
+  // lands "inside" another view where its alpha > 0 (every pixel the object touches). Against
+  // the alpha > 0.5 mask instead, a rim point can fall a pixel outside; about 97% still land
+  // inside it, which a wrong convention (a flipped axis, a swapped pose) would drive far lower.
   EXPECT_GE(static_cast<double>(inside) / checked, 0.99) << inside << " of " << checked << " re-projections inside";
   EXPECT_GE(static_cast<double>(inside_strict) / checked, 0.95) << inside_strict << " of " << checked;
   RecordProperty("inside_fraction", std::to_string(static_cast<double>(inside) / checked));
-  RecordProperty("inside_fraction_no_tolerance", std::to_string(static_cast<double>(inside_strict) / checked));
+  RecordProperty("inside_fraction_of_alpha_half_mask", std::to_string(static_cast<double>(inside_strict) / checked));
 }
 
 INSTANTIATE_TEST_SUITE_P(Shipped, Sample, ::testing::ValuesIn(SampleIds()));
