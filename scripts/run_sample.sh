@@ -9,8 +9,9 @@ sample="${1:-pugs_mug_0001}"
 scene="$root/samples/scenes/$sample"
 [ -d "$scene" ] || { echo "run_sample.sh: no sample '$sample' in samples/scenes" >&2; exit 2; }
 bash "$root/scripts/setup.sh"
-PUGS_TARGETS="pugs_info pugs_convert" bash "$root/scripts/build.sh" "$root/build" -DPUGS_ALLOW_INCOMPLETE=OFF -DPUGS_MODULES= > "$root/build.log" 2>&1 ||
-  { tail -40 "$root/build.log"; echo "run_sample.sh: build failed (full log: build.log)" >&2; exit 1; }
+mkdir -p "$root/out"
+PUGS_TARGETS="pugs_info pugs_convert" bash "$root/scripts/build.sh" "$root/build" -DPUGS_ALLOW_INCOMPLETE=OFF -DPUGS_MODULES= > "$root/out/build.log" 2>&1 ||
+  { tail -40 "$root/out/build.log"; echo "run_sample.sh: build failed (full log: out/build.log)" >&2; exit 1; }
 bin="$root/build/bin"
 out="$root/out/$sample"
 mkdir -p "$out"
