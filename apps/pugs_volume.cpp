@@ -105,6 +105,13 @@ int main(int argc, char** argv) {
     const pugs::GaussianCloud opaque = pugs::volume::OpaqueGaussians(cloud, options.integration.opacity_threshold);
 
     const std::filesystem::path vdb_tmp_dir = out / ".pugs_volume_tmp";
+    const bool out_created = !std::filesystem::exists(out);
+    // On a refusal, leave nothing behind: the staging folder, and OUTDIR if we made it.
+    auto clean_up = [&] {
+      std::error_code ignored;
+      std::filesystem::remove_all(vdb_tmp_dir, ignored);
+      if (out_created) std::filesystem::remove(out, ignored);  // only if still empty
+    };
     std::filesystem::path vdb_staged;
     if (!options.no_occupancy) {
       timer.Tic();
@@ -116,7 +123,7 @@ int main(int argc, char** argv) {
       try {
         report.occupancy = pugs::volume::ComputeOccupancy(opaque, options.occupancy, vdb_staged);
       } catch (...) {
-        std::filesystem::remove_all(vdb_tmp_dir);
+        clean_up();
         throw;
       }
       const auto& fine = report.occupancy->levels.back();
@@ -142,7 +149,7 @@ int main(int argc, char** argv) {
         pugs::LogInfo("  alpha shape " + Fmt(report.alpha_shape->volume_m3) + " m^3");
       }
     } catch (const pugs::DataError& e) {
-      std::filesystem::remove_all(vdb_tmp_dir);
+      clean_up();
       throw pugs::DataError(input, e.what());
     }
     for (const auto& m : pugs::volume::MassEstimates(report))

@@ -26,6 +26,8 @@ bool OccupancyOptions::Check() const {
   PUGS_CHECK_OPTION_GE(convergence_levels, 1);
   PUGS_CHECK_OPTION_LE(convergence_levels, 8);
   PUGS_CHECK_OPTION_GT(max_memory_mb, 0.0);
+  PUGS_CHECK_OPTION_GE(min_semi_axis_voxels, 0.0);
+  PUGS_CHECK_OPTION_LE(min_semi_axis_voxels, 2.0);
   PUGS_CHECK_OPTION(std::isfinite(voxel_size) && std::isfinite(closing_distance), "sizes must be finite");
   return true;
 }
@@ -56,15 +58,15 @@ struct VoxelEllipsoid {
   bool thin = false;                // some axis widened
 };
 
-VoxelEllipsoid MakeEllipsoid(const GaussianPoint& p, double sigma_k, double voxel_size) {
+VoxelEllipsoid MakeEllipsoid(const GaussianPoint& p, double sigma_k, double voxel_size, double min_semi_axis) {
   VoxelEllipsoid e;
   e.centre = Eigen::Vector3d(p.x, p.y, p.z);
   const Eigen::Matrix3d rotation = UnitRotation(p).toRotationMatrix().cast<double>();
   Eigen::Vector3d axes = sigma_k * ActivatedScales(p).cast<double>();
   const double half_voxel = 0.5 * voxel_size;
   e.too_small = axes.maxCoeff() < half_voxel;
-  e.thin = !e.too_small && axes.minCoeff() < half_voxel;
-  axes = axes.cwiseMax(half_voxel);
+  e.thin = !e.too_small && axes.minCoeff() < min_semi_axis;
+  axes = axes.cwiseMax(std::max(min_semi_axis, 1e-3 * voxel_size));
   e.unit_from_world = axes.cwiseInverse().asDiagonal() * rotation.transpose();
   for (int j = 0; j < 3; ++j) e.half_extent[j] = (rotation.row(j).transpose().cwiseProduct(axes)).norm();
   return e;
@@ -74,10 +76,10 @@ struct IndexBox {
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
 };
 
-IndexBox WorldBounds(const GaussianCloud& cloud, double sigma_k, double voxel_size) {
+IndexBox WorldBounds(const GaussianCloud& cloud, double sigma_k, double voxel_size, double min_semi_axis = 0.5) {
   IndexBox box;
   for (const auto& p : cloud) {
-    const VoxelEllipsoid e = MakeEllipsoid(p, sigma_k, voxel_size);
+    const VoxelEllipsoid e = MakeEllipsoid(p, sigma_k, voxel_size, min_semi_axis * voxel_size);
     box.lo = box.lo.cwiseMin(e.centre - e.half_extent);
     box.hi = box.hi.cwiseMax(e.centre + e.half_extent);
   }
@@ -141,7 +143,7 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
   {
     auto accessor = occupied->getAccessor();
     for (const auto& p : cloud) {
-      const VoxelEllipsoid e = MakeEllipsoid(p, options.sigma_k, voxel_size);
+      const VoxelEllipsoid e = MakeEllipsoid(p, options.sigma_k, voxel_size, options.min_semi_axis_voxels * voxel_size);
       if (e.too_small) ++level.too_small_count;
       if (e.thin) ++level.thin_count;
       // The voxel holding the centre is always set: a sub-voxel Gaussian still occupies it.
@@ -165,18 +167,23 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
   }
   level.occupied_voxels = occupied->activeVoxelCount();
 
-  // Closing bridges the gaps between neighbouring Gaussians before the exterior is filled.
-  openvdb::BoolGrid::Ptr closed = occupied->deepCopy();
-  openvdb::tools::dilateActiveValues(closed->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
+  // The closed shell: dilate, then erode (a morphological closing). It is reported, but the
+  // enclosed volume cannot use it: closing never fills a pinhole in a one-voxel-thick sheet
+  // (a ball touching the sheet from one side still fits through it).
+  openvdb::BoolGrid::Ptr dilated = occupied->deepCopy();
+  openvdb::tools::dilateActiveValues(dilated->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
                                      openvdb::tools::IGNORE_TILES);
+  openvdb::BoolGrid::Ptr closed = dilated->deepCopy();
   openvdb::tools::erodeActiveValues(closed->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
                                     openvdb::tools::IGNORE_TILES);
   closed->tree().prune();
   level.closed_voxels = closed->activeVoxelCount();
 
-  // Exterior flood fill (face neighbours) on a dense copy padded by one free voxel per side,
-  // so the grid boundary is outside and connected.
-  openvdb::CoordBBox bbox = closed->evalActiveVoxelBoundingBox();
+  // Enclosed: flood-fill the exterior (face neighbours) around the *dilated* shell, whose
+  // gaps are bridged, then give the exterior back what the dilation took: erode the rest by
+  // the same radius. This is the closing of the filled shape. The dense copy is padded by one
+  // free voxel per side, so the grid boundary is outside and connected.
+  openvdb::CoordBBox bbox = dilated->evalActiveVoxelBoundingBox();
   bbox.expand(1);
   const Coord origin = bbox.min();
   const Coord extent = bbox.dim();
@@ -186,17 +193,17 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
   enum : std::uint8_t { kFree = 0, kShell = 1, kExterior = 2 };
   std::vector<std::uint8_t> state(static_cast<std::size_t>(total), kFree);
   auto index = [&](std::int64_t x, std::int64_t y, std::int64_t z) { return (x * ny + y) * nz + z; };
-  for (auto it = closed->cbeginValueOn(); it; ++it) {
+  for (auto it = dilated->cbeginValueOn(); it; ++it) {
     const openvdb::CoordBBox b = it.getBoundingBox();  // one voxel, or a whole tile
     for (int x = b.min().x(); x <= b.max().x(); ++x)
       for (int y = b.min().y(); y <= b.max().y(); ++y)
         for (int z = b.min().z(); z <= b.max().z(); ++z)
           state[index(x - origin.x(), y - origin.y(), z - origin.z())] = kShell;
   }
+  dilated.reset();
   std::vector<std::uint32_t> stack;
   stack.push_back(0);
   state[0] = kExterior;
-  std::size_t exterior = 1;
   while (!stack.empty()) {
     const std::int64_t v = stack.back();
     stack.pop_back();
@@ -204,7 +211,6 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
     auto visit = [&](std::int64_t w) {
       if (state[w] == kFree) {
         state[w] = kExterior;
-        ++exterior;
         stack.push_back(static_cast<std::uint32_t>(w));
       }
     };
@@ -215,7 +221,22 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
     if (z > 0) visit(v - 1);
     if (z + 1 < nz) visit(v + 1);
   }
-  level.enclosed_voxels = static_cast<std::size_t>(total) - exterior;
+  std::vector<std::uint32_t>().swap(stack);
+  auto enclosed = openvdb::BoolGrid::create(false);
+  enclosed->setTransform(transform);
+  {
+    auto accessor = enclosed->getAccessor();
+    for (std::int64_t x = 0; x < nx; ++x)
+      for (std::int64_t y = 0; y < ny; ++y)
+        for (std::int64_t z = 0; z < nz; ++z)
+          if (state[index(x, y, z)] != kExterior)
+            accessor.setValueOn(Coord(origin.x() + x, origin.y() + y, origin.z() + z), true);
+  }
+  std::vector<std::uint8_t>().swap(state);
+  openvdb::tools::erodeActiveValues(enclosed->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
+                                    openvdb::tools::IGNORE_TILES);
+  enclosed->tree().prune();
+  level.enclosed_voxels = enclosed->activeVoxelCount();
 
   const double voxel_volume = voxel_size * voxel_size * voxel_size;
   level.occupied_volume_m3 = level.occupied_voxels * voxel_volume;
@@ -223,14 +244,6 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
   level.enclosed_volume_m3 = level.enclosed_voxels * voxel_volume;
 
   if (keep_enclosed && grids) {
-    auto enclosed = openvdb::BoolGrid::create(false);
-    enclosed->setTransform(transform);
-    auto accessor = enclosed->getAccessor();
-    for (std::int64_t x = 0; x < nx; ++x)
-      for (std::int64_t y = 0; y < ny; ++y)
-        for (std::int64_t z = 0; z < nz; ++z)
-          if (state[index(x, y, z)] != kExterior)
-            accessor.setValueOn(Coord(origin.x() + x, origin.y() + y, origin.z() + z), true);
     grids->occupied = occupied;
     grids->closed = closed;
     grids->enclosed = enclosed;

@@ -51,6 +51,9 @@ struct OccupancyOptions {
                                   ///< 0 = automatic: the median k-sigma radius.
   int convergence_levels = 4;     ///< Table rows: voxel sizes 2^(L-1) h, ..., 2h, h.
   double max_memory_mb = 4096.0;  ///< Refuse a level whose grids would need more than this.
+  /// Thin axes are widened to this many voxels (semi-axis), so flat Gaussians leave a
+  /// continuous layer of voxel centres; the closing bridges what remains.
+  double min_semi_axis_voxels = 0.5;
   bool Check() const;
 };
 
