@@ -13,8 +13,10 @@ namespace {
 
 double RelativeError(double value, double truth) { return std::abs(value - truth) / truth; }
 
-void PrintTable(const char* name, const OccupancyResult& result, double shell_truth, double enclosed_truth) {
-  std::printf("%s (shell truth %.6g, enclosed truth %.6g)\n", name, shell_truth, enclosed_truth);
+void PrintTable(const char* name, std::size_t gaussians, const OccupancyResult& result, double shell_truth,
+                double enclosed_truth) {
+  std::printf("%s, %zu Gaussians (shell truth %.6g, enclosed truth %.6g)\n", name, gaussians, shell_truth,
+              enclosed_truth);
   for (const auto& l : result.levels)
     std::printf("  h %.5f  occupied %.6g (%+.2f%%)  closed %.6g  enclosed %.6g (%+.2f%%)  small %zu  %.2f s\n",
                 l.voxel_size, l.occupied_volume_m3, 100 * (l.occupied_volume_m3 / shell_truth - 1),
@@ -44,7 +46,7 @@ TEST(Occupancy, SolidSphere) {
   const OccupancyResult result = ComputeOccupancy(cloud, options);
   ASSERT_EQ(result.levels.size(), 3u);
   const double truth = test::BallVolume(0.1);
-  PrintTable("solid sphere R 0.1", result, truth, truth);
+  PrintTable("solid sphere R 0.1", cloud.size(), result, truth, truth);
   ExpectConverges(result, truth, truth);
   EXPECT_EQ(result.levels.back().too_small_count, 0u);
 }
@@ -59,7 +61,7 @@ TEST(Occupancy, SolidBox) {
   // The cloud fills the box with edges rounded to 2 sigma; that shape is 0.6% below the box.
   const double truth = test::RoundedBoxVolume(edges, 0.005);
   EXPECT_NEAR(truth / edges.prod(), 0.9936, 1e-3);
-  PrintTable("box 0.2 x 0.1 x 0.06", result, truth, truth);
+  PrintTable("box 0.2 x 0.1 x 0.06", cloud.size(), result, truth, truth);
   ExpectConverges(result, truth, truth);
   EXPECT_LT(RelativeError(result.levels.back().enclosed_volume_m3, edges.prod()), 0.02);
 }
@@ -72,7 +74,7 @@ TEST(Occupancy, HollowShellEnclosesItsCavity) {
   options.convergence_levels = 3;
   const OccupancyResult result = ComputeOccupancy(cloud, options);
   const double shell = test::BallVolume(r_out) - test::BallVolume(r_in), enclosed = test::BallVolume(r_out);
-  PrintTable("hollow shell 0.07-0.1", result, shell, enclosed);
+  PrintTable("hollow shell 0.07-0.1", cloud.size(), result, shell, enclosed);
   ExpectConverges(result, shell, enclosed);
   EXPECT_LT(RelativeError(result.levels.back().closed_volume_m3, shell), 0.02);
 }

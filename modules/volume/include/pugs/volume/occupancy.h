@@ -1,10 +1,11 @@
 /// \file occupancy.h
 /// \brief OpenVDB occupancy volume of a Gaussian cloud, the cross-check of the Gaussian
 /// integration: every Gaussian is rasterised into a voxel grid as its k-sigma ellipsoid; the
-/// occupied (shell) volume is active voxels x voxel volume; the shell is closed (dilate, then
-/// erode) and the exterior flood-filled from the grid boundary, and everything the exterior
-/// cannot reach is the enclosed volume. OpenVDB stays inside occupancy.cpp; this header is
-/// free of it.
+/// occupied (shell) volume is active voxels x voxel volume; the closed shell is its closing
+/// (dilate, then erode); the enclosed volume is the closing of the filled shape: the exterior
+/// is flood-filled from the grid boundary around the dilated shell (gaps bridged), and what it
+/// cannot reach, eroded back by the same radius, is inside. OpenVDB stays inside
+/// occupancy.cpp; this header is free of it.
 ///
 /// \code
 ///   pugs::volume::OccupancyOptions options;   // k = 2, automatic voxel size
