@@ -13,5 +13,11 @@ pugs_add_module(NAME volume
 pugs_add_test(NAME volume_test
   SRCS tests/gaussian_integration_test.cpp tests/occupancy_test.cpp tests/report_test.cpp
   LINK pugs::volume nlohmann_json::nlohmann_json)
+# Runs bin/pugs_volume (skips if the app is not built).
+pugs_add_test(NAME volume_app_test SRCS tests/app_test.cpp
+  LINK pugs::volume nlohmann_json::nlohmann_json)
+if(TARGET volume_app_test AND PUGS_BUILD_APPS)
+  add_dependencies(volume_app_test pugs_volume_app)
+endif()
 pugs_add_test(NAME volume_samples_test SRCS tests/samples_test.cpp
   LINK pugs::volume nlohmann_json::nlohmann_json LABELS slow TIMEOUT 900)
