@@ -4,7 +4,9 @@
 
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
+#include <openvdb/tools/LevelSetMeasure.h>
 #include <openvdb/tools/Morphology.h>
+#include <openvdb/tools/ParticlesToLevelSet.h>
 
 #include <algorithm>
 #include <cmath>
@@ -252,6 +254,33 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
   return level;
 }
 
+// ParticlesToLevelSet wants a PosType; GaussianParticleList stays free of OpenVDB types.
+struct VdbParticleList {
+  using PosType = openvdb::Vec3R;
+  const GaussianParticleList& list;
+  std::size_t size() const { return list.size(); }
+  void getPos(std::size_t n, PosType& xyz) const { list.getPos(n, xyz); }
+  void getPosRad(std::size_t n, PosType& xyz, openvdb::Real& radius) const { list.getPosRad(n, xyz, radius); }
+};
+
+ParticleLevelSetVolume ParticleLevelSet(const GaussianCloud& cloud, double sigma_k, double voxel_size) {
+  auto grid = openvdb::createLevelSet<openvdb::FloatGrid>(voxel_size, 3.0);
+  openvdb::tools::ParticlesToLevelSet<openvdb::FloatGrid> raster(*grid);
+  // Serial: in OpenVDB 10 the threaded path (grain size > 0) overwrites getMinCount() and
+  // getMaxCount() with the last range's counts instead of summing them (Raster::operator()
+  // assigns, join() sums only locally); measured 0 for 10 skipped particles.
+  raster.setGrainSize(0);
+  const GaussianParticleList particles(cloud, sigma_k);
+  raster.rasterizeSpheres(VdbParticleList{particles});
+  raster.finalize(true);
+  ParticleLevelSetVolume out;
+  out.voxel_size = voxel_size;
+  out.volume_m3 = openvdb::tools::levelSetVolume(*grid);
+  out.min_count = raster.getMinCount();
+  out.max_count = raster.getMaxCount();
+  return out;
+}
+
 }  // namespace
 
 double MedianSigmaRadius(const GaussianCloud& cloud, double sigma_k) { return Median(SigmaRadii(cloud, sigma_k)); }
@@ -297,6 +326,8 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
     LogVerbose("  voxel " + std::to_string(h) + " m: enclosed " + std::to_string(level.enclosed_volume_m3) +
                " m^3 in " + std::to_string(level.seconds) + " s");
   }
+  if (options.particle_level_set)
+    result.particle_level_set = ParticleLevelSet(cloud, options.sigma_k, result.voxel_size);
   if (!vdb_path.empty()) {
     openvdb::GridPtrVec to_write;
     const std::pair<const char*, openvdb::BoolGrid::Ptr> named[] = {

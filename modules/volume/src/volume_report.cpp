@@ -78,6 +78,15 @@ std::string VolumeReportToJson(const VolumeReport& report) {
                        {"method", "OpenVDB: voxels the exterior flood fill cannot reach (closed shell included)"},
                        {"volume_m3", finest.enclosed_volume_m3},
                        {"parameters", parameters}});
+    if (o.particle_level_set)
+      volumes.push_back({{"name", "particle_level_set"},
+                         {"method", "OpenVDB ParticlesToLevelSet of balls of k x the largest sigma, levelSetVolume "
+                                    "(isotropic upper bound of the occupied shell)"},
+                         {"volume_m3", o.particle_level_set->volume_m3},
+                         {"parameters", {{"sigma_k", o.sigma_k},
+                                         {"voxel_size_m", o.particle_level_set->voxel_size},
+                                         {"below_min_radius", o.particle_level_set->min_count},
+                                         {"above_max_radius", o.particle_level_set->max_count}}}});
     for (const auto& l : o.levels)
       table.push_back({{"voxel_size_m", l.voxel_size},
                        {"closing_iterations", l.closing_iterations},

@@ -51,7 +51,7 @@ TEST_F(VolumeApp, WritesVolumeJsonAndGrids) {
   EXPECT_EQ(doc["convergence"].size(), 2u);
   EXPECT_EQ(doc["mass"][0]["name"], "paper");
   EXPECT_NEAR(doc["mass"][0]["mass_kg"]["mid"].get<double>(), 0.35, 1e-9);
-  EXPECT_EQ(doc["volumes"].size(), 7u);
+  EXPECT_EQ(doc["volumes"].size(), 8u);
   EXPECT_TRUE(std::filesystem::exists(dir_ / "out/occupancy.vdb"));
   EXPECT_FALSE(std::filesystem::exists(dir_ / "out/.pugs_volume_tmp"));
 }

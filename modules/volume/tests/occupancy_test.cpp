@@ -49,6 +49,12 @@ TEST(Occupancy, SolidSphere) {
   PrintTable("solid sphere R 0.1", cloud.size(), result, truth, truth);
   ExpectConverges(result, truth, truth);
   EXPECT_EQ(result.levels.back().too_small_count, 0u);
+  // Isotropic Gaussians: the union of balls is the same shape.
+  ASSERT_TRUE(result.particle_level_set.has_value());
+  std::printf("  particle level set %.6g (%+.2f%%), below min radius %zu\n", result.particle_level_set->volume_m3,
+              100 * (result.particle_level_set->volume_m3 / truth - 1), result.particle_level_set->min_count);
+  EXPECT_LT(RelativeError(result.particle_level_set->volume_m3, truth), 0.02);
+  EXPECT_EQ(result.particle_level_set->min_count, 0u);
 }
 
 TEST(Occupancy, SolidBox) {
@@ -100,6 +106,8 @@ TEST(Occupancy, CountsGaussiansTooSmallForTheGrid) {
   options.convergence_levels = 1;
   const OccupancyResult result = ComputeOccupancy(cloud, options);
   EXPECT_EQ(result.levels.back().too_small_count, 10u);
+  ASSERT_TRUE(result.particle_level_set.has_value());
+  EXPECT_EQ(result.particle_level_set->min_count, 10u);  // OpenVDB skips the same ten
   // Each still occupies the voxel holding its centre.
   const double ball = test::BallVolume(0.1), voxel = std::pow(0.005, 3);
   EXPECT_NEAR(result.levels.back().occupied_volume_m3, ball, 0.03 * ball + 10 * voxel);

@@ -29,7 +29,7 @@ TEST(VolumeReport, JsonHoldsEveryVolumeAndTheMasses) {
   std::vector<std::string> names;
   for (const auto& v : doc["volumes"]) names.push_back(v["name"]);
   EXPECT_EQ(names, (std::vector<std::string>{"gaussian_sum", "occupied_shell", "closed_shell", "enclosed",
-                                             "convex_hull", "pure_volume"}));
+                                             "particle_level_set", "convex_hull", "pure_volume"}));
   EXPECT_EQ(doc["convergence"].size(), 2u);
   ASSERT_EQ(doc["mass"].size(), 4u);
   EXPECT_EQ(doc["mass"][0]["name"], "paper");

@@ -16,6 +16,7 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <optional>
 #include <vector>
 
 #include "pugs/core/gaussian_point.h"
@@ -55,6 +56,9 @@ struct OccupancyOptions {
   /// Thin axes are widened to this many voxels (semi-axis), so flat Gaussians leave a
   /// continuous layer of voxel centres; the closing bridges what remains.
   double min_semi_axis_voxels = 0.5;
+  /// Also OpenVDB's ParticlesToLevelSet volume of the union of k-sigma balls (largest axis)
+  /// at the finest voxel size, through GaussianParticleList.
+  bool particle_level_set = true;
   bool Check() const;
 };
 
@@ -76,6 +80,16 @@ struct OccupancyLevel {
   double seconds = 0.0;
 };
 
+/// \brief OpenVDB ParticlesToLevelSet + levelSetVolume of the union of balls of radius
+/// k x the largest sigma: an isotropic upper bound of the ellipsoid union, with OpenVDB's own
+/// counts of particles below its minimum radius (1.5 voxels) and above its maximum.
+struct ParticleLevelSetVolume {
+  double volume_m3 = 0.0;
+  double voxel_size = 0.0;
+  std::size_t min_count = 0;  ///< Skipped: radius below 1.5 voxels (getMinCount()).
+  std::size_t max_count = 0;  ///< Radius above OpenVDB's maximum (getMaxCount()).
+};
+
 struct OccupancyResult {
   double sigma_k = 0.0;
   double voxel_size = 0.0;        ///< Finest level's voxel size.
@@ -83,6 +97,7 @@ struct OccupancyResult {
   double closing_distance = 0.0;
   bool closing_automatic = false;
   std::vector<OccupancyLevel> levels;  ///< Coarsest first; levels.back() is the finest.
+  std::optional<ParticleLevelSetVolume> particle_level_set;
 };
 
 /// \brief Automatic voxel size: half the median k-sigma radius (largest axis) of the
