@@ -109,6 +109,13 @@ TEST(Samples, VolumesAndPaperMassOnMeshSampledGaussians) {
     // scripts/blender/pugs_objects.py) that ground_truth.json does not list.
     const double closed_cavities = id == "pugs_stool_0002" ? 4 * std::numbers::pi * 0.011 * 0.011 * 0.40 : 0.0;
     EXPECT_LT(std::abs(r.enclosed / (r.gt_pure + closed_cavities) - 1), 0.30) << id;
+    // One material: the Gaussian weights cancel and the paper's mass is the answer's pure
+    // volume x its density midpoint (2300 against the true 2400 kg/m^3: -4.1%).
+    if (id == "pugs_mug_0001") {
+      EXPECT_NEAR(r.paper_mass_mid, 0.0001342 * 2300, 1e-6);
+      EXPECT_GE(r.gt_mass, r.paper_low);
+      EXPECT_LE(r.gt_mass, r.paper_high);
+    }
   }
 }
 
