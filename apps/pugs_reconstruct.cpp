@@ -114,13 +114,17 @@ std::string LossCurvePng(const std::vector<IterationRecord>& history, const Trai
     photo.push_back((1 - o.ssim_weight) * r.l1 + o.ssim_weight * (1 - r.ssim));
     geo.push_back(o.geometry_weight * r.geometry);
   }
+  // Moving average over the last 50 iterations, starting where the term starts (the geometry
+  // term is zero before --geometry-from).
   auto smooth = [](const std::vector<double>& v) {
-    std::vector<double> s(v.size());
+    std::vector<double> s(v.size(), 0.0);
+    size_t first = 0;
+    while (first < v.size() && v[first] == 0) ++first;
     double sum = 0;
-    for (size_t i = 0; i < v.size(); ++i) {
+    for (size_t i = first; i < v.size(); ++i) {
       sum += v[i];
-      if (i >= 50) sum -= v[i - 50];
-      s[i] = sum / double(std::min<size_t>(i + 1, 50));
+      if (i >= first + 50) sum -= v[i - 50];
+      s[i] = sum / double(std::min<size_t>(i - first + 1, 50));
     }
     return s;
   };
