@@ -19,3 +19,10 @@ pugs_add_test(NAME samples_test SRCS samples_test.cpp
   LINK pugs::io nlohmann_json::nlohmann_json opencv_imgcodecs)
 pugs_add_test(NAME samples_volume_test SRCS samples_volume_test.cpp
   LINK pugs::io CGAL::CGAL nlohmann_json::nlohmann_json)
+
+# The README's app reference is generated from each app's --help-md: fail when it is stale.
+if(NOT PUGS_MODULES AND PUGS_BUILD_APPS)
+  add_test(NAME readme_apps_section_is_current
+    COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/gen_app_docs.sh ${PROJECT_BINARY_DIR} --check)
+  set_tests_properties(readme_apps_section_is_current PROPERTIES LABELS unit)
+endif()
