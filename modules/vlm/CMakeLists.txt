@@ -15,18 +15,15 @@ foreach(prompt_file IN LISTS vlm_prompt_files)
 endforeach()
 configure_file(src/embedded_data.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/pugs_vlm_embedded_data.h @ONLY)
 
-# The library cannot be called pugs_vlm: pugs_add_module names libraries pugs_<name> and
-# that is the app's name. So it is pugs_vlm_proposal, with the alias pugs::vlm.
-pugs_add_module(NAME vlm_proposal
+pugs_add_module(NAME vlm
   SRCS src/answer_parser.cpp src/chat_client.cpp src/view_selection.cpp src/vlm_stage.cpp
        src/material_table.cpp src/prompts.cpp src/answer_cache.cpp src/materials.cpp
        src/encoding.cpp
   PUBLIC_LINK pugs::core
   PRIVATE_LINK CURL::libcurl nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
                opencv_imgproc Threads::Threads)
-if(TARGET pugs_vlm_proposal)
-  add_library(pugs::vlm ALIAS pugs_vlm_proposal)
-  target_include_directories(pugs_vlm_proposal PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+if(TARGET pugs_vlm)
+  target_include_directories(pugs_vlm PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 endif()
 
 pugs_add_test(NAME vlm_test
