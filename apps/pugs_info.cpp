@@ -32,6 +32,8 @@ json DescribeCloud(const std::filesystem::path& path) {
     json fields = json::array();
     for (const auto& f : header.fields) fields.push_back(f.name + (f.count > 1 ? "[" + std::to_string(f.count) + "]" : ""));
     info["fields"] = fields;
+  } else if (path.extension() == ".ply" || path.extension() == ".PLY") {
+    info["fields"] = pugs::io::PlyVertexProperties(path);
   }
   if (cloud.empty()) return info;
   Eigen::Vector3f lo = cloud[0].getVector3fMap(), hi = lo;

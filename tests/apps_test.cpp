@@ -50,8 +50,7 @@ void ExpectFailure(const std::string& app, const std::string& args, int code, co
   EXPECT_FALSE(std::filesystem::exists(must_not_exist)) << must_not_exist;
   // No temporary files left behind next to the output either.
   for (const auto& entry : std::filesystem::directory_iterator(must_not_exist.parent_path()))
-    EXPECT_EQ(entry.path().extension(), entry.path().extension() == ".tmp" ? ".never" : entry.path().extension())
-        << "left " << entry.path();
+    EXPECT_NE(entry.path().extension(), ".tmp") << "left " << entry.path();
 }
 
 TEST(Apps, HelpVersionAndMarkdown) {
@@ -85,6 +84,8 @@ TEST(Apps, ConvertRoundTripsPlyPcdPlyAndWritesSplat) {
   EXPECT_EQ(info.exit_code, 0);
   EXPECT_NE(info.out.find("\"points\": 64"), std::string::npos) << info.out;
   EXPECT_NE(info.out.find("\"sh_degree_used\": 2"), std::string::npos) << info.out;
+  const Result ply_info = RunApp("pugs_info", (dir / "in.ply").string() + " --json", dir);
+  EXPECT_NE(ply_info.out.find("\"f_rest_23\""), std::string::npos) << ply_info.out;  // degree 2: 24 f_rest
 }
 
 TEST(Apps, ConvertSceneToColmapAndTransforms) {

@@ -231,4 +231,14 @@ void SaveGaussianPly(const std::filesystem::path& path, const GaussianCloud& clo
   });
 }
 
+std::vector<std::string> PlyVertexProperties(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw DataError(path, "cannot open for reading");
+  std::vector<std::string> names;
+  for (const auto& element : ReadPlyHeader(in, path).elements)
+    if (element.name == "vertex")
+      for (const auto& property : element.properties) names.push_back(property.name);
+  return names;
+}
+
 }  // namespace pugs::io

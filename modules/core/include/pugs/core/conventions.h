@@ -31,7 +31,8 @@ Eigen::Matrix3d CvFromGlCamera();
 Eigen::Matrix3d PclFrustumFromCvCamera();
 
 /// \brief cam_from_world (OpenCV axes) from a transforms.json camera-to-world matrix in
-/// OpenGL axes. Rejects non-rigid input by orthonormalising the rotation (callers validate).
+/// OpenGL axes. The rotation is orthonormalised (transforms.json carries float noise); callers
+/// reject matrices that are not rigid before calling this.
 Rigid3d CamFromWorldFromGlCamToWorld(const Eigen::Matrix4d& world_from_cam_gl);
 
 /// \brief The transforms.json camera-to-world matrix (OpenGL axes) for a cam_from_world pose.

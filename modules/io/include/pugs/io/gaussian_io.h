@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "pugs/core/gaussian_point.h"
 
@@ -38,6 +39,9 @@ struct PlyWriteOptions {
 /// \brief Loads a 3DGS PLY (ascii, binary little or big endian). Properties are found by name;
 /// the SH degree is inferred from the number of `f_rest_*` (0, 9, 24, 45); normals optional.
 GaussianCloud LoadGaussianPly(const std::filesystem::path& path, int* sh_degree = nullptr);
+
+/// \brief Names of the vertex properties in a PLY header, in file order (for describing files).
+std::vector<std::string> PlyVertexProperties(const std::filesystem::path& path);
 
 /// \brief Writes a 3DGS PLY in INRIA's property order, one vertex element, no faces/cameras.
 void SaveGaussianPly(const std::filesystem::path& path, const GaussianCloud& cloud,
