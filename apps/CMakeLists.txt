@@ -5,3 +5,17 @@ pugs_add_app(NAME pugs_convert SRCS pugs_convert.cpp LINK pugs::io)
 pugs_add_app(NAME pugs_reconstruct SRCS pugs_reconstruct.cpp LINK pugs::reconstruct)
 pugs_add_app(NAME pugs_volume SRCS pugs_volume.cpp LINK pugs::volume)
 pugs_add_app(NAME pugs_eval SRCS pugs_eval.cpp LINK pugs::eval pugs::io)
+
+# Stages being written this session: each is registered once its source lands (these guards
+# go when every stage is in).
+macro(pugs_add_app_if_present name)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp)
+    pugs_add_app(NAME ${name} SRCS ${name}.cpp ${ARGN})
+  endif()
+endmacro()
+pugs_add_app_if_present(pugs_masks LINK pugs::masks)
+pugs_add_app_if_present(pugs_region_features LINK pugs::region)
+pugs_add_app_if_present(pugs_segment LINK pugs::region)
+pugs_add_app_if_present(pugs_sources LINK pugs::filters)
+pugs_add_app_if_present(pugs_clip LINK pugs::clip)
+pugs_add_app_if_present(pugs_propagate LINK pugs::filters)

@@ -4,6 +4,7 @@
 #   scripts/setup.sh            build + test dependencies
 #   scripts/setup.sh --batch    also Snakemake (batch workflow, large: ~700 MB)
 #   scripts/setup.sh --blender  also Blender + Xvfb (only to regenerate sample data)
+#   scripts/setup.sh --models   also python3-onnx (only to regenerate the tiny test ONNX models)
 set -euo pipefail
 
 packages=(
@@ -14,13 +15,14 @@ packages=(
   libcgal-dev libopenvdb-dev libtbb-dev
   nlohmann-json3-dev libcli11-dev libcurl4-openssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  python3
+  python3 chromium
 )
 for arg in "$@"; do
   case "$arg" in
     --batch) packages+=(snakemake) ;;
     --blender) packages+=(blender xvfb python3-numpy) ;;
-    -h|--help) sed -n '2,7p' "$0"; exit 0 ;;
+    --models) packages+=(python3-onnx python3-numpy) ;;
+    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
     *) echo "setup.sh: unknown option '$arg'" >&2; exit 2 ;;
   esac
 done
