@@ -1,0 +1,279 @@
+#include "pugs/masks/mask_set.h"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <set>
+#include <stdexcept>
+
+#include "pugs/core/atomic_file.h"
+#include "pugs/core/error.h"
+
+namespace pugs::masks {
+namespace {
+
+constexpr const char* kSetsFormat = "pugs.masks/1";
+constexpr const char* kSetFormat = "pugs.mask_set/1";
+
+// Typed access to a JSON field with errors that name the file and the field.
+const nlohmann::json& Field(const nlohmann::json& object, const char* key, const std::filesystem::path& file,
+                            const std::string& where) {
+  if (!object.is_object() || !object.contains(key))
+    throw DataError(file, where + "missing \"" + key + "\"");
+  return object.at(key);
+}
+std::string StringField(const nlohmann::json& object, const char* key, const std::filesystem::path& file,
+                        const std::string& where = "") {
+  const auto& value = Field(object, key, file, where);
+  if (!value.is_string()) throw DataError(file, where + "\"" + key + "\" must be a string");
+  return value.get<std::string>();
+}
+long long IntField(const nlohmann::json& object, const char* key, const std::filesystem::path& file,
+                   const std::string& where = "") {
+  const auto& value = Field(object, key, file, where);
+  if (!value.is_number_integer()) throw DataError(file, where + "\"" + key + "\" must be an integer");
+  return value.get<long long>();
+}
+double NumberField(const nlohmann::json& object, const char* key, const std::filesystem::path& file,
+                   const std::string& where = "") {
+  const auto& value = Field(object, key, file, where);
+  if (!value.is_number()) throw DataError(file, where + "\"" + key + "\" must be a number");
+  return value.get<double>();
+}
+
+nlohmann::json ParseJsonFile(const std::filesystem::path& file) {
+  const std::string text = ReadTextFile(file);
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw DataError(file, std::string("not valid JSON: ") + e.what());
+  }
+}
+
+// A file or folder name that stays inside its folder.
+bool IsPlainName(const std::string& name) {
+  return !name.empty() && name != "." && name != ".." && name.find('/') == std::string::npos &&
+         name.find('\\') == std::string::npos;
+}
+
+std::string MaskFileName(std::size_t index) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "%03zu.png", index);
+  return name;
+}
+
+void ValidateMask(const Mask& mask, int width, int height, const std::string& what) {
+  if (mask.pixels.empty() || mask.pixels.cols != width || mask.pixels.rows != height)
+    throw std::invalid_argument(what + ": pixels are " + std::to_string(mask.pixels.cols) + "x" +
+                                std::to_string(mask.pixels.rows) + ", the image is " + std::to_string(width) + "x" +
+                                std::to_string(height));
+  const int area = cv::countNonZero(mask.pixels);
+  if (area != mask.area)
+    throw std::invalid_argument(what + ": area " + std::to_string(mask.area) + " but " + std::to_string(area) +
+                                " pixels are inside");
+  if (cv::boundingRect(mask.pixels) != mask.bbox) throw std::invalid_argument(what + ": bbox does not match the pixels");
+}
+
+std::filesystem::path WithoutTrailingSlash(const std::filesystem::path& dir) {
+  std::filesystem::path normal = dir.lexically_normal();
+  if (normal.filename().empty()) normal = normal.parent_path();
+  return normal;
+}
+
+}  // namespace
+
+Mask MakeMask(const cv::Mat& pixels, float predicted_iou, float stability_score, int level) {
+  if (pixels.channels() != 1) throw std::invalid_argument("MakeMask: pixels must have one channel");
+  Mask mask;
+  cv::Mat inside = pixels != 0;  // CV_8U, 255 / 0
+  mask.pixels = inside;
+  mask.area = cv::countNonZero(mask.pixels);
+  mask.bbox = cv::boundingRect(mask.pixels);
+  mask.predicted_iou = predicted_iou;
+  mask.stability_score = stability_score;
+  mask.level = level;
+  return mask;
+}
+
+std::string MaskSetDirName(const std::string& image) {
+  return std::filesystem::path(image).filename().stem().string();
+}
+
+std::vector<MaskSet> ReadMaskSets(const std::filesystem::path& dir) {
+  const std::filesystem::path index_file = dir / "masks.json";
+  if (!std::filesystem::is_directory(dir)) throw DataError(dir, "not a mask folder (no such folder)");
+  if (!std::filesystem::exists(index_file)) throw DataError(index_file, "missing: not a pugs_masks output folder");
+  const nlohmann::json index = ParseJsonFile(index_file);
+  if (!index.is_object()) throw DataError(index_file, "must hold a JSON object");
+  const std::string format = StringField(index, "format", index_file);
+  if (format != kSetsFormat)
+    throw DataError(index_file, "format is \"" + format + "\", expected \"" + kSetsFormat + "\"");
+  StringField(index, "provider", index_file);
+  const auto& images = Field(index, "images", index_file, "");
+  if (!images.is_array()) throw DataError(index_file, "\"images\" must be an array");
+  if (images.empty()) throw DataError(index_file, "lists no images");
+
+  std::vector<MaskSet> sets;
+  std::set<std::string> dirs;
+  for (std::size_t i = 0; i < images.size(); ++i) {
+    const std::string where = "images[" + std::to_string(i) + "]: ";
+    const std::string image = StringField(images[i], "image", index_file, where);
+    const std::string set_dir = StringField(images[i], "dir", index_file, where);
+    const long long count = IntField(images[i], "masks", index_file, where);
+    if (!IsPlainName(set_dir)) throw DataError(index_file, where + "\"dir\" must be a plain folder name");
+    if (!dirs.insert(set_dir).second) throw DataError(index_file, where + "folder \"" + set_dir + "\" listed twice");
+    if (count < 0) throw DataError(index_file, where + "\"masks\" must be >= 0");
+
+    const std::filesystem::path set_file = dir / set_dir / "index.json";
+    if (!std::filesystem::exists(set_file)) throw DataError(set_file, "missing (listed in " + index_file.string() + ")");
+    const nlohmann::json set_json = ParseJsonFile(set_file);
+    if (!set_json.is_object()) throw DataError(set_file, "must hold a JSON object");
+    const std::string set_format = StringField(set_json, "format", set_file);
+    if (set_format != kSetFormat)
+      throw DataError(set_file, "format is \"" + set_format + "\", expected \"" + kSetFormat + "\"");
+    MaskSet set;
+    set.image = StringField(set_json, "image", set_file);
+    if (set.image != image)
+      throw DataError(set_file, "image \"" + set.image + "\" but masks.json lists \"" + image + "\"");
+    const long long width = IntField(set_json, "width", set_file), height = IntField(set_json, "height", set_file);
+    if (width <= 0 || height <= 0 || width > 1 << 16 || height > 1 << 16)
+      throw DataError(set_file, "image size " + std::to_string(width) + "x" + std::to_string(height) + " is invalid");
+    set.width = static_cast<int>(width);
+    set.height = static_cast<int>(height);
+    const auto& masks = Field(set_json, "masks", set_file, "");
+    if (!masks.is_array()) throw DataError(set_file, "\"masks\" must be an array");
+    if (static_cast<long long>(masks.size()) != count)
+      throw DataError(set_file, "holds " + std::to_string(masks.size()) + " masks, masks.json says " +
+                                    std::to_string(count));
+    std::set<std::string> files;
+    for (std::size_t m = 0; m < masks.size(); ++m) {
+      const std::string mwhere = "masks[" + std::to_string(m) + "]: ";
+      const auto& entry = masks[m];
+      const std::string file = StringField(entry, "file", set_file, mwhere);
+      if (!IsPlainName(file)) throw DataError(set_file, mwhere + "\"file\" must be a plain file name");
+      if (!files.insert(file).second) throw DataError(set_file, mwhere + "file \"" + file + "\" listed twice");
+      Mask mask;
+      mask.area = static_cast<int>(IntField(entry, "area", set_file, mwhere));
+      const auto& bbox = Field(entry, "bbox", set_file, mwhere);
+      if (!bbox.is_array() || bbox.size() != 4 ||
+          !std::all_of(bbox.begin(), bbox.end(), [](const nlohmann::json& v) { return v.is_number_integer(); }))
+        throw DataError(set_file, mwhere + "\"bbox\" must be [x, y, w, h] integers");
+      mask.bbox = cv::Rect(bbox[0].get<int>(), bbox[1].get<int>(), bbox[2].get<int>(), bbox[3].get<int>());
+      mask.predicted_iou = static_cast<float>(NumberField(entry, "predicted_iou", set_file, mwhere));
+      mask.stability_score = static_cast<float>(NumberField(entry, "stability_score", set_file, mwhere));
+      mask.level = static_cast<int>(IntField(entry, "level", set_file, mwhere));
+      if (mask.level < 0) throw DataError(set_file, mwhere + "\"level\" must be >= 0");
+
+      const std::filesystem::path png = dir / set_dir / file;
+      if (!std::filesystem::exists(png)) throw DataError(png, "missing (listed in " + set_file.string() + ")");
+      const cv::Mat pixels = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
+      if (pixels.empty()) throw DataError(png, "cannot be decoded as an image");
+      if (pixels.type() != CV_8UC1)
+        throw DataError(png, "must be 8-bit single-channel (got " + std::to_string(pixels.channels()) + " channels, depth " +
+                                 std::to_string(pixels.depth()) + ")");
+      if (pixels.cols != set.width || pixels.rows != set.height)
+        throw DataError(png, "is " + std::to_string(pixels.cols) + "x" + std::to_string(pixels.rows) + ", the image is " +
+                                 std::to_string(set.width) + "x" + std::to_string(set.height));
+      const int inside = cv::countNonZero(pixels == 255);
+      if (inside != cv::countNonZero(pixels)) throw DataError(png, "values other than 0 and 255");
+      mask.pixels = pixels;
+      if (inside != mask.area)
+        throw DataError(set_file, mwhere + "area " + std::to_string(mask.area) + " but " + file + " has " +
+                                      std::to_string(inside) + " inside pixels");
+      if (cv::boundingRect(mask.pixels) != mask.bbox)
+        throw DataError(set_file, mwhere + "bbox does not match the pixels of " + file);
+      set.masks.push_back(std::move(mask));
+    }
+    sets.push_back(std::move(set));
+  }
+  return sets;
+}
+
+void WriteMaskSets(const std::filesystem::path& dir_in, const std::vector<MaskSet>& sets,
+                   const nlohmann::json& provenance) {
+  if (!provenance.is_object() || !provenance.contains("provider") || !provenance["provider"].is_string() ||
+      !provenance.contains("options") || !provenance["options"].is_object())
+    throw std::invalid_argument("WriteMaskSets: provenance needs \"provider\" (string) and \"options\" (object)");
+  if (sets.empty()) throw std::invalid_argument("WriteMaskSets: no mask sets");
+  std::set<std::string> dirs;
+  for (const MaskSet& set : sets) {
+    const std::string name = MaskSetDirName(set.image);
+    if (!IsPlainName(name)) throw std::invalid_argument("image \"" + set.image + "\" has no usable file stem");
+    if (!dirs.insert(name).second)
+      throw std::invalid_argument("two images share the stem \"" + name + "\" (mask folders would collide)");
+    if (set.width <= 0 || set.height <= 0) throw std::invalid_argument(set.image + ": image size not set");
+    for (std::size_t m = 0; m < set.masks.size(); ++m)
+      ValidateMask(set.masks[m], set.width, set.height, set.image + " mask " + std::to_string(m));
+  }
+
+  const std::filesystem::path dir = WithoutTrailingSlash(dir_in);
+  std::error_code ec;
+  if (std::filesystem::exists(dir)) {
+    if (!std::filesystem::is_directory(dir)) throw DataError(dir, "exists and is not a folder");
+    if (!std::filesystem::is_empty(dir) && !std::filesystem::exists(dir / "masks.json"))
+      throw DataError(dir, "exists and is not a pugs_masks output (no masks.json); remove it or choose another folder");
+  }
+  const std::filesystem::path parent = dir.parent_path().empty() ? std::filesystem::path(".") : dir.parent_path();
+  std::filesystem::create_directories(parent, ec);
+  if (ec) throw DataError(parent, "cannot create folder: " + ec.message());
+  const std::string tag = "." + dir.filename().string() + "." + std::to_string(::getpid());
+  const std::filesystem::path staging = parent / (tag + ".tmp");
+  const std::filesystem::path old = parent / (tag + ".old");
+  std::filesystem::remove_all(staging, ec);
+  try {
+    std::filesystem::create_directories(staging, ec);
+    if (ec) throw DataError(staging, "cannot create folder: " + ec.message());
+    nlohmann::json index = provenance;
+    index["format"] = kSetsFormat;
+    index["images"] = nlohmann::json::array();
+    for (const MaskSet& set : sets) {
+      const std::string name = MaskSetDirName(set.image);
+      const std::filesystem::path set_dir = staging / name;
+      std::filesystem::create_directories(set_dir, ec);
+      if (ec) throw DataError(set_dir, "cannot create folder: " + ec.message());
+      nlohmann::json set_json = {{"format", kSetFormat},
+                                 {"image", set.image},
+                                 {"width", set.width},
+                                 {"height", set.height},
+                                 {"masks", nlohmann::json::array()}};
+      for (std::size_t m = 0; m < set.masks.size(); ++m) {
+        const Mask& mask = set.masks[m];
+        const std::string file = MaskFileName(m);
+        const std::filesystem::path png = set_dir / file;
+        cv::Mat binary = mask.pixels != 0;
+        if (!cv::imwrite(png.string(), binary)) throw DataError(png, "cannot write");
+        set_json["masks"].push_back({{"file", file},
+                                     {"area", mask.area},
+                                     {"bbox", {mask.bbox.x, mask.bbox.y, mask.bbox.width, mask.bbox.height}},
+                                     {"predicted_iou", mask.predicted_iou},
+                                     {"stability_score", mask.stability_score},
+                                     {"level", mask.level}});
+      }
+      WriteTextAtomically(set_dir / "index.json", set_json.dump(1) + "\n");
+      index["images"].push_back({{"image", set.image}, {"dir", name}, {"masks", set.masks.size()}});
+    }
+    WriteTextAtomically(staging / "masks.json", index.dump(1) + "\n");
+    // Swap in: the previous output (if any) moves aside first and goes only once the new one is in.
+    std::filesystem::remove_all(old, ec);
+    const bool had_previous = std::filesystem::exists(dir);
+    if (had_previous) {
+      std::filesystem::rename(dir, old, ec);
+      if (ec) throw DataError(dir, "cannot replace the previous output: " + ec.message());
+    }
+    std::filesystem::rename(staging, dir, ec);
+    if (ec) {
+      if (had_previous) std::filesystem::rename(old, dir);
+      throw DataError(dir, "cannot move the new output in place: " + ec.message());
+    }
+    if (had_previous) std::filesystem::remove_all(old, ec);
+  } catch (...) {
+    std::filesystem::remove_all(staging, ec);
+    throw;
+  }
+}
+
+}  // namespace pugs::masks

@@ -1,0 +1,186 @@
+// The mask-set format: exact round trip, validation of every field and PNG, atomic replace.
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <filesystem>
+#include <string>
+
+#include <unistd.h>
+
+#include "pugs/core/atomic_file.h"
+#include "pugs/core/error.h"
+#include "pugs/masks/mask_set.h"
+
+namespace pugs::masks {
+namespace {
+
+class MaskSetTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() / ("pugs_mask_set_test_" + std::to_string(::getpid()));
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  static std::vector<MaskSet> Example() {
+    std::vector<MaskSet> sets(2);
+    sets[0].image = "view_00.png";
+    sets[0].width = 40;
+    sets[0].height = 30;
+    cv::Mat1b a = cv::Mat1b::zeros(30, 40), b = cv::Mat1b::zeros(30, 40);
+    cv::circle(a, {12, 10}, 6, 255, -1);
+    cv::rectangle(b, cv::Rect(20, 5, 15, 22), 1, -1);  // 1 = inside too: MakeMask binarises
+    b(3, 39) = 7;
+    sets[0].masks.push_back(MakeMask(a, 0.93f, 0.971f, 1));
+    sets[0].masks.push_back(MakeMask(b, 0.5f, 0.123456789f, 0));
+    sets[1].image = "images/view_01.jpg";  // a view name with a folder: the stem names the set
+    sets[1].width = 40;
+    sets[1].height = 30;  // no masks in this one
+    return sets;
+  }
+  static nlohmann::json Provenance() { return {{"provider", "classic"}, {"options", {{"scales", 3}}}}; }
+
+  void Write() { WriteMaskSets(dir_ / "m", Example(), Provenance()); }
+  std::filesystem::path dir_;
+};
+
+std::string ErrorOf(const std::filesystem::path& dir) {
+  try {
+    ReadMaskSets(dir);
+  } catch (const DataError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST_F(MaskSetTest, MakeMaskFillsAreaAndBox) {
+  cv::Mat1b pixels = cv::Mat1b::zeros(10, 10);
+  pixels(2, 3) = 1;
+  pixels(7, 5) = 200;
+  const Mask mask = MakeMask(pixels);
+  EXPECT_EQ(mask.area, 2);
+  EXPECT_EQ(mask.bbox, cv::Rect(3, 2, 3, 6));
+  EXPECT_EQ(mask.pixels(2, 3), 255);
+  EXPECT_EQ(mask.pixels(0, 0), 0);
+  EXPECT_EQ(MaskSetDirName("a/b/view_01.png"), "view_01");
+}
+
+TEST_F(MaskSetTest, RoundTripIsExact) {
+  Write();
+  const auto expected = Example();
+  const auto sets = ReadMaskSets(dir_ / "m");
+  ASSERT_EQ(sets.size(), 2u);
+  for (std::size_t i = 0; i < sets.size(); ++i) {
+    EXPECT_EQ(sets[i].image, expected[i].image);
+    EXPECT_EQ(sets[i].width, 40);
+    EXPECT_EQ(sets[i].height, 30);
+    ASSERT_EQ(sets[i].masks.size(), expected[i].masks.size());
+    for (std::size_t m = 0; m < sets[i].masks.size(); ++m) {
+      const Mask& got = sets[i].masks[m];
+      const Mask& want = expected[i].masks[m];
+      EXPECT_EQ(cv::countNonZero(got.pixels != want.pixels), 0);
+      EXPECT_EQ(got.area, want.area);
+      EXPECT_EQ(got.bbox, want.bbox);
+      EXPECT_EQ(got.predicted_iou, want.predicted_iou);  // exact: floats survive JSON
+      EXPECT_EQ(got.stability_score, want.stability_score);
+      EXPECT_EQ(got.level, want.level);
+    }
+  }
+  EXPECT_EQ(sets[0].masks[1].area, 15 * 22 + 1);
+  const auto index = nlohmann::json::parse(ReadTextFile(dir_ / "m/masks.json"));
+  EXPECT_EQ(index["format"], "pugs.masks/1");
+  EXPECT_EQ(index["provider"], "classic");
+  EXPECT_EQ(index["options"]["scales"], 3);
+  EXPECT_EQ(index["images"][1]["dir"], "view_01");
+  EXPECT_EQ(index["images"][0]["masks"], 2);
+  const cv::Mat png = cv::imread((dir_ / "m/view_00/001.png").string(), cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(png.type(), CV_8UC1);
+  EXPECT_EQ(cv::countNonZero(png == 255), 15 * 22 + 1);
+}
+
+TEST_F(MaskSetTest, RewriteReplacesAndLeavesNothingElse) {
+  Write();
+  auto sets = Example();
+  sets.pop_back();
+  WriteMaskSets(dir_ / "m", sets, Provenance());
+  EXPECT_EQ(ReadMaskSets(dir_ / "m").size(), 1u);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "m/view_01"));
+  std::size_t entries = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir_)) entries += entry.path().filename() != "m";
+  EXPECT_EQ(entries, 0u);  // no staging or old folder left behind
+}
+
+TEST_F(MaskSetTest, WriterRefusesInconsistentSetsAndForeignFolders) {
+  auto sets = Example();
+  sets[0].masks[0].area += 1;
+  EXPECT_THROW(WriteMaskSets(dir_ / "a", sets, Provenance()), std::invalid_argument);
+  sets = Example();
+  sets[0].masks[0].pixels = cv::Mat1b::zeros(31, 40);
+  EXPECT_THROW(WriteMaskSets(dir_ / "a", sets, Provenance()), std::invalid_argument);
+  sets = Example();
+  sets[1].image = "other/view_00.png";  // same stem
+  EXPECT_THROW(WriteMaskSets(dir_ / "a", sets, Provenance()), std::invalid_argument);
+  EXPECT_THROW(WriteMaskSets(dir_ / "a", Example(), nlohmann::json{{"provider", "x"}}), std::invalid_argument);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "a"));
+  // A non-empty folder that is not a previous output is never replaced.
+  std::filesystem::create_directories(dir_ / "home");
+  WriteTextAtomically(dir_ / "home/precious.txt", "x");
+  EXPECT_THROW(WriteMaskSets(dir_ / "home", Example(), Provenance()), DataError);
+  EXPECT_TRUE(std::filesystem::exists(dir_ / "home/precious.txt"));
+}
+
+TEST_F(MaskSetTest, ReaderNamesTheBadFile) {
+  EXPECT_NE(ErrorOf(dir_ / "none").find("none"), std::string::npos);
+  Write();
+  const auto m = dir_ / "m";
+  // A mask of the wrong size.
+  cv::imwrite((m / "view_00/000.png").string(), cv::Mat1b::zeros(30, 41));
+  EXPECT_NE(ErrorOf(m).find("000.png: is 41x30, the image is 40x30"), std::string::npos) << ErrorOf(m);
+  Write();
+  // Grey levels other than 0 / 255.
+  cv::Mat1b grey = cv::imread((m / "view_00/000.png").string(), cv::IMREAD_UNCHANGED);
+  grey.setTo(128, grey == 255);
+  cv::imwrite((m / "view_00/000.png").string(), grey);
+  EXPECT_NE(ErrorOf(m).find("values other than 0 and 255"), std::string::npos) << ErrorOf(m);
+  Write();
+  // An RGB mask.
+  cv::imwrite((m / "view_00/001.png").string(), cv::Mat3b::zeros(30, 40));
+  EXPECT_NE(ErrorOf(m).find("001.png: must be 8-bit single-channel"), std::string::npos) << ErrorOf(m);
+  Write();
+  // A pixel changed: area and PNG disagree.
+  cv::Mat1b changed = cv::imread((m / "view_00/000.png").string(), cv::IMREAD_UNCHANGED);
+  changed(0, 0) = 255;
+  cv::imwrite((m / "view_00/000.png").string(), changed);
+  EXPECT_NE(ErrorOf(m).find("index.json: masks[0]: area"), std::string::npos) << ErrorOf(m);
+  Write();
+  // A missing PNG, a missing index, bad JSON, a wrong format string, a count mismatch.
+  std::filesystem::remove(m / "view_00/001.png");
+  EXPECT_NE(ErrorOf(m).find("001.png: missing"), std::string::npos) << ErrorOf(m);
+  Write();
+  std::filesystem::remove(m / "view_01/index.json");
+  EXPECT_NE(ErrorOf(m).find("view_01/index.json: missing"), std::string::npos) << ErrorOf(m);
+  Write();
+  WriteTextAtomically(m / "view_01/index.json", "{ nope");
+  EXPECT_NE(ErrorOf(m).find("view_01/index.json: not valid JSON"), std::string::npos) << ErrorOf(m);
+  Write();
+  auto index = nlohmann::json::parse(ReadTextFile(m / "masks.json"));
+  index["format"] = "pugs.masks/2";
+  WriteTextAtomically(m / "masks.json", index.dump());
+  EXPECT_NE(ErrorOf(m).find("masks.json: format is \"pugs.masks/2\""), std::string::npos) << ErrorOf(m);
+  index["format"] = "pugs.masks/1";
+  index["images"][0]["masks"] = 3;
+  WriteTextAtomically(m / "masks.json", index.dump());
+  EXPECT_NE(ErrorOf(m).find("holds 2 masks, masks.json says 3"), std::string::npos) << ErrorOf(m);
+  index["images"][0]["masks"] = 2;
+  index["images"][0]["dir"] = "../m";
+  WriteTextAtomically(m / "masks.json", index.dump());
+  EXPECT_NE(ErrorOf(m).find("plain folder name"), std::string::npos) << ErrorOf(m);
+  index["images"] = nlohmann::json::array();
+  WriteTextAtomically(m / "masks.json", index.dump());
+  EXPECT_NE(ErrorOf(m).find("lists no images"), std::string::npos) << ErrorOf(m);
+}
+
+}  // namespace
+}  // namespace pugs::masks
