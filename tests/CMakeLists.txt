@@ -15,6 +15,9 @@ if(TARGET apps_test)
   add_dependencies(apps_test pugs_info pugs_convert)
 endif()
 
+# The Snakemake workflow (dry runs) and scripts/pugs_run.sh's option and data checks.
+pugs_add_test(NAME pipeline_test SRCS pipeline_test.cpp LINK pugs::io)
+
 pugs_add_test(NAME samples_test SRCS samples_test.cpp
   LINK pugs::io nlohmann_json::nlohmann_json opencv_imgcodecs)
 pugs_add_test(NAME samples_volume_test SRCS samples_volume_test.cpp

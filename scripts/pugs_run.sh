@@ -1,0 +1,161 @@
+#!/usr/bin/env bash
+# Runs every pugs stage on one object, in order, and prints its mass.
+#
+#   scripts/pugs_run.sh SCENE OUT [options]
+#
+# SCENE is a scene folder (transforms.json or a COLMAP model, images with alpha masks).
+# OUT receives one folder per stage (reconstruct/ masks/ features/ vlm/ sources/ clip/ propagate/
+# volume/) and logs/<stage>.log. A stage is skipped when its output is newer than its inputs
+# (previous outputs, the scene, the stage's program) and its command line is unchanged, so a
+# killed or edited run is resumed by running the same command again.
+#
+# Options:
+#   --bin DIR              pugs programs (default: build/bin beside this script)
+#   --answer FILE          language-model answer to use instead of asking a model
+#                          (default: SCENE/reference_answer.json when no model is configured)
+#   --vlm                  ask the configured model (PUGS_VLM_URL / PUGS_VLM_MODEL / key; docs/vlm.md)
+#   --clip-image-encoder F --clip-text-encoder F --clip-vocab F --clip-text-features F
+#                          CLIP model files (docs/clip.md); without them pugs_clip falls back to
+#                          uniform probabilities over the candidates and says so
+#   --part-labels          evaluation only: ground-truth part labels instead of CLIP (samples)
+#   --method M             propagation: softmax (reference code, default), argmax (paper), knn
+#   --no-region-features   skip masks and region features; propagate by nearest source (knn)
+#   --iterations N         reconstruction iterations (default: pugs_reconstruct's)
+#   --threads N            worker threads per stage (default: all cores)
+#   --force                rerun every stage
+#   -h, --help             this text
+# Exit status: 0 done, 1 a stage failed (its log is named), 2 bad options.
+set -euo pipefail
+
+usage() { sed -n '2,/^# Exit status/p' "$0" | sed 's/^# \{0,1\}//'; }
+die_usage() { echo "pugs_run.sh: $1 (see --help)" >&2; exit 2; }
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bin="$root/build/bin"
+answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" threads="" force=0
+clip_args=()
+positionals=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) usage; exit 0 ;;
+    --bin) bin="${2:?}"; shift ;;
+    --answer) answer="${2:?}"; shift ;;
+    --vlm) use_vlm=1 ;;
+    --clip-image-encoder) clip_args+=(--image-encoder "${2:?}"); shift ;;
+    --clip-text-encoder) clip_args+=(--text-encoder "${2:?}"); shift ;;
+    --clip-vocab) clip_args+=(--vocab "${2:?}"); shift ;;
+    --clip-text-features) clip_args+=(--text-features "${2:?}"); shift ;;
+    --part-labels) part_labels=1 ;;
+    --method) method="${2:?}"; shift ;;
+    --no-region-features) region=0 ;;
+    --iterations) iterations="${2:?}"; shift ;;
+    --threads) threads="${2:?}"; shift ;;
+    --force) force=1 ;;
+    --*) die_usage "unknown option '$1'" ;;
+    *) positionals+=("$1") ;;
+  esac
+  shift
+done
+[ ${#positionals[@]} -eq 2 ] || die_usage "needs SCENE and OUT"
+scene="${positionals[0]%/}"
+out="${positionals[1]%/}"
+case "$method" in softmax|argmax|knn) ;; *) die_usage "--method must be softmax, argmax or knn" ;; esac
+[ $region = 1 ] || method=knn
+[ -z "$iterations" ] || [[ "$iterations" =~ ^[0-9]+$ ]] || die_usage "--iterations must be a number"
+[ -z "$threads" ] || [[ "$threads" =~ ^[0-9]+$ ]] || die_usage "--threads must be a number"
+[ -d "$scene" ] || { echo "pugs_run.sh: $scene: no such scene folder" >&2; exit 1; }
+if [ $use_vlm = 0 ] && [ -z "$answer" ]; then
+  if [ -f "$scene/reference_answer.json" ]; then
+    answer="$scene/reference_answer.json"
+  else
+    die_usage "$scene has no reference_answer.json: give --answer FILE or --vlm"
+  fi
+fi
+[ -z "$answer" ] || [ -f "$answer" ] || { echo "pugs_run.sh: $answer: no such answer file" >&2; exit 1; }
+for app in pugs_reconstruct pugs_masks pugs_region_features pugs_vlm pugs_sources pugs_clip pugs_propagate pugs_volume; do
+  [ -x "$bin/$app" ] || { echo "pugs_run.sh: $bin/$app not found: build first (scripts/build.sh)" >&2; exit 1; }
+done
+
+mkdir -p "$out/logs"
+common=()
+[ -z "$threads" ] || common+=(--threads "$threads")
+stage_count=$((region ? 8 : 6))
+stage_index=0
+
+# run_stage NAME OUTPUT INPUTS... -- COMMAND...
+# Skips the stage when OUTPUT is newer than every input and the command is unchanged.
+run_stage() {
+  local name="$1" output="$2"
+  shift 2
+  local inputs=()
+  while [ "$1" != "--" ]; do inputs+=("$1"); shift; done
+  shift
+  stage_index=$((stage_index + 1))
+  local log="$out/logs/$name.log" cmdfile="$out/logs/$name.cmd"
+  local command_text
+  command_text="$(printf '%q ' "$@")"
+  if [ $force = 0 ] && [ -e "$output" ] && [ -f "$cmdfile" ] && [ "$(cat "$cmdfile")" = "$command_text" ]; then
+    local stale=""
+    for input in "${inputs[@]}"; do
+      if [ -n "$(find "$input" -newer "$output" -print -quit 2> /dev/null)" ]; then stale="$input"; break; fi
+    done
+    if [ -z "$stale" ]; then
+      echo "[$stage_index/$stage_count] $name: up to date ($output)"
+      return 0
+    fi
+  fi
+  echo "[$stage_index/$stage_count] $name: $command_text"
+  rm -f "$cmdfile"
+  local start=$SECONDS
+  if ! "$@" > "$log" 2>&1; then
+    tail -n 15 "$log" >&2
+    echo "pugs_run.sh: stage '$name' failed; full log: $log" >&2
+    exit 1
+  fi
+  printf '%s' "$command_text" > "$cmdfile"
+  echo "[$stage_index/$stage_count] $name: done in $((SECONDS - start)) s"
+}
+
+recon_args=()
+[ -z "$iterations" ] || recon_args+=(--iterations "$iterations")
+run_stage reconstruct "$out/reconstruct/gaussians.pcd" "$scene" "$bin/pugs_reconstruct" -- \
+  "$bin/pugs_reconstruct" "$scene" "$out/reconstruct" "${recon_args[@]}" "${common[@]}"
+gaussians="$out/reconstruct/gaussians.pcd"
+
+if [ $region = 1 ]; then
+  run_stage masks "$out/masks/masks.json" "$scene" "$bin/pugs_masks" -- \
+    "$bin/pugs_masks" "$scene" "$out/masks" "${common[@]}"
+  run_stage features "$out/features/gaussians.pcd" "$gaussians" "$out/masks/masks.json" "$bin/pugs_region_features" -- \
+    "$bin/pugs_region_features" "$gaussians" "$scene" "$out/masks" "$out/features" "${common[@]}"
+  gaussians="$out/features/gaussians.pcd"
+fi
+
+vlm_args=()
+if [ -n "$answer" ]; then vlm_args+=(--response "$answer"); fi
+mkdir -p "$out/vlm"
+run_stage vlm "$out/vlm/materials.json" "$scene" ${answer:+"$answer"} "$bin/pugs_vlm" -- \
+  "$bin/pugs_vlm" "$scene" "$out/vlm/materials.json" "${vlm_args[@]}"
+materials="$out/vlm/materials.json"
+
+run_stage sources "$out/sources/sources.pcd" "$gaussians" "$bin/pugs_sources" -- \
+  "$bin/pugs_sources" "$gaussians" "$scene" "$out/sources" "${common[@]}"
+
+[ $part_labels = 0 ] || clip_args+=(--part-labels)
+run_stage clip "$out/clip/sources.pcd" "$out/sources/sources.pcd" "$materials" "$bin/pugs_clip" -- \
+  "$bin/pugs_clip" "$out/sources/sources.pcd" "$scene" "$materials" "$out/clip" "${clip_args[@]}" "${common[@]}"
+
+run_stage propagate "$out/propagate/gaussians.pcd" "$gaussians" "$out/clip/sources.pcd" "$materials" "$bin/pugs_propagate" -- \
+  "$bin/pugs_propagate" "$gaussians" "$out/clip/sources.pcd" "$materials" "$out/propagate" --method "$method" "${common[@]}"
+
+run_stage volume "$out/volume/report.json" "$out/propagate/gaussians.pcd" "$materials" "$bin/pugs_volume" -- \
+  "$bin/pugs_volume" "$out/propagate/gaussians.pcd" "$out/volume" --materials "$materials" --scene "$scene" \
+  --material-maps "$out/propagate" "${common[@]}"
+
+python3 - "$out/volume/report.json" <<'PY'
+import json, sys
+path = sys.argv[1]
+report = json.load(open(path))
+low, high = report["mass_kg"]
+print(f"pugs_run.sh: {report.get('id', '?')}: mass {low:.3f} - {high:.3f} kg "
+      f"(midpoint {0.5 * (low + high):.3f} kg); report: {path[:-len('report.json')]}report.html")
+PY

@@ -1,0 +1,12 @@
+# Defaults for workflow/Snakefile; override with --config key=value or --configfile.
+dataset: samples            # ABO-500 layout: scenes/<id>/..., filtered_product_weights.json
+out: out/batch              # one folder per scene and stage, logs/, benchmarks/, eval/
+bin: ""                     # pugs programs; empty = build/bin of this checkout
+threads: 2                  # threads per stage job
+scenes: []                  # empty = every scenes/<id> with a transforms.json
+answers: reference          # reference (scene's reference_answer.json), vlm (configured model) or a folder of <id>.json
+method: softmax             # propagation: softmax (reference code), argmax (paper), knn (NeRF2Physics)
+estimates: [paper, geometric, thickness]
+reconstruct_args: ""        # extra options per stage, e.g. "--iterations 3000"
+masks_args: ""
+clip_args: ""               # e.g. "--image-encoder clip_image.onnx --text-features names.json"
