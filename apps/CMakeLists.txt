@@ -19,3 +19,10 @@ pugs_add_app_if_present(pugs_segment LINK pugs::region)
 pugs_add_app_if_present(pugs_sources LINK pugs::filters)
 pugs_add_app_if_present(pugs_clip LINK pugs::clip)
 pugs_add_app_if_present(pugs_propagate LINK pugs::filters)
+
+# `pugs_apps`: every program above (scripts/run_sample.sh builds just these).
+get_property(_pugs_app_targets GLOBAL PROPERTY PUGS_APP_TARGETS)
+add_custom_target(pugs_apps)
+if(_pugs_app_targets)
+  add_dependencies(pugs_apps ${_pugs_app_targets})
+endif()

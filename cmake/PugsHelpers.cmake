@@ -110,6 +110,7 @@ function(pugs_add_app)
   target_link_libraries(${target} PRIVATE ${A_LINK})
   set_target_properties(${target} PROPERTIES OUTPUT_NAME ${A_NAME}
     RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+  set_property(GLOBAL APPEND PROPERTY PUGS_APP_TARGETS ${target})
 endfunction()
 
 # pugs_add_benchmark(NAME bench_raster SRCS ... [LINK ...]): Google Benchmark program in <build>/bench.
