@@ -77,6 +77,19 @@ TEST(Workflow, DryRunOnTheShippedSamplesUsesTheirReferenceAnswers) {
       << r.output;
 }
 
+TEST(Workflow, AblationWithoutRegionFeaturesSkipsMasksAndUsesKnn) {
+  TempDir dir("workflow_ablation");
+  const Result r =
+      RunShell(DryRun(std::string(PUGS_SOURCE_DIR) + "/samples", dir, "region_features=false -p"), dir);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto counts = JobCounts(r.output);
+  EXPECT_EQ(counts.count("masks"), 0u) << r.output;
+  EXPECT_EQ(counts.count("region_features"), 0u) << r.output;
+  EXPECT_EQ(counts.at("propagate"), 3);
+  EXPECT_NE(r.output.find("--method knn"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("pugs_stool_0002/reconstruct/gaussians.pcd"), std::string::npos) << r.output;
+}
+
 TEST(Workflow, MissingDatasetIsAClearError) {
   TempDir dir("workflow_missing");
   const Result r = RunShell(DryRun((dir / "nowhere").string(), dir), dir);

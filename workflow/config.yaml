@@ -5,6 +5,7 @@ bin: ""                     # pugs programs; empty = build/bin of this checkout
 threads: 2                  # threads per stage job
 scenes: []                  # empty = every scenes/<id> with a transforms.json
 answers: reference          # reference (scene's reference_answer.json), vlm (configured model) or a folder of <id>.json
+region_features: true       # false: no masks / region features, k-NN propagation (ablation)
 method: softmax             # propagation: softmax (reference code), argmax (paper), knn (NeRF2Physics)
 estimates: [paper, geometric, thickness]
 reconstruct_args: ""        # extra options per stage, e.g. "--iterations 3000"
