@@ -110,12 +110,19 @@ const std::vector<UnitRule>& UnitRules(Quantity quantity) {
       {"m^3", 1, 0, false},      {"m3", 1, 0, false},      {"cubicmet", 1, 0, false},
       {"ml", 1e-6, 0, false},    {"millilit", 1e-6, 0, false}, {"cc", 1e-6, 0, false},
       {"lit", 1e-3, 0, false},   {"l", 1e-3, 0, true}};
+  // Lengths (thickness). Patterns are matched in order: "mm" and "cm" before a bare "m".
+  static const std::vector<UnitRule> kLength = {
+      {"millim", 1e-3, 0, false}, {"centim", 1e-2, 0, false}, {"microm", 1e-6, 0, false},
+      {"mm", 1e-3, 0, false},     {"cm", 1e-2, 0, false},     {"um", 1e-6, 0, true},
+      {"inch", 0.0254, 0, false}, {"in", 0.0254, 0, true},    {"met", 1, 0, false},
+      {"m", 1, 0, true}};
   switch (quantity) {
     case Quantity::kDensity: return kDensity;
     case Quantity::kYoungsModulus: return kModulus;
     case Quantity::kHardness: return kHardness;
     case Quantity::kFriction: return kFriction;
     case Quantity::kPureVolume: return kVolume;
+    case Quantity::kThickness: return kLength;
   }
   return kFriction;
 }
@@ -160,7 +167,7 @@ bool IsIgnoredWord(const std::string& word) {
       "about",  "approximately", "approx", "around",  "roughly", "ca",      "circa",
       "between", "from",         "range",  "ranges",  "nearly",  "almost",  "typically",
       "typical", "usually",      "of",     "is",      "estimated", "est",   "value",
-      "values"};
+      "values", "thick", "thickness", "wall", "walls"};
   return kWords.count(word) > 0;
 }
 
@@ -330,7 +337,7 @@ QuantityResult QuantityFromJson(const json& value, Quantity quantity, const Phys
                                 const std::string& unit_hint = "") {
   const std::string name = QuantityName(quantity);
   if (value.is_number()) {
-    if (unit_hint.empty()) {
+    if (unit_hint.empty() && quantity != Quantity::kThickness) {  // a bare thickness is in cm
       const double v = value.get<double>();
       return CheckBounds({v, v}, quantity, bounds, {});
     }
@@ -351,7 +358,7 @@ QuantityResult QuantityFromJson(const json& value, Quantity quantity, const Phys
       // Each end on its own; keep the raw value so bounds are checked once on the pair.
       PhysicalBounds unbounded;
       unbounded.density_kg_m3 = unbounded.youngs_modulus_gpa = unbounded.hardness_shore =
-          unbounded.friction = unbounded.pure_volume_m3 = Range{-1e300, 1e300};
+          unbounded.friction = unbounded.pure_volume_m3 = unbounded.thickness_m = Range{-1e300, 1e300};
       QuantityResult end = QuantityFromJson(element, quantity, unbounded, unit_hint);
       if (!end.range) return end;
       ends.push_back(end.range->low);
@@ -435,9 +442,9 @@ struct MaterialOutcome {
 
 void AddOptionalProperty(const json* value, Quantity quantity, const PhysicalBounds& bounds,
                          const std::string& material_name, std::optional<Range>* target,
-                         std::vector<std::string>* warnings) {
+                         std::vector<std::string>* warnings, const std::string& unit_hint = "") {
   if (!value || value->is_null()) return;
-  QuantityResult result = QuantityFromJson(*value, quantity, bounds);
+  QuantityResult result = QuantityFromJson(*value, quantity, bounds, unit_hint);
   for (const std::string& w : result.warnings) warnings->push_back(material_name + ": " + w);
   if (result.range) {
     *target = result.range;
@@ -453,6 +460,8 @@ MaterialOutcome MaterialFromJson(const json& entry, const PhysicalBounds& bounds
   const json* youngs = nullptr;
   const json* hardness = nullptr;
   const json* friction = nullptr;
+  const json* thickness = nullptr;
+  std::string thickness_unit;  // from the key: "thickness_m", "thickness (cm)", "thickness_mm"
   std::string raw_name = name_from_key;
   if (entry.is_object()) {
     const json* name = FindMember(entry, {"material", "materialname", "name", "type"});
@@ -465,6 +474,14 @@ MaterialOutcome MaterialFromJson(const json& entry, const PhysicalBounds& bounds
     youngs = FindMember(entry, {}, {"young", "elastic", "modulus"});
     hardness = FindMember(entry, {}, {"hardness", "shore"});
     friction = FindMember(entry, {}, {"friction"});
+    for (auto it = entry.begin(); it != entry.end(); ++it) {
+      const std::string key = NormaliseKey(it.key());
+      if (key.find("thickness") == std::string::npos) continue;
+      thickness = &it.value();
+      const std::string suffix = key.substr(key.find("thickness") + 9);
+      if (suffix == "m" || suffix == "mm" || suffix == "cm" || suffix == "in") thickness_unit = suffix;
+      break;
+    }
   } else if (!name_from_key.empty()) {
     density = &entry;  // {"wood": "600-800 kg/m^3"}
   } else {
@@ -497,6 +514,8 @@ MaterialOutcome MaterialFromJson(const json& entry, const PhysicalBounds& bounds
   AddOptionalProperty(youngs, Quantity::kYoungsModulus, bounds, *name, &material.youngs_modulus_gpa, &outcome.warnings);
   AddOptionalProperty(hardness, Quantity::kHardness, bounds, *name, &material.hardness_shore, &outcome.warnings);
   AddOptionalProperty(friction, Quantity::kFriction, bounds, *name, &material.friction, &outcome.warnings);
+  AddOptionalProperty(thickness, Quantity::kThickness, bounds, *name, &material.thickness_m, &outcome.warnings,
+                      thickness_unit);
   outcome.material = std::move(material);
   return outcome;
 }
@@ -723,6 +742,7 @@ const char* QuantityName(Quantity quantity) {
     case Quantity::kHardness: return "hardness";
     case Quantity::kFriction: return "friction";
     case Quantity::kPureVolume: return "pure volume";
+    case Quantity::kThickness: return "thickness";
   }
   return "value";
 }
@@ -734,6 +754,7 @@ const Range& PhysicalBounds::For(Quantity quantity) const {
     case Quantity::kHardness: return hardness_shore;
     case Quantity::kFriction: return friction;
     case Quantity::kPureVolume: return pure_volume_m3;
+    case Quantity::kThickness: return thickness_m;
   }
   return density_kg_m3;
 }
@@ -753,6 +774,8 @@ QuantityResult ParseQuantity(std::string_view text, Quantity quantity, const Phy
   if (quantity == Quantity::kHardness && scanned.unit_text.find("shored") == std::string::npos &&
       std::find(scanned.words.begin(), scanned.words.end(), "d") != scanned.words.end())
     scanned.unit_text = "shored";
+  if (quantity == Quantity::kThickness && scanned.unit_text.find_first_of("^0123456789") != std::string::npos)
+    return Reject(name + " " + Excerpt(text) + " is not given in a unit of length");
   if (quantity != Quantity::kFriction) {
     if (const UnitRule* unit = MatchUnit(scanned.unit_text, quantity)) {
       // Shore D values already on the shared scale (> 100) are not shifted twice.
@@ -762,6 +785,11 @@ QuantityResult ParseQuantity(std::string_view text, Quantity quantity, const Phy
       }
     } else if (const char* foreign = ForeignUnit(scanned.unit_text, quantity)) {
       return Reject(name + " " + Excerpt(text) + " is given in a unit of " + foreign);
+    } else if (quantity == Quantity::kThickness) {
+      // No length unit: the NeRF2Physics thickness prompt asks centimetres.
+      range.low *= 1e-2;
+      range.high *= 1e-2;
+      warnings.push_back("thickness " + Excerpt(text) + " has no unit; taken as centimetres");
     }
   }
   return CheckBounds(range, quantity, bounds, std::move(warnings));

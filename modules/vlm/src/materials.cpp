@@ -72,6 +72,7 @@ std::string MaterialsDocumentToJson(const MaterialsDocument& document) {
     if (material.youngs_modulus_gpa) entry["youngs_modulus_gpa"] = RangeJson(*material.youngs_modulus_gpa);
     if (material.hardness_shore) entry["hardness_shore"] = RangeJson(*material.hardness_shore);
     if (material.friction) entry["friction"] = RangeJson(*material.friction);
+    if (material.thickness_m) entry["thickness_m"] = RangeJson(*material.thickness_m);
     materials.push_back(std::move(entry));
   }
   root["materials"] = std::move(materials);
@@ -117,6 +118,7 @@ MaterialsDocument ReadMaterialsDocument(const std::filesystem::path& path) {
       if (entry.contains("hardness_shore"))
         material.hardness_shore = RangeFromJson(entry["hardness_shore"], "hardness_shore");
       if (entry.contains("friction")) material.friction = RangeFromJson(entry["friction"], "friction");
+      if (entry.contains("thickness_m")) material.thickness_m = RangeFromJson(entry["thickness_m"], "thickness_m");
       document.answer.materials.push_back(std::move(material));
     }
     if (root.contains("pure_volume_m3") && root["pure_volume_m3"].is_number())

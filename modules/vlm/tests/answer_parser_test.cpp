@@ -1,7 +1,13 @@
 #include "pugs/vlm/answer_parser.h"
 
+#include "pugs/core/atomic_file.h"
+
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
 #include <random>
 #include <string>
 #include <vector>
@@ -82,6 +88,15 @@ const QuantityCase kQuantityCases[] = {
     {"absurd_density", "900000 kg/m^3", Quantity::kDensity, false, 0, 0},
     {"absurd_volume", "5000 m^3", Quantity::kPureVolume, false, 0, 0},
     {"zero_friction", "0", Quantity::kFriction, false, 0, 0},
+    {"thickness_cm_range", "1-4 cm", Quantity::kThickness, true, 0.01, 0.04},
+    {"thickness_mm", "2 mm", Quantity::kThickness, true, 0.002, 0.002},
+    {"thickness_mm_thick", "3-5 mm thick", Quantity::kThickness, true, 0.003, 0.005},
+    {"thickness_metres", "0.005 m", Quantity::kThickness, true, 0.005, 0.005},
+    {"thickness_inches", "0.5 inches", Quantity::kThickness, true, 0.0127, 0.0127},
+    {"thickness_in_words", "about 1.5 centimetres", Quantity::kThickness, true, 0.015, 0.015},
+    {"absurd_thickness", "300 cm", Quantity::kThickness, false, 0, 0},
+    {"zero_thickness", "0 mm", Quantity::kThickness, false, 0, 0},
+    {"thickness_in_a_volume_unit", "3 cm^3", Quantity::kThickness, false, 0, 0},
 };
 
 INSTANTIATE_TEST_SUITE_P(Variants, VlmQuantityParse, ::testing::ValuesIn(kQuantityCases),
@@ -235,6 +250,58 @@ TEST(VlmAnswerParser, KeepsOptionalPropertiesAndConvertsShoreD) {
   const Material& abs = result.answer.materials[1];
   EXPECT_EQ(*abs.hardness_shore, (Range{175, 180}));
   EXPECT_FALSE(abs.friction);
+}
+
+TEST(VlmAnswerParser, ThicknessInMetresWithTheUnitFromTheKey) {
+  const ParseResult result = ParseMaterialsAnswer(
+      R"json({"description": "x", "materials": [
+          {"name": "steel", "density_kg_m3": [7800, 8000], "thickness_m": [0.001, 0.002]},
+          {"name": "wood", "density_kg_m3": [600, 800], "thickness (cm)": "1-4"},
+          {"name": "foam", "density_kg_m3": [20, 40], "thickness_mm": 50},
+          {"name": "fabric", "density_kg_m3": [300, 500], "thickness": "0.1-0.2"},
+          {"name": "glass", "density_kg_m3": [2400, 2600], "thickness": 0.4},
+          {"name": "rubber", "density_kg_m3": [1100, 1200]}],
+          "pure_volume_m3": 0.001})json");
+  ASSERT_TRUE(result.ok) << result.reason;
+  const auto& m = result.answer.materials;
+  ASSERT_EQ(m.size(), 6u);
+  auto expect_range = [](const Material& material, double low, double high) {
+    SCOPED_TRACE(material.name);
+    ASSERT_TRUE(material.thickness_m);
+    EXPECT_NEAR(material.thickness_m->low, low, 1e-12);
+    EXPECT_NEAR(material.thickness_m->high, high, 1e-12);
+  };
+  expect_range(m[0], 0.001, 0.002);  // thickness_m: metres
+  expect_range(m[1], 0.01, 0.04);    // unit in the key
+  expect_range(m[2], 0.05, 0.05);
+  expect_range(m[3], 0.001, 0.002);  // no unit anywhere: centimetres, with a warning
+  expect_range(m[4], 0.004, 0.004);
+  EXPECT_FALSE(m[5].thickness_m);
+  EXPECT_NE(std::find_if(result.warnings.begin(), result.warnings.end(),
+                         [](const std::string& w) { return w.find("centimetres") != std::string::npos; }),
+            result.warnings.end());
+}
+
+TEST(VlmMaterialsJson, ThicknessRoundTripsAndIsOptional) {
+  MaterialsDocument document;
+  Material steel;
+  steel.name = "steel";
+  steel.density_kg_m3 = {7800, 8000};
+  steel.thickness_m = Range{0.001, 0.002};
+  Material wood;
+  wood.name = "wood";
+  wood.density_kg_m3 = {600, 800};
+  document.answer.materials = {steel, wood};
+  const std::string text = MaterialsDocumentToJson(document);
+  EXPECT_NE(text.find("\"thickness_m\": [0.001, 0.002]"), std::string::npos) << text;
+  const std::filesystem::path path =
+      std::filesystem::temp_directory_path() / ("pugs_thickness_" + std::to_string(::getpid()) + ".json");
+  WriteTextAtomically(path, text);
+  const MaterialsDocument read = ReadMaterialsDocument(path);
+  std::filesystem::remove(path);
+  ASSERT_EQ(read.answer.materials.size(), 2u);
+  EXPECT_EQ(read.answer.materials[0].thickness_m, (Range{0.001, 0.002}));
+  EXPECT_FALSE(read.answer.materials[1].thickness_m);
 }
 
 TEST(VlmAnswerParser, BadOptionalPropertyIsDroppedWithAWarning) {

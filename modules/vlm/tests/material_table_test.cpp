@@ -43,9 +43,9 @@ TEST(VlmMaterialTable, FindsByAliasAndByWordsInALongerName) {
 
 TEST(VlmMaterialTable, FlagsDensitiesFarFromTheTable) {
   MaterialsAnswer answer;
-  answer.materials.push_back({"steel", {100, 200}, {}, {}, {}});   // far too light
-  answer.materials.push_back({"wood", {500, 700}, {}, {}, {}});    // plausible
-  answer.materials.push_back({"mystery", {1, 2}, {}, {}, {}});     // unknown: no opinion
+  answer.materials.push_back({"steel", {100, 200}, {}, {}, {}, {}});   // far too light
+  answer.materials.push_back({"wood", {500, 700}, {}, {}, {}, {}});    // plausible
+  answer.materials.push_back({"mystery", {1, 2}, {}, {}, {}, {}});     // unknown: no opinion
   const std::vector<std::string> warnings = MaterialTable::Builtin().PlausibilityWarnings(answer);
   ASSERT_EQ(warnings.size(), 1u);
   EXPECT_NE(warnings[0].find("steel"), std::string::npos);

@@ -117,7 +117,7 @@ TEST_F(VlmStage, DocumentRoundTripsThroughMaterialsJson) {
 TEST_F(VlmStage, InvalidUtf8InAnAnswerStillWritesValidJson) {
   MaterialsDocument document;
   document.answer.description = "mug \xFF\xFE";
-  document.answer.materials.push_back({"ceramic", {2300, 2500}, {}, {}, {}});
+  document.answer.materials.push_back({"ceramic", {2300, 2500}, {}, {}, {}, {}});
   document.provenance.source = "model";
   document.provenance.raw_answer = "bad \xC3 bytes";
   WriteMaterialsDocument(dir_ / "utf8.json", document);

@@ -17,7 +17,7 @@
 namespace pugs::vlm {
 
 /// \brief The quantities the parser knows, each with its units and physical bounds.
-enum class Quantity { kDensity, kYoungsModulus, kHardness, kFriction, kPureVolume };
+enum class Quantity { kDensity, kYoungsModulus, kHardness, kFriction, kPureVolume, kThickness };
 
 /// \brief Short name used in messages ("density", "pure volume", ...).
 const char* QuantityName(Quantity quantity);
@@ -25,13 +25,15 @@ const char* QuantityName(Quantity quantity);
 /// \brief Plausible physical limits; values outside are rejected. Defaults: the lightest
 /// foams and aerogels to osmium; rubber gels to diamond; Shore A 0 to Shore D 100 (= 200);
 /// friction above 0 up to sticky rubber; a pure volume from a small bead to 10 m^3 (more
-/// solid material than any household object holds).
+/// solid material than any household object holds); a thickness from 10 micrometres (foil) to
+/// 2 m.
 struct PhysicalBounds {
   Range density_kg_m3{1.0, 25000.0};
   Range youngs_modulus_gpa{1e-6, 1300.0};
   Range hardness_shore{0.0, 200.0};
   Range friction{1e-3, 3.0};
   Range pure_volume_m3{1e-8, 10.0};
+  Range thickness_m{1e-5, 2.0};
   const Range& For(Quantity quantity) const;
 };
 
@@ -51,7 +53,10 @@ struct QuantityResult {
 
 /// \brief Parses "600-800 kg/m^3", "2.7 g/cm³", "1,200 – 1,500", "0.3 to 0.5", "60 Shore D",
 /// "about 0.02 m^3", "1.5e-3" ... into a range of `quantity` in its canonical unit
-/// (kg/m^3, GPa, Shore A+D scale, unitless, m^3) and checks it against `bounds`.
+/// (kg/m^3, GPa, Shore A+D scale, unitless, m^3, m) and checks it against `bounds`. A
+/// thickness without a unit is taken as centimetres (the unit the NeRF2Physics thickness
+/// prompt asks for), with a warning; in JSON, a unit in the key (`thickness_m`,
+/// `"thickness (mm)"`) decides.
 QuantityResult ParseQuantity(std::string_view text, Quantity quantity,
                              const PhysicalBounds& bounds = {});
 

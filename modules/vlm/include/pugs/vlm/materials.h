@@ -28,6 +28,9 @@ struct Material {
   std::optional<Range> youngs_modulus_gpa; ///< Young's modulus, GPa.
   std::optional<Range> hardness_shore;     ///< Shore hardness, A scale, D values + 100.
   std::optional<Range> friction;           ///< Kinetic friction coefficient (unitless).
+  /// Typical thickness of the parts made of this material, metres (`thickness_m`; the
+  /// NeRF2Physics thickness prompt asks centimetres). Used by pugs_volume's thickness baseline.
+  std::optional<Range> thickness_m;
 };
 
 /// \brief A parsed, validated answer: what a model (or a stored answer, or the table) says.
