@@ -16,6 +16,7 @@ option(PUGS_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(PUGS_BUILD_APPS "Build the pugs_<verb> programs" ON)
 set(PUGS_MODULES "" CACHE STRING "Only these modules (;-list), for partial builds; empty = all")
 set(PUGS_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined or thread")
+option(PUGS_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang; instruments every TU)" OFF)
 
 # ABI: Debian's PCL is built for baseline x86-64 with 16-byte Eigen alignment. Every TU that
 # may touch Eigen-bearing PCL objects must keep that alignment, so the project-wide level is
@@ -28,6 +29,15 @@ add_compile_options(-Wall -Wextra)
 if(PUGS_SANITIZE)
   add_compile_options(-fsanitize=${PUGS_SANITIZE} -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=${PUGS_SANITIZE})
+endif()
+if(PUGS_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "PUGS_BUILD_FUZZERS needs clang (libFuzzer): configure with CXX=clang++ (scripts/fuzz.sh does)")
+  endif()
+  # fuzz/CMakeLists.txt instruments the parser sources (coverage, ASan, UBSan); every program
+  # links the sanitizer runtimes, only the fuzz targets link libFuzzer's main.
+  add_compile_options(-fno-omit-frame-pointer -gline-tables-only)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
@@ -57,4 +67,7 @@ if(PUGS_BUILD_APPS)
 endif()
 if(PUGS_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+if(PUGS_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()
