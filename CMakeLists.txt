@@ -16,7 +16,7 @@ option(PUGS_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(PUGS_BUILD_APPS "Build the pugs_<verb> programs" ON)
 set(PUGS_MODULES "" CACHE STRING "Only these modules (;-list), for partial builds; empty = all")
 set(PUGS_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined or thread")
-option(PUGS_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang; instruments every TU)" OFF)
+option(PUGS_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang; scripts/fuzz.sh)" OFF)
 
 # ABI: Debian's PCL is built for baseline x86-64 with 16-byte Eigen alignment. Every TU that
 # may touch Eigen-bearing PCL objects must keep that alignment, so the project-wide level is
