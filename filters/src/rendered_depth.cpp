@@ -1,0 +1,65 @@
+#include "pugs/filters/rendered_depth.h"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "pugs/core/error.h"
+#include "pugs/raster/gaussian_cloud.h"
+#include "pugs/raster/rasterizer.h"
+
+namespace pugs::filters {
+
+bool ParseDepthEstimator(const std::string& name, DepthEstimator* estimator) {
+  if (name == "expected") {
+    *estimator = DepthEstimator::kExpected;
+  } else if (name == "plane") {
+    *estimator = DepthEstimator::kPlane;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* DepthEstimatorName(DepthEstimator estimator) {
+  return estimator == DepthEstimator::kExpected ? "expected" : "plane";
+}
+
+DepthMap RenderDepth(const GaussianCloud& cloud, const io::Camera& camera, const Rigid3d& cam_from_world,
+                     const DepthRenderOptions& options) {
+  CheckOptions(options);
+  raster::RasterCamera raster_camera;
+  try {
+    raster_camera = raster::ToRasterCamera(camera, cam_from_world);
+  } catch (const std::invalid_argument& e) {
+    throw DataError(std::string("RenderDepth: ") + e.what());
+  }
+  raster::RasterizerOptions rasterizer_options;
+  rasterizer_options.num_threads = options.threads;
+  raster::Rasterizer rasterizer(rasterizer_options);
+  const raster::Gaussians gaussians = raster::ToRasterGaussians(cloud, 0, false);
+  raster::RenderOptions render;
+  render.rgb = false;
+  render.alpha = true;
+  render.depth = options.estimator == DepthEstimator::kExpected;
+  render.plane_depth = options.estimator == DepthEstimator::kPlane;
+  raster::RenderImages images;
+  const raster::RasterStatus status = rasterizer.Forward(raster_camera, gaussians, render, &images);
+  if (!status.ok()) throw DataError("RenderDepth: rasterizer: " + status.message);
+  DepthMap map;
+  map.width = camera.width;
+  map.height = camera.height;
+  const std::size_t n = static_cast<std::size_t>(map.width) * map.height;
+  map.depth.assign(n, std::numeric_limits<float>::quiet_NaN());
+  map.alpha = images.alpha;
+  if (map.alpha.size() != n) throw DataError("RenderDepth: rasterizer returned an image of the wrong size");
+  for (std::size_t i = 0; i < n; ++i) {
+    const float a = map.alpha[i];
+    if (!(a >= options.min_alpha)) continue;
+    const float d = options.estimator == DepthEstimator::kExpected ? images.depth[i] / a : images.plane_depth[i];
+    if (std::isfinite(d) && d > 0.f) map.depth[i] = d;
+  }
+  return map;
+}
+
+}  // namespace pugs::filters
