@@ -145,7 +145,7 @@ run_stage clip "$out/clip/sources.pcd" "$out/sources/sources.pcd" "$materials" "
   "$bin/pugs_clip" "$out/sources/sources.pcd" "$scene" "$materials" "$out/clip" "${clip_args[@]}" "${common[@]}"
 
 run_stage propagate "$out/propagate/gaussians.pcd" "$gaussians" "$out/clip/sources.pcd" "$materials" "$bin/pugs_propagate" -- \
-  "$bin/pugs_propagate" "$gaussians" "$out/clip/sources.pcd" "$materials" "$out/propagate" --method "$method" "${common[@]}"
+  "$bin/pugs_propagate" "$gaussians" "$out/clip/sources.pcd" "$materials" "$out/propagate" --method "$method" --scene "$scene" "${common[@]}"
 
 run_stage volume "$out/volume/report.json" "$out/propagate/gaussians.pcd" "$materials" "$bin/pugs_volume" -- \
   "$bin/pugs_volume" "$out/propagate/gaussians.pcd" "$out/volume" --materials "$materials" --scene "$scene" \
