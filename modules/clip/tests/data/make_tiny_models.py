@@ -1,0 +1,262 @@
+#!/usr/bin/env python3
+"""Writes the tiny CLIP-shaped test models of modules/clip (kilobytes, fixed seed) and the
+reference outputs the C++ tests compare against. Needs python3-onnx and numpy
+(scripts/setup.sh --models); the outputs are committed, so the tests need no Python.
+
+  tiny_image_encoder.onnx  ViT: input "image" [N,3,224,224] -> "image_features" [N,8]
+  tiny_text_encoder.onnx   text transformer on token embeddings: "token_embeddings"
+                           [N,77,16] -> "text_tokens" [N,77,8] (projected; the caller pools
+                           at the end-of-text position)
+  tiny_token_embedding.npy the token-embedding table [V,16], float32 (V = 512 + merges + 2)
+  tiny_bpe_vocab.txt.gz    a small merges file in the format of bpe_simple_vocab_16e6.txt.gz
+  tiny_reference.json      inputs (by formula / token ids) and expected outputs
+
+Every op is recorded twice, as an ONNX node and as the numpy computation it stands for, so
+the reference outputs are what the graph computes. The graphs use the op types of real CLIP
+ONNX exports (Conv patch embedding, Reshape/Transpose, MatMul, Split, Softmax attention with
+a constant causal mask, Erf GELU or Sigmoid*Mul QuickGELU, Sqrt/Div layer norm, Gather of the
+class token), restricted to the forms OpenCV 4.6's importer runs at any batch size; what it
+cannot run is listed in docs/clip.md ("Real CLIP exports and OpenCV 4.6").
+"""
+import gzip
+import json
+import math
+import os
+
+import numpy as np
+import onnx
+from onnx import TensorProto
+from onnx import helper as oh
+from onnx import numpy_helper
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RNG = np.random.default_rng(20261213)
+WIDTH, HEADS, EMBED = 16, 2, 8
+CONTEXT = 77
+
+
+class Graph:
+    """Builds an ONNX graph and evaluates it in numpy at the same time."""
+
+    def __init__(self):
+        self.nodes, self.inits, self.vals, self.n = [], [], {}, 0
+
+    def name(self, stem):
+        self.n += 1
+        return f"{stem}_{self.n}"
+
+    def const(self, array, stem="c"):
+        array = np.asarray(array)
+        if array.dtype == np.float64:
+            array = array.astype(np.float32)
+        nm = self.name(stem)
+        self.inits.append(numpy_helper.from_array(array, nm))
+        self.vals[nm] = array
+        return nm
+
+    def op(self, op_type, inputs, fn, **attrs):
+        out = self.name(op_type.lower())
+        self.nodes.append(oh.make_node(op_type, inputs, [out], **attrs))
+        self.vals[out] = np.asarray(fn(*[self.vals[i] for i in inputs])).astype(np.float32)
+        return out
+
+    def ops(self, op_type, inputs, count, fn, **attrs):
+        outs = [self.name(op_type.lower()) for _ in range(count)]
+        self.nodes.append(oh.make_node(op_type, inputs, outs, **attrs))
+        for o, v in zip(outs, fn(*[self.vals[i] for i in inputs])):
+            self.vals[o] = np.asarray(v).astype(np.float32)
+        return outs
+
+    # --- layers, in the op types of the exports -------------------------------------------
+    def matmul(self, x, w):
+        return self.op("MatMul", [x, self.const(w, "w")], lambda a, b: a @ b)
+
+    def linear(self, x, w, b):
+        y = self.matmul(x, w)
+        return self.op("Add", [y, self.const(b, "b")], lambda a, c: a + c)
+
+    def add(self, x, y):
+        return self.op("Add", [x, y], lambda a, b: a + b)
+
+    def layer_norm(self, x, tokens, gamma, beta, eps=1e-5):
+        # Mean and variance over the last axis as MatMuls with constant averaging matrices (a
+        # ReduceMean/Sub pair changes rank at batch > 1 in OpenCV 4.6), gamma as a [tokens, D]
+        # constant (OpenCV 4.6 maps Mul by a [D] vector onto axis 1).
+        d = gamma.shape[0]
+        centre = np.eye(d) - np.full((d, d), 1.0 / d)
+        xc = self.matmul(x, centre)
+        sq = self.op("Mul", [xc, xc], lambda a, b: a * b)
+        var = self.matmul(sq, np.full((d, d), 1.0 / d))
+        ve = self.op("Add", [var, self.const(np.float32(eps), "eps")], lambda a, b: a + b)
+        sd = self.op("Sqrt", [ve], np.sqrt)
+        xn = self.op("Div", [xc, sd], lambda a, b: a / b)
+        g = self.op("Mul", [xn, self.const(np.tile(gamma, (tokens, 1)), "gamma")], lambda a, b: a * b)
+        return self.op("Add", [g, self.const(beta, "beta")], lambda a, b: a + b)
+
+    def gelu_erf(self, x):
+        a = self.op("Div", [x, self.const(np.float32(math.sqrt(2.0)))], lambda u, v: u / v)
+        e = self.op("Erf", [a], lambda u: np.vectorize(math.erf)(u))
+        e1 = self.op("Add", [e, self.const(np.float32(1.0))], lambda u, v: u + v)
+        m = self.op("Mul", [x, e1], lambda u, v: u * v)
+        return self.op("Mul", [m, self.const(np.float32(0.5))], lambda u, v: u * v)
+
+    def quick_gelu(self, x):
+        a = self.op("Mul", [x, self.const(np.float32(1.702))], lambda u, v: u * v)
+        s = self.op("Sigmoid", [a], lambda u: 1.0 / (1.0 + np.exp(-u)))
+        return self.op("Mul", [x, s], lambda u, v: u * v)
+
+    def attention(self, x, tokens, mask=None):
+        dh = WIDTH // HEADS
+        qkv = self.linear(x, RNG.normal(0, 0.3, (WIDTH, 3 * WIDTH)), RNG.normal(0, 0.1, 3 * WIDTH))
+        q, k, v = self.ops("Split", [qkv, self.const(np.array([WIDTH] * 3, np.int64), "split")], 3,
+                           lambda a, s: np.split(a, 3, axis=-1), axis=-1)
+        shape4 = self.const(np.array([0, tokens, HEADS, dh], np.int64), "shape")
+        heads = []
+        for t, perm in ((q, [0, 2, 1, 3]), (k, [0, 2, 3, 1]), (v, [0, 2, 1, 3])):
+            r = self.op("Reshape", [t, shape4], lambda a, s: a.reshape(a.shape[0], tokens, HEADS, dh))
+            heads.append(self.op("Transpose", [r], lambda a, p=perm: a.transpose(p), perm=perm))
+        # The query is scaled before its MatMul, as HF CLIP does: OpenCV 4.6 silently drops a
+        # scalar Mul that follows a MatMul of two non-constant tensors.
+        heads[0] = self.op("Mul", [heads[0], self.const(np.float32(1.0 / math.sqrt(dh)))], lambda a, b: a * b)
+        s = self.op("MatMul", heads[:2], lambda a, b: a @ b)
+        if mask is not None:
+            s = self.op("Add", [s, self.const(mask, "attn_mask")], lambda a, b: a + b)
+        p = self.op("Softmax", [s], lambda a: np.exp(a - a.max(-1, keepdims=True)) /
+                    np.exp(a - a.max(-1, keepdims=True)).sum(-1, keepdims=True), axis=-1)
+        o = self.op("MatMul", [p, heads[2]], lambda a, b: a @ b)
+        o = self.op("Transpose", [o], lambda a: a.transpose(0, 2, 1, 3), perm=[0, 2, 1, 3])
+        o = self.op("Reshape", [o, self.const(np.array([0, tokens, WIDTH], np.int64), "shape")],
+                    lambda a, s: a.reshape(a.shape[0], tokens, WIDTH))
+        return self.linear(o, RNG.normal(0, 0.3, (WIDTH, WIDTH)), RNG.normal(0, 0.1, WIDTH))
+
+    def block(self, x, tokens, gelu, mask=None):
+        ln = lambda t: self.layer_norm(t, tokens, RNG.uniform(0.8, 1.2, WIDTH), RNG.normal(0, 0.1, WIDTH))
+        x = self.add(x, self.attention(ln(x), tokens, mask))
+        h = self.linear(ln(x), RNG.normal(0, 0.3, (WIDTH, 4 * WIDTH)), RNG.normal(0, 0.1, 4 * WIDTH))
+        h = gelu(h)
+        h = self.linear(h, RNG.normal(0, 0.3, (4 * WIDTH, WIDTH)), RNG.normal(0, 0.1, WIDTH))
+        return self.add(x, h)
+
+    def save(self, path, inp, inp_shape, out, out_name, out_shape):
+        self.nodes.append(oh.make_node("Identity", [out], [out_name]))
+        graph = oh.make_graph(self.nodes, os.path.basename(path)[:-5],
+                              [oh.make_tensor_value_info(inp, TensorProto.FLOAT, inp_shape)],
+                              [oh.make_tensor_value_info(out_name, TensorProto.FLOAT, out_shape)],
+                              self.inits)
+        model = oh.make_model(graph, opset_imports=[oh.make_opsetid("", 14)],
+                              producer_name="pugs make_tiny_models.py")
+        onnx.checker.check_model(model)
+        onnx.save(model, path)
+        return self.vals[out]
+
+
+def image_input(n):
+    # Reproducible in C++: x[b,c,i,j] = ((7b + 3c + 5i + 11j) mod 17) / 16 - 0.5
+    b, c, i, j = np.meshgrid(np.arange(n), np.arange(3), np.arange(224), np.arange(224), indexing="ij")
+    return (((7 * b + 3 * c + 5 * i + 11 * j) % 17) / 16.0 - 0.5).astype(np.float32)
+
+
+def image_encoder(batch):
+    g = Graph()
+    g.vals["image"] = image_input(batch)
+    patch, grid = 32, 7
+    conv = g.op("Conv", ["image", g.const(RNG.normal(0, 0.02, (WIDTH, 3, patch, patch)), "conv1")],
+                lambda x, w: np.einsum("bcipjq,ocpq->boij",
+                                       x.reshape(x.shape[0], 3, grid, patch, grid, patch), w),
+                kernel_shape=[patch, patch], strides=[patch, patch])
+    tok = g.op("Reshape", [conv, g.const(np.array([0, WIDTH, grid * grid], np.int64), "shape")],
+               lambda x, s: x.reshape(x.shape[0], WIDTH, grid * grid))
+    # Class token: shift the 49 patch tokens to positions 1..49 with a constant [49, 50]
+    # MatMul, then add (class embedding at row 0) + positional embedding as one [50, D] constant.
+    shift = np.zeros((grid * grid, grid * grid + 1))
+    shift[np.arange(grid * grid), np.arange(1, grid * grid + 1)] = 1.0
+    tok = g.matmul(tok, shift)
+    x = g.op("Transpose", [tok], lambda a: a.transpose(0, 2, 1), perm=[0, 2, 1])
+    cls_pos = RNG.normal(0, 0.5, (grid * grid + 1, WIDTH))
+    x = g.op("Add", [x, g.const(cls_pos, "cls_pos")], lambda a, b: a + b)
+    tokens = grid * grid + 1
+    x = g.layer_norm(x, tokens, RNG.uniform(0.8, 1.2, WIDTH), RNG.normal(0, 0.1, WIDTH))  # ln_pre
+    x = g.block(x, tokens, g.gelu_erf)
+    x = g.block(x, tokens, g.quick_gelu)
+    x = g.layer_norm(x, tokens, RNG.uniform(0.8, 1.2, WIDTH), RNG.normal(0, 0.1, WIDTH))  # ln_post
+    cls = g.op("Gather", [x, g.const(np.int64(0), "index")], lambda a, i: a[:, 0, :], axis=1)
+    feats = g.matmul(cls, RNG.normal(0, 0.3, (WIDTH, EMBED)))
+    return g, feats
+
+
+def text_encoder(batch_embeddings):
+    g = Graph()
+    g.vals["token_embeddings"] = batch_embeddings
+    x = g.op("Add", ["token_embeddings", g.const(RNG.normal(0, 0.1, (CONTEXT, WIDTH)), "positional")],
+             lambda a, b: a + b)
+    mask = np.triu(np.full((CONTEXT, CONTEXT), -np.inf, np.float32), 1)
+    x = g.block(x, CONTEXT, g.quick_gelu, mask)
+    x = g.block(x, CONTEXT, g.gelu_erf, mask)
+    x = g.layer_norm(x, CONTEXT, RNG.uniform(0.8, 1.2, WIDTH), RNG.normal(0, 0.1, WIDTH))  # ln_final
+    out = g.matmul(x, RNG.normal(0, 0.3, (WIDTH, EMBED)))  # text_projection
+    return g, out
+
+
+# A merges file in the real one's format: a version line, then one "a b" merge per line,
+# ranked by line. The words below tokenise by hand (see tokenizer_test.cpp).
+MERGES = [
+    "w o", "o d</w>", "wo od</w>",            # wood</w>
+    "m e", "t a", "me ta", "meta l</w>",      # metal</w>
+    "s t", "e e", "st ee", "stee l</w>",       # steel</w>
+    "g l", "a s", "as s</w>", "gl ass</w>",    # glass</w>
+    "c e", "r a", "ce ra", "m i", "mi c</w>", "cera mic</w>",  # ceramic</w>
+    "p l", "t i", "pl as", "ti c</w>", "plas tic</w>",  # plastic</w>
+    "o a", "oa k</w>",                         # oak</w>
+]
+
+
+def write_vocab(path):
+    text = "#version: 0.2 (pugs tiny test vocabulary)\n" + "\n".join(MERGES) + "\n"
+    with gzip.GzipFile(path, "wb", mtime=0) as f:
+        f.write(text.encode())
+
+
+def main():
+    write_vocab(os.path.join(HERE, "tiny_bpe_vocab.txt.gz"))
+    # Vocabulary size as the tokenizer builds it: 256 bytes, 256 bytes + </w>, one entry per
+    # merge line, start and end of text.
+    vocab = 512 + len(MERGES) + 2
+    ref = {"vocab_size": vocab, "width": WIDTH, "embed": EMBED}
+
+    g, feats = image_encoder(3)
+    feats = g.save(os.path.join(HERE, "tiny_image_encoder.onnx"), "image", ["N", 3, 224, 224],
+                   feats, "image_features", ["N", EMBED])
+    ref["image"] = {"batch": 3, "input": "((7b+3c+5i+11j) mod 17)/16-0.5",
+                    "features": feats.tolist()}
+
+    table = RNG.normal(0, 0.5, (vocab, WIDTH)).astype(np.float32)
+    np.save(os.path.join(HERE, "tiny_token_embedding.npy"), table)
+    ids = np.zeros((2, CONTEXT), np.int64)
+    # Hand-derived ids of "stainless steel" and "wood" (tokenizer_test.cpp derives them).
+    texts = ["stainless steel", "wood"]
+    rows = [[540, 82, 516, 72, 77, 75, 68, 82, 338, 522, 541], [540, 514, 541]]
+    assert vocab == 542
+    for r, row in enumerate(rows):
+        ids[r, :len(row)] = row
+    g, out = text_encoder(table[ids])
+    tokens = g.save(os.path.join(HERE, "tiny_text_encoder.onnx"), "token_embeddings",
+                    ["N", CONTEXT, WIDTH], out, "text_tokens", ["N", CONTEXT, EMBED])
+    pooled = tokens[np.arange(2), ids.argmax(-1)]
+    ref["text"] = {"texts": texts, "ids": rows, "pooled": pooled.tolist()}
+    # A text encoder as exported (Gather of the token-embedding table on the id input): OpenCV
+    # 4.6 refuses it at import; the test checks the error names the file and the node.
+    g = Graph()
+    g.nodes.append(oh.make_node("Gather", ["table", "text"], ["text_tokens"], axis=0))
+    graph = oh.make_graph(g.nodes, "gather_on_ids", [oh.make_tensor_value_info("text", TensorProto.INT64, ["N", CONTEXT])],
+                          [oh.make_tensor_value_info("text_tokens", TensorProto.FLOAT, ["N", CONTEXT, 4])],
+                          [numpy_helper.from_array(np.zeros((vocab, 4), np.float32), "table")])
+    model = oh.make_model(graph, opset_imports=[oh.make_opsetid("", 14)], producer_name="pugs make_tiny_models.py")
+    onnx.checker.check_model(model)
+    onnx.save(model, os.path.join(HERE, "gather_on_ids.onnx"))
+    with open(os.path.join(HERE, "tiny_reference.json"), "w") as f:
+        json.dump(ref, f, indent=1)
+        f.write("\n")
+
+
+if __name__ == "__main__":
+    main()

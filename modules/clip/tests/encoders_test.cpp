@@ -1,0 +1,178 @@
+// The ONNX path end to end on the project's tiny CLIP-shaped models (outputs against the
+// generator's numpy reference), preprocessing, the .npy and text-features readers.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <unistd.h>
+
+#include "pugs/clip/encoders.h"
+#include "pugs/core/atomic_file.h"
+#include "pugs/core/error.h"
+
+namespace pugs::clip {
+namespace {
+
+const std::filesystem::path kData = std::filesystem::path(PUGS_SOURCE_DIR) / "modules/clip/tests/data";
+
+nlohmann::json Reference() { return nlohmann::json::parse(ReadTextFile(kData / "tiny_reference.json")); }
+
+// A 224 x 224 RGB image whose CLIP normalisation is the generator's input formula for
+// image b: x[c,i,j] = ((7b + 3c + 5i + 11j) mod 17) / 16 - 0.5.
+cv::Mat FormulaImage(int b) {
+  cv::Mat image(224, 224, CV_32FC3);
+  for (int i = 0; i < 224; ++i)
+    for (int j = 0; j < 224; ++j)
+      for (int c = 0; c < 3; ++c) {
+        const float x = ((7 * b + 3 * c + 5 * i + 11 * j) % 17) / 16.0f - 0.5f;
+        image.at<cv::Vec3f>(i, j)[c] = x * kClipStd[c] + kClipMean[c];
+      }
+  return image;
+}
+
+TEST(PreprocessClipImage, NormalisesAndResizes) {
+  std::vector<float> out(3 * 224 * 224);
+  PreprocessClipImage(FormulaImage(1), 224, out.data());
+  EXPECT_NEAR(out[0], ((7 + 0) % 17) / 16.0f - 0.5f, 1e-5);
+  EXPECT_NEAR(out[224 * 224 + 5], ((7 + 3 + 55) % 17) / 16.0f - 0.5f, 1e-5);
+  // A constant 56 x 56 patch (white) stays constant after the bicubic upscale.
+  PreprocessClipImage(cv::Mat(56, 56, CV_32FC3, cv::Scalar(1, 1, 1)), 224, out.data());
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(out[static_cast<std::size_t>(c) * 224 * 224 + 1000], (1.0f - kClipMean[c]) / kClipStd[c], 1e-5);
+  // 8-bit input is scaled by 1/255; a non-square image is resized on its shorter side and
+  // centre-cropped: the left and right thirds of a 3:1 image are cut off.
+  cv::Mat wide(10, 30, CV_8UC3, cv::Scalar(0, 0, 0));
+  wide(cv::Rect(10, 0, 10, 10)).setTo(cv::Scalar(255, 255, 255));
+  PreprocessClipImage(wide, 224, out.data());
+  EXPECT_NEAR(out[112 * 224 + 112], (1.0f - kClipMean[0]) / kClipStd[0], 1e-4);
+  EXPECT_NEAR(out[112 * 224 + 20], (1.0f - kClipMean[0]) / kClipStd[0], 2e-2);
+}
+
+TEST(ImageEncoder, TinyModelMatchesReferenceAtEveryBatchSize) {
+  const auto ref = Reference()["image"];
+  std::vector<cv::Mat> images = {FormulaImage(0), FormulaImage(1), FormulaImage(2)};
+  for (int batch : {1, 2, 3, 16}) {
+    ImageEncoderOptions options;
+    options.model = (kData / "tiny_image_encoder.onnx").string();
+    options.batch = batch;
+    ImageEncoder encoder(options);
+    const cv::Mat f = encoder.Encode(images);
+    ASSERT_EQ(f.rows, 3);
+    ASSERT_EQ(f.cols, 8);
+    EXPECT_EQ(encoder.dim(), 8);
+    EXPECT_EQ(encoder.batch(), batch);  // no fallback: the tiny model runs at any batch
+    for (int b = 0; b < 3; ++b)
+      for (int e = 0; e < 8; ++e) EXPECT_NEAR(f.at<float>(b, e), ref["features"][b][e].get<float>(), 2e-4) << batch;
+  }
+}
+
+TEST(ImageEncoder, OutputNamesAndImportErrors) {
+  ImageEncoderOptions options;
+  options.model = (kData / "tiny_image_encoder.onnx").string();
+  options.output_name = "image_features";
+  EXPECT_NO_THROW(ImageEncoder{options});
+  options.output_name = "no_such_tensor";
+  EXPECT_THROW(ImageEncoder{options}, DataError);
+  options.output_name.clear();
+  options.model = (kData / "missing.onnx").string();
+  EXPECT_THROW(ImageEncoder{options}, DataError);
+  // A real export's text-side construct OpenCV 4.6 cannot import: the message names the
+  // file and the node.
+  options.model = (kData / "gather_on_ids.onnx").string();
+  try {
+    ImageEncoder encoder(options);
+    GTEST_SKIP() << "this OpenCV imports a Gather on a graph input";
+  } catch (const DataError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("gather_on_ids.onnx: OpenCV"), std::string::npos) << what;
+    EXPECT_NE(what.find("Gather"), std::string::npos) << what;
+  }
+  const auto garbage = std::filesystem::temp_directory_path() / ("pugs_clip_garbage_" + std::to_string(::getpid()) + ".onnx");
+  WriteTextAtomically(garbage, "not a protobuf at all");
+  options.model = garbage.string();
+  EXPECT_THROW(ImageEncoder{options}, DataError);
+  std::filesystem::remove(garbage);
+}
+
+TEST(TextEncoder, TinyModelOnTokenEmbeddingsMatchesReference) {
+  const auto ref = Reference()["text"];
+  TextEncoderOptions options;
+  options.model = (kData / "tiny_text_encoder.onnx").string();
+  options.vocab = (kData / "tiny_bpe_vocab.txt.gz").string();
+  options.token_embedding = (kData / "tiny_token_embedding.npy").string();
+  TextEncoder encoder(options);
+  const auto texts = ref["texts"].get<std::vector<std::string>>();
+  // The tokenizer gives the ids the reference was computed for.
+  for (std::size_t r = 0; r < texts.size(); ++r) {
+    const auto row = encoder.tokenizer().Tokenize(texts[r]);
+    const auto want = ref["ids"][r].get<std::vector<std::int64_t>>();
+    EXPECT_EQ(std::vector<std::int64_t>(row.begin(), row.begin() + static_cast<long>(want.size())), want);
+  }
+  const cv::Mat f = encoder.Encode(texts);
+  ASSERT_EQ(f.rows, 2);
+  ASSERT_EQ(f.cols, 8);
+  for (int r = 0; r < 2; ++r)
+    for (int e = 0; e < 8; ++e) EXPECT_NEAR(f.at<float>(r, e), ref["pooled"][r][e].get<float>(), 2e-4);
+  // Upper case and extra spaces are the same text to CLIP.
+  const cv::Mat g = encoder.Encode({"  WOOD "});
+  EXPECT_NEAR(cv::norm(g.row(0) - f.row(1)), 0.0, 1e-6);
+}
+
+TEST(TextEncoder, TableMustMatchVocabulary) {
+  const auto dir = std::filesystem::temp_directory_path() / ("pugs_clip_npy_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  // A valid .npy of the wrong row count (3 x 16).
+  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (3, 16), }";
+  while ((10 + header.size() + 1) % 64) header += ' ';
+  header += '\n';
+  std::string bytes = std::string("\x93NUMPY\x01\x00", 8);
+  bytes += static_cast<char>(header.size() & 0xFF);
+  bytes += static_cast<char>(header.size() >> 8);
+  bytes += header + std::string(3 * 16 * 4, '\0');
+  WriteTextAtomically(dir / "small.npy", bytes);
+  EXPECT_EQ(ReadNpyMatrix(dir / "small.npy").rows, 3);
+  TextEncoderOptions options;
+  options.model = (kData / "tiny_text_encoder.onnx").string();
+  options.vocab = (kData / "tiny_bpe_vocab.txt.gz").string();
+  options.token_embedding = (dir / "small.npy").string();
+  try {
+    TextEncoder encoder(options);
+    FAIL();
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("has 542 ids"), std::string::npos) << e.what();
+  }
+  WriteTextAtomically(dir / "bad.npy", "\x93NUMPY\x01\x00\x10\x00{'descr': '<f8'}");
+  EXPECT_THROW(ReadNpyMatrix(dir / "bad.npy"), DataError);
+  EXPECT_THROW(ReadNpyMatrix(dir / "missing.npy"), DataError);
+  const cv::Mat table = ReadNpyMatrix(kData / "tiny_token_embedding.npy");
+  EXPECT_EQ(table.rows, 542);
+  EXPECT_EQ(table.cols, 16);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ReadTextFeatures, GoodAndBadFiles) {
+  const auto dir = std::filesystem::temp_directory_path() / ("pugs_clip_tf_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  WriteTextAtomically(dir / "ok.json", R"({"names": ["wood", "steel"], "features": [[1, 0, 0], [0, 2, 0]]})");
+  const TextFeatures tf = ReadTextFeatures(dir / "ok.json");
+  EXPECT_EQ(tf.names, (std::vector<std::string>{"wood", "steel"}));
+  EXPECT_EQ(tf.features.rows, 2);
+  EXPECT_FLOAT_EQ(tf.features.at<float>(1, 1), 2.0f);
+  const std::vector<std::string> bad = {
+      R"({"names": ["wood"], "features": [[1, 0], [0, 1]]})",    // count mismatch
+      R"({"names": ["wood", "steel"], "features": [[1, 0], [1]]})",  // ragged
+      R"({"names": ["wood"], "features": [[0, 0]]})",            // zero row
+      R"({"names": [], "features": []})",                        // empty
+      R"({"features": [[1]]})",                                  // no names
+      R"({"names": ["wood"], "features": [["x"]]})",             // not a number
+      "not json"};
+  for (std::size_t k = 0; k < bad.size(); ++k) {
+    WriteTextAtomically(dir / "bad.json", bad[k]);
+    EXPECT_THROW(ReadTextFeatures(dir / "bad.json"), DataError) << k;
+  }
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace pugs::clip
