@@ -1,0 +1,50 @@
+/// \file segmentation.h
+/// \brief Parts from region features: k-means++ on the L2-normalised Gaussian features (or on
+/// the centres alone, the baseline), the number of parts chosen by the silhouette when not
+/// given, then an optional majority vote over each Gaussian's nearest neighbours in space.
+/// Deterministic for a given seed.
+#pragma once
+
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "pugs/core/gaussian_point.h"
+
+namespace pugs::region {
+
+struct SegmentOptions {
+  int clusters = 0;                ///< Number of parts; 0 = choose by the silhouette.
+  int min_clusters = 2;            ///< Range searched when clusters = 0.
+  int max_clusters = 8;
+  bool position_only = false;      ///< Cluster the centres (x, y, z) instead of the features.
+  double fit_min_opacity = 0.5;    ///< Clusters are fitted on these Gaussians; all are then labelled.
+  int silhouette_samples = 2000;   ///< Random Gaussians the silhouette is computed on.
+  int restarts = 4;                ///< k-means++ seeds tried; the lowest inertia wins.
+  int max_iterations = 100;        ///< Lloyd iterations per seed.
+  int vote_neighbours = 0;         ///< Majority vote over this many nearest centres (0 = off).
+  std::uint64_t seed = 1;
+  bool Check() const;
+};
+
+struct Segmentation {
+  std::vector<int> labels;   ///< Part per Gaussian, 0..clusters-1, largest part first.
+  int clusters = 0;
+  std::vector<int> counts;   ///< Gaussians per part.
+  std::vector<std::pair<int, double>> silhouette;  ///< (k, mean silhouette) of each k tried.
+  int fitted = 0;            ///< Gaussians the clusters were fitted on.
+};
+
+/// \brief Segments a cloud into parts. Throws DataError for an empty cloud, or (features) when no
+/// Gaussian has a non-zero feature; OptionError for more clusters than fitted Gaussians.
+Segmentation SegmentGaussians(const GaussianCloud& cloud, const SegmentOptions& options);
+
+/// \brief k-means++ (Arthur and Vassilvitskii) with Lloyd iterations on row-major points
+/// (n x dim); returns a label per point and, optionally, the centroids (k x dim) and inertia.
+std::vector<int> KMeans(const std::vector<float>& points, int dim, int k, int restarts, int max_iterations,
+                        std::uint64_t seed, std::vector<float>* centroids = nullptr, double* inertia = nullptr);
+
+/// \brief Mean silhouette (Rousseeuw 1987) of a labelling, Euclidean distance, over all points.
+double MeanSilhouette(const std::vector<float>& points, int dim, const std::vector<int>& labels);
+
+}  // namespace pugs::region

@@ -1,0 +1,114 @@
+// Clustering: k-means++ on separated blobs, the silhouette against a direct evaluation and
+// its choice of k, segmentation of a cloud by features and by position, determinism.
+#include "pugs/region/segmentation.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "pugs/core/error.h"
+#include "pugs/eval/adjusted_rand.h"
+
+namespace pugs::region {
+namespace {
+
+std::vector<float> Blobs(int per_blob, int blobs, std::vector<int>* truth, unsigned seed = 3) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> g(0.f, 0.1f);
+  std::vector<float> points;
+  for (int b = 0; b < blobs; ++b)
+    for (int i = 0; i < per_blob; ++i) {
+      points.push_back(std::cos(2.f * b) * 2 + g(rng));
+      points.push_back(std::sin(2.f * b) * 2 + g(rng));
+      truth->push_back(b);
+    }
+  return points;
+}
+
+TEST(KMeans, RecoversSeparatedBlobs) {
+  std::vector<int> truth;
+  const std::vector<float> points = Blobs(100, 3, &truth);
+  double inertia = 0;
+  const std::vector<int> labels = KMeans(points, 2, 3, 2, 50, 1, nullptr, &inertia);
+  EXPECT_DOUBLE_EQ(eval::AdjustedRandIndex(truth, labels), 1.0);
+  EXPECT_LT(inertia, 300 * 2 * 0.1 * 0.1 * 1.5);
+  EXPECT_EQ(labels, KMeans(points, 2, 3, 2, 50, 1));  // deterministic
+}
+
+TEST(MeanSilhouette, MatchesADirectEvaluation) {
+  const std::vector<float> points = {0, 0, 1, 0, 5, 0, 6, 0, 6, 1};
+  const std::vector<int> labels = {0, 0, 1, 1, 1};
+  auto dist = [&](int i, int j) { return std::hypot(points[2 * i] - points[2 * j], points[2 * i + 1] - points[2 * j + 1]); };
+  double expected = 0;
+  for (int i = 0; i < 5; ++i) {
+    double a = 0, b = 0;
+    int na = 0, nb = 0;
+    for (int j = 0; j < 5; ++j) {
+      if (j == i) continue;
+      if (labels[j] == labels[i]) a += dist(i, j), ++na;
+      else b += dist(i, j), ++nb;
+    }
+    a /= na, b /= nb;
+    expected += (b - a) / std::max(a, b);
+  }
+  EXPECT_NEAR(MeanSilhouette(points, 2, labels), expected / 5, 1e-6);
+}
+
+GaussianCloud ThreePartCloud(std::vector<int>* truth) {
+  std::mt19937 rng(9);
+  std::normal_distribution<float> g(0.f, 1.f);
+  GaussianCloud cloud;
+  for (int part = 0; part < 3; ++part)
+    for (int i = 0; i < 200; ++i) {
+      GaussianPoint p;
+      p.x = part * 0.5f + 0.1f * g(rng);
+      p.y = 0.1f * g(rng);
+      p.z = 0.1f * g(rng);
+      p.opacity = 3;
+      for (int d = 0; d < kFeatureDim; ++d) p.feat[d] = (d % 3 == part ? 1.f : 0.f) + 0.15f * g(rng);
+      cloud.push_back(p);
+      truth->push_back(part);
+    }
+  return cloud;
+}
+
+TEST(SegmentGaussians, FeaturesAndPositionsFindThreeParts) {
+  std::vector<int> truth;
+  const GaussianCloud cloud = ThreePartCloud(&truth);
+  SegmentOptions options;
+  const Segmentation by_feature = SegmentGaussians(cloud, options);
+  EXPECT_EQ(by_feature.clusters, 3);
+  EXPECT_DOUBLE_EQ(eval::AdjustedRandIndex(truth, by_feature.labels), 1.0);
+  EXPECT_EQ(by_feature.silhouette.size(), 7u);
+  EXPECT_EQ(by_feature.counts, (std::vector<int>{200, 200, 200}));
+  options.position_only = true;
+  const Segmentation by_position = SegmentGaussians(cloud, options);
+  EXPECT_EQ(by_position.clusters, 3);
+  EXPECT_GT(eval::AdjustedRandIndex(truth, by_position.labels), 0.9);
+  options.position_only = false;
+  options.clusters = 2;
+  options.vote_neighbours = 8;
+  const Segmentation two = SegmentGaussians(cloud, options);
+  EXPECT_EQ(two.clusters, 2);
+  EXPECT_TRUE(two.silhouette.empty());
+  EXPECT_EQ(two.labels, SegmentGaussians(cloud, options).labels);
+}
+
+TEST(SegmentGaussians, RefusesUntrainedFeaturesAndTooManyClusters) {
+  GaussianCloud cloud;
+  for (int i = 0; i < 5; ++i) {
+    GaussianPoint p;
+    p.x = float(i);
+    cloud.push_back(p);
+  }
+  SegmentOptions options;
+  EXPECT_THROW(SegmentGaussians(cloud, options), DataError);
+  options.position_only = true;
+  options.clusters = 9;
+  EXPECT_THROW(SegmentGaussians(cloud, options), OptionError);
+  EXPECT_THROW(SegmentGaussians(GaussianCloud(), options), DataError);
+}
+
+}  // namespace
+}  // namespace pugs::region
