@@ -1,6 +1,7 @@
 #include "pugs/clip/encoders.h"
 
 #include <nlohmann/json.hpp>
+#include <opencv2/core/utils/logger.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -16,10 +17,22 @@
 namespace pugs::clip {
 namespace {
 
+// OpenCV DNN logs its own [ERROR] lines before it throws; the exceptions carry the same text
+// and we report them (or fall back) ourselves, so its log is silenced while we call it.
+class QuietOpenCvLog {
+ public:
+  QuietOpenCvLog() : previous_(cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT)) {}
+  ~QuietOpenCvLog() { cv::utils::logging::setLogLevel(previous_); }
+
+ private:
+  cv::utils::logging::LogLevel previous_;
+};
+
 cv::dnn::Net ImportOnnx(const std::string& path, const char* what) {
   if (path.empty()) throw OptionError(std::string("no ") + what + " model given");
   if (!std::filesystem::is_regular_file(path)) throw DataError(path, std::string("no such ") + what + " model file");
   try {
+    QuietOpenCvLog quiet;
     cv::dnn::Net net = cv::dnn::readNetFromONNX(path);
     if (net.empty()) throw DataError(path, "OpenCV DNN imported an empty network");
     net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
@@ -52,6 +65,7 @@ std::string ShortName(const std::string& layer) {
 }
 
 cv::Mat RunForward(cv::dnn::Net& net, const cv::Mat& blob, const std::string& input, const std::string& output) {
+  QuietOpenCvLog quiet;
   net.setInput(blob, input);
   return net.forward(output);
 }

@@ -67,6 +67,27 @@ TEST(ImageEncoder, TinyModelMatchesReferenceAtEveryBatchSize) {
   }
 }
 
+TEST(ImageEncoder, FallsBackToBatchOneWhenTheModelOnlyRunsThere) {
+  // Class token by Shape/Expand, as real exports build it: OpenCV 4.6 runs it at batch 1 only.
+  std::vector<cv::Mat> images = {FormulaImage(0), FormulaImage(1), FormulaImage(2)};
+  ImageEncoderOptions options;
+  options.model = (kData / "batch1_image_encoder.onnx").string();
+  options.batch = 1;
+  ImageEncoder one(options);
+  const cv::Mat expected = one.Encode(images);
+  EXPECT_TRUE(one.warnings().empty());
+  options.batch = 3;
+  ImageEncoder batched(options);
+  const cv::Mat f = batched.Encode(images);
+  if (batched.batch() == 3) GTEST_SKIP() << "this OpenCV runs the Expand class token at batch 3";
+  EXPECT_EQ(batched.batch(), 1);
+  ASSERT_EQ(batched.warnings().size(), 1u);
+  EXPECT_NE(batched.warnings()[0].find("does not run at batch 3"), std::string::npos);
+  ASSERT_EQ(f.rows, 3);
+  EXPECT_EQ(cv::norm(f - expected, cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(f.row(0) - f.row(1)), 0.0);  // the patches differ, so do their features
+}
+
 TEST(ImageEncoder, OutputNamesAndImportErrors) {
   ImageEncoderOptions options;
   options.model = (kData / "tiny_image_encoder.onnx").string();

@@ -253,6 +253,26 @@ def main():
     model = oh.make_model(graph, opset_imports=[oh.make_opsetid("", 14)], producer_name="pugs make_tiny_models.py")
     onnx.checker.check_model(model)
     onnx.save(model, os.path.join(HERE, "gather_on_ids.onnx"))
+    # An image encoder with the class-token construct of real exports (Shape -> Gather ->
+    # Concat -> Expand, then Concat with the patch tokens): OpenCV 4.6 freezes the batch size
+    # at import, so it runs at batch 1 only; the test checks the encoder's fallback.
+    g = Graph()
+    g.vals["image"] = image_input(1)
+    conv = g.op("Conv", ["image", g.const(RNG.normal(0, 0.02, (4, 3, 32, 32)), "conv1")],
+                lambda x, w: np.einsum("bcipjq,ocpq->boij", x.reshape(x.shape[0], 3, 7, 32, 7, 32), w),
+                kernel_shape=[32, 32], strides=[32, 32])
+    tok = g.op("Reshape", [conv, g.const(np.array([0, 4, 49], np.int64), "shape")], lambda x, s: x.reshape(x.shape[0], 4, 49))
+    tok = g.op("Transpose", [tok], lambda a: a.transpose(0, 2, 1), perm=[0, 2, 1])
+    shape = g.op("Shape", [tok], lambda a: np.array(a.shape))
+    n = g.op("Gather", [shape, g.const(np.int64(0), "index")], lambda a, i: a[0], axis=0)
+    n1 = g.op("Unsqueeze", [n, g.const(np.array([0], np.int64), "axes")], lambda a, ax: np.array([a]))
+    full = g.op("Concat", [n1, g.const(np.array([1, 4], np.int64), "rest")], lambda a, b: np.concatenate([a, b]), axis=0)
+    cls = g.op("Expand", [g.const(np.ones((1, 1, 4)), "class_embedding"), full],
+               lambda c, sh: np.broadcast_to(c, tuple(int(v) for v in sh)), )
+    x = g.op("Concat", [cls, tok], lambda a, b: np.concatenate([a, b], axis=1), axis=1)
+    first = g.op("Gather", [x, g.const(np.int64(1), "index")], lambda a, i: a[:, 1, :], axis=1)
+    g.save(os.path.join(HERE, "batch1_image_encoder.onnx"), "image", ["N", 3, 224, 224], first,
+           "image_features", ["N", 4])
     with open(os.path.join(HERE, "tiny_reference.json"), "w") as f:
         json.dump(ref, f, indent=1)
         f.write("\n")
