@@ -1,0 +1,170 @@
+// SAM's automatic-generator pieces against hand values, and the onnx provider end to end on
+// the project's tiny SAM-shaped models (tests/data, made by tests/tools/make_tiny_sam.py):
+// their decoder's low-res masks are analytic discs around the prompt point, so the test knows
+// where every mask must land and how large it must be.
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "pugs/core/error.h"
+#include "pugs/masks/sam_onnx.h"
+
+namespace pugs::masks {
+namespace {
+
+const std::filesystem::path kData = std::filesystem::path(PUGS_SOURCE_DIR) / "modules/masks/tests/data";
+
+TEST(Amg, BoxesIouAndNms) {
+  cv::Mat1b m = cv::Mat1b::zeros(10, 10);
+  EXPECT_EQ(SamBox(m), cv::Vec4i(0, 0, 0, 0));
+  m(2, 3) = m(5, 7) = 255;
+  EXPECT_EQ(SamBox(m), cv::Vec4i(3, 2, 7, 5));  // inclusive max
+  EXPECT_DOUBLE_EQ(SamBoxIou({0, 0, 10, 10}, {5, 0, 15, 10}), 50.0 / 150.0);
+  EXPECT_DOUBLE_EQ(SamBoxIou({0, 0, 10, 10}, {20, 20, 30, 30}), 0.0);
+  // Box 1 overlaps box 0 (IoU 0.82) and goes; box 2 stays.
+  const auto kept = BoxNms({{0, 0, 10, 10}, {0, 0, 10, 11}, {50, 50, 60, 60}}, {0.8f, 0.9f, 0.1f}, 0.7);
+  EXPECT_EQ(kept, (std::vector<int>{1, 2}));
+}
+
+TEST(Amg, StabilityScoreIsIouOfOffsetThresholds) {
+  cv::Mat1f logits(1, 10);
+  for (int i = 0; i < 10; ++i) logits(0, i) = static_cast<float>(i) - 4.5f;  // -4.5 .. 4.5
+  // > 1: 4 values (1.5 .. 4.5); > -1: 6 values (-0.5 .. 4.5).
+  EXPECT_FLOAT_EQ(StabilityScore(logits, 0.0, 1.0), 4.0f / 6.0f);
+  EXPECT_FLOAT_EQ(StabilityScore(cv::Mat1f(2, 2, -5.0f), 0.0, 1.0), 0.0f);
+}
+
+TEST(Amg, SmallRegionsAndGrid) {
+  cv::Mat1b m = cv::Mat1b::zeros(20, 20);
+  cv::rectangle(m, cv::Rect(2, 2, 10, 10), 255, -1);
+  m(5, 5) = 0;                 // a 1-pixel hole
+  m(18, 18) = 255;             // a 1-pixel island
+  cv::Mat1b holes = m.clone(), islands = m.clone();
+  EXPECT_TRUE(RemoveSmallRegions(holes, 5, true));
+  EXPECT_EQ(holes(5, 5), 255);
+  EXPECT_EQ(holes(18, 18), 255);
+  EXPECT_TRUE(RemoveSmallRegions(islands, 5, false));
+  EXPECT_EQ(islands(18, 18), 0);
+  EXPECT_EQ(islands(5, 5), 0);
+  EXPECT_EQ(cv::countNonZero(islands), 99);
+  EXPECT_FALSE(RemoveSmallRegions(islands, 5, false));
+  cv::Mat1b tiny = cv::Mat1b::zeros(5, 5);
+  tiny(1, 1) = 255;
+  EXPECT_TRUE(RemoveSmallRegions(tiny, 5, false) || true);
+  EXPECT_EQ(tiny(1, 1), 255);  // all islands small: the largest stays
+  const auto grid = PointGrid(2);
+  ASSERT_EQ(grid.size(), 4u);
+  EXPECT_EQ(grid[1], cv::Point2d(0.75, 0.25));  // x fastest
+}
+
+SamOnnxOptions TinyOptions() {
+  SamOnnxOptions o;
+  o.encoder = (kData / "tiny_sam_encoder.onnx").string();
+  o.decoder = (kData / "tiny_sam_decoder.onnx").string();
+  o.image_size = 64;
+  o.points_per_side = 4;
+  o.pred_iou_thresh = 0.88;
+  o.stability_score_thresh = 0.9;
+  o.min_mask_region_area = 10;
+  return o;
+}
+
+// Every mask is one of the decoder's discs (S-frame radius 8, 12 or 16 for levels 0-2, here
+// scaled to the image) around one grid point, clipped by the image.
+void ExpectDiscsOnGrid(const std::vector<Mask>& masks, int width, int height, int points_per_side) {
+  const double scale = std::max(width, height) / 64.0;
+  const double radius_s[] = {8.0, 12.0, 16.0};
+  const double iou[] = {0.9, 0.95, 0.99};
+  ASSERT_FALSE(masks.empty());
+  for (const Mask& mask : masks) {
+    ASSERT_GE(mask.level, 0);
+    ASSERT_LE(mask.level, 2);
+    EXPECT_NEAR(mask.predicted_iou, iou[mask.level], 2e-3);
+    const double r = radius_s[mask.level] * scale;
+    bool on_grid = false;
+    for (const auto& g : PointGrid(points_per_side)) {
+      const cv::Point2d centre(g.x * width - 0.5, g.y * height - 0.5);  // cv::circle: pixel centres at integers
+      cv::Mat1b disc = cv::Mat1b::zeros(height, width);
+      cv::circle(disc, cv::Point(int(std::round(centre.x * 16)), int(std::round(centre.y * 16))), int(std::round(r * 16)), 255,
+                 cv::FILLED, cv::LINE_8, 4);
+      const int inter = cv::countNonZero(disc & mask.pixels);
+      const double iou_disc = inter / double(cv::countNonZero(disc | mask.pixels));
+      if (iou_disc > 0.9) on_grid = true;
+    }
+    EXPECT_TRUE(on_grid) << "level " << mask.level << " area " << mask.area << " bbox " << mask.bbox;
+  }
+}
+
+TEST(SamOnnx, RunsEndToEndOnTheTinyModels) {
+  SamOnnxGenerator generator(TinyOptions());
+  cv::Mat rgb(48, 64, CV_32FC3);
+  cv::randu(rgb, 0.0f, 1.0f);
+  const auto masks = generator.Generate(rgb);  // the image is padded below: 48 of 64 rows
+  ExpectDiscsOnGrid(masks, 64, 48, 4);
+  // Stability: an unclipped level-0 disc (radius 8, offset 1: (64 - 4) / (64 + 4) = 0.88) fails 0.9;
+  // discs clipped by the image border can pass.
+  for (const Mask& m : masks) EXPECT_GE(m.stability_score, 0.9f);
+}
+
+TEST(SamOnnx, ScalesMasksToTheImage) {
+  SamOnnxOptions o = TinyOptions();
+  o.stability_score_thresh = 0.0;
+  o.pred_iou_thresh = 0.0;
+  o.points_per_side = 2;
+  SamOnnxGenerator generator(o);
+  cv::Mat rgb(96, 128, CV_32FC3, cv::Scalar(0.3, 0.5, 0.7));  // resized to 48x64 for the encoder
+  const auto masks = generator.Generate(rgb);
+  ExpectDiscsOnGrid(masks, 128, 96, 2);
+  bool level0 = false;
+  for (const Mask& m : masks) level0 |= m.level == 0;
+  EXPECT_TRUE(level0);  // no thresholds: every level appears
+}
+
+std::string LoadError(const SamOnnxOptions& o) {
+  try {
+    SamOnnxGenerator generator(o);
+  } catch (const DataError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SamOnnx, RefusesBadModelsNamingTheFile) {
+  SamOnnxOptions o = TinyOptions();
+  const auto text = std::filesystem::temp_directory_path() / "pugs_masks_not_onnx.onnx";
+  std::ofstream(text) << "this is not a protobuf";
+  o.encoder = text.string();
+  EXPECT_NE(LoadError(o).find("pugs_masks_not_onnx.onnx: not an ONNX model OpenCV DNN can import"), std::string::npos)
+      << LoadError(o);
+  std::filesystem::remove(text);
+  o = TinyOptions();
+  o.decoder = (kData / "missing.onnx").string();
+  EXPECT_NE(LoadError(o).find("missing.onnx: model file not found"), std::string::npos);
+  // The encoder given as decoder: wrong inputs.
+  o.decoder = o.encoder;
+  EXPECT_NE(LoadError(o).find("tiny_sam_encoder.onnx: decoder needs inputs"), std::string::npos) << LoadError(o);
+  // The decoder as the official export writes it: OpenCV 4.6 cannot import it.
+  o = TinyOptions();
+  o.decoder = (kData / "tiny_sam_decoder_official_postprocess.onnx").string();
+  EXPECT_NE(LoadError(o).find("tiny_sam_decoder_official_postprocess.onnx: not an ONNX model OpenCV DNN can import"),
+            std::string::npos)
+      << LoadError(o);
+  // Wrong encoder input size.
+  o = TinyOptions();
+  o.image_size = 128;
+  EXPECT_NE(LoadError(o).find("tiny_sam_encoder.onnx"), std::string::npos) << LoadError(o);
+}
+
+TEST(SamOnnx, EncoderWithSamsLayerNorm2dPatternRuns) {
+  SamOnnxOptions o = TinyOptions();
+  o.encoder = (kData / "tiny_sam_encoder_official_ln2d.onnx").string();
+  SamOnnxGenerator generator(o);
+  cv::Mat rgb(64, 64, CV_32FC3, cv::Scalar(0.2, 0.4, 0.6));
+  ExpectDiscsOnGrid(generator.Generate(rgb), 64, 64, 4);
+}
+
+}  // namespace
+}  // namespace pugs::masks

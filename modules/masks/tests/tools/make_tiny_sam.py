@@ -1,0 +1,202 @@
+#!/usr/bin/env python3
+"""Writes tiny SAM-shaped ONNX models for the pugs_masks onnx provider tests.
+
+    python3 make_tiny_sam.py OUT_DIR      (needs python3-onnx and numpy: scripts/setup.sh --models)
+
+tiny_sam_encoder.onnx: input `image` 1x3x64x64 -> `image_embeddings` 1x8x16x16, built from the
+operators of the real ViT encoder exports: Conv (patch embedding), Reshape/Transpose to tokens,
+LayerNorm decomposed (ReduceMean, Sub, Pow, Add, Sqrt, Div, Mul), MatMul + Add, GELU as Erf,
+back to NCHW and a Conv neck.
+
+tiny_sam_decoder.onnx: the input/output names and ranks of segment_anything/utils/onnx.py,
+scaled down (S = 64, E = 16, low-res masks 64x64, K = 4 masks). The point is embedded as the real
+export does (coords + 0.5, / S, MatMul with a Gaussian matrix, * 2 pi, Sin, Cos, Concat, label
+masks with Equal/Not/Cast), tokens go through MatMul/ReLU, the image embedding through
+ConvTranspose upscaling; `low_res_masks` are exactly analytic discs: logit_k(p) = r_k^2 - |p -
+q|^2 / 4 (p = low-res pixel centre in the S frame, q = the first prompt point, r_k = 2, 4, 6, 8
+low-res pixels) plus 1e-3 times the learned-looking path, so a test can check where masks land.
+`masks` = Resize to SxS, Slice to the unpadded size computed from orig_im_size, Resize to
+orig_im_size (the real export's post-processing, dynamic sizes). iou_predictions = fixed
+[0.5, 0.9, 0.95, 0.99] plus 1e-3 times a token MLP.
+"""
+import sys
+import numpy as np
+import onnx
+from onnx import helper, TensorProto, numpy_helper
+
+S, E, C = 64, 8, 8
+LOW = 4 * E
+rng = np.random.default_rng(7)
+nodes, inits = [], []
+
+
+def const(name, value, dtype=np.float32):
+    inits.append(numpy_helper.from_array(np.asarray(value, dtype=dtype), name))
+    return name
+
+
+def node(op, inputs, outputs=None, **attrs):
+    global counter
+    if outputs is None:
+        outputs = [f"{op.lower()}_{len(nodes)}"]
+    nodes.append(helper.make_node(op, inputs, outputs, **attrs))
+    return outputs[0]
+
+
+def layer_norm(x, channels):
+    """LayerNorm over the last axis, decomposed as torch.onnx exports it below opset 17."""
+    mean = node("ReduceMean", [x], axes=[-1], keepdims=1)
+    d = node("Sub", [x, mean])
+    var = node("ReduceMean", [node("Pow", [d, const(f"two_{len(nodes)}", 2.0)])], axes=[-1], keepdims=1)
+    std = node("Sqrt", [node("Add", [var, const(f"eps_{len(nodes)}", 1e-6)])])
+    y = node("Div", [d, std])
+    # The affine part as MatMul with diag(gamma): OpenCV 4.6 cannot run Mul by a last-axis
+    # constant (the form torch.onnx writes), see docs/masks.md.
+    gamma = np.diag(rng.uniform(0.5, 1.5, channels))
+    return node("Add", [node("MatMul", [y, const(f"g_{len(nodes)}", gamma)]), const(f"b_{len(nodes)}", rng.normal(0, 0.1, channels))])
+
+
+def layer_norm_2d(x, channels, official):
+    """SAM's LayerNorm2d (normalise over channels of NCHW). official: the pattern torch.onnx
+    writes for it (mean over axis 1, Sub broadcast over channels), which OpenCV 4.6 cannot run;
+    else the same maths on the NHWC-permuted tensor, which it can."""
+    if official:
+        mean = node("ReduceMean", [x], axes=[1], keepdims=1)
+        d = node("Sub", [x, mean])
+        var = node("ReduceMean", [node("Pow", [d, const(f"two_{len(nodes)}", 2.0)])], axes=[1], keepdims=1)
+        y = node("Div", [d, node("Sqrt", [node("Add", [var, const(f"eps_{len(nodes)}", 1e-6)])])])
+        return node("Add", [node("Mul", [y, const(f"g_{len(nodes)}", np.ones((channels, 1, 1)))]),
+                            const(f"b_{len(nodes)}", np.zeros((channels, 1, 1)))])
+    t = node("Transpose", [x], perm=[0, 2, 3, 1])
+    return node("Transpose", [layer_norm(t, channels)], perm=[0, 3, 1, 2])
+
+
+def gelu(x):
+    e = node("Erf", [node("Div", [x, const(f"sqrt2_{len(nodes)}", np.sqrt(2.0))])])
+    return node("Mul", [node("Mul", [x, node("Add", [e, const(f"one_{len(nodes)}", 1.0)])]), const(f"half_{len(nodes)}", 0.5)])
+
+
+def encoder(path, official_ln2d=False):
+    nodes.clear(); inits.clear()
+    x = node("Conv", ["image", const("patch_w", rng.normal(0, 0.1, (C, 3, S // E, S // E))), const("patch_b", np.zeros(C))],
+             kernel_shape=[S // E, S // E], strides=[S // E, S // E])  # 1xCxExE
+    t = node("Transpose", [node("Reshape", [x, const("to_tokens", [1, C, E * E], np.int64)])], perm=[0, 2, 1])  # 1xE^2xC
+    t = layer_norm(t, C)
+    t = node("Add", [node("MatMul", [t, const("mlp_w", rng.normal(0, 0.3, (C, C)))]), const("mlp_b", np.zeros(C))])
+    t = gelu(t)
+    x = node("Reshape", [node("Transpose", [t], perm=[0, 2, 1]), const("to_map", [1, C, E, E], np.int64)])
+    x = node("Conv", [x, const("neck_w", rng.normal(0, 0.3, (C, C, 1, 1)))], kernel_shape=[1, 1])
+    node("Identity", [layer_norm_2d(x, C, official_ln2d)], ["image_embeddings"])
+    graph = helper.make_graph(nodes, "tiny_sam_encoder",
+                              [helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, S, S])],
+                              [helper.make_tensor_value_info("image_embeddings", TensorProto.FLOAT, [1, C, E, E])], inits)
+    save(graph, path)
+
+
+def decoder(path, official_postprocessing=False):
+    nodes.clear(); inits.clear()
+    K = 4
+    # Point embedding as SamOnnxModel._embed_points: ((coords + 0.5) / S) -> 2 pi (2x - 1) G -> sin, cos.
+    c = node("Div", [node("Add", ["point_coords", const("half_px", 0.5)]), const("img_size", float(S))])
+    c = node("Sub", [node("Mul", [c, const("two", 2.0)]), const("one", 1.0)])
+    c = node("Mul", [node("MatMul", [c, const("pe_gauss", rng.normal(0, 1, (2, C // 2)))]), const("two_pi", 2 * np.pi)])
+    pe = node("Concat", [node("Sin", [c]), node("Cos", [c])], axis=-1)          # 1xNxC
+    labels = node("Unsqueeze", ["point_labels", const("axis2", [2], np.int64)])  # 1xNx1
+    not_pad = node("Cast", [node("Not", [node("Equal", [labels, const("minus_one", -1.0)])])], to=TensorProto.FLOAT)
+    pe = node("Mul", [pe, not_pad])
+    # The first point's embedding as the token (OpenCV 4.6's ReduceMean over the point axis of
+    # a 1xNxC tensor returns inf/NaN, so no mean over points here).
+    tokens = node("Slice", [pe, const("t0", [0], np.int64), const("t1", [1], np.int64), const("tax", [1], np.int64)])  # 1x1xC
+    tokens = node("Relu", [node("MatMul", [tokens, const("tok_w", rng.normal(0, 0.5, (C, C)))])])
+    # Image path: dense (mask) embedding, then ConvTranspose x2 twice as the mask decoder's upscaling.
+    # Dense prompt: has_mask_input * mask_downscaling(mask_input) + (1 - has_mask_input) * no_mask_embed.
+    down = node("Conv", ["mask_input", const("down_w", rng.normal(0, 0.1, (C, 1, 4, 4)))], kernel_shape=[4, 4], strides=[4, 4])
+    if official_postprocessing:
+        # The export's form: the [1] input multiplies a 1xCxExE tensor (OpenCV 4.6 refuses it).
+        with_mask = node("Mul", ["has_mask_input", down])
+        without = node("Mul", [node("Sub", [const("one_h", 1.0), "has_mask_input"]), const("no_mask", rng.normal(0, 0.1, (1, C, 1, 1)))])
+        dense = node("Add", [with_mask, without])
+    else:
+        # OpenCV-4.6-friendly equivalent for has_mask_input = 0 (the generator never sends a mask).
+        dense = node("Add", [node("Mul", [down, const("mask_off", 0.0)]), const("no_mask", rng.normal(0, 0.1, (1, C, 1, 1)))])
+    emb = node("Add", ["image_embeddings", dense])
+    up = node("ConvTranspose", [emb, const("up1_w", rng.normal(0, 0.3, (C, C // 2, 2, 2)))], kernel_shape=[2, 2], strides=[2, 2])
+    up = gelu(layer_norm_2d(up, C // 2, False))
+    up = node("ConvTranspose", [up, const("up2_w", rng.normal(0, 0.3, (C // 2, 2, 2, 2)))], kernel_shape=[2, 2], strides=[2, 2])
+    up = gelu(up)                                                                # 1x2x4Ex4E
+    hyper = node("MatMul", [tokens, const("hyper_w", rng.normal(0, 0.5, (C, 2 * K)))])       # 1x1x2K
+    hyper = node("Reshape", [hyper, const("hyper_shape", [1, K, 2], np.int64)])
+    flat = node("Reshape", [up, const("up_flat", [1, 2, LOW * LOW], np.int64)])
+    learned = node("Reshape", [node("MatMul", [hyper, flat]), const("low_shape", [1, K, LOW, LOW], np.int64)])
+    # Analytic discs around the first prompt point q (S frame): r_k^2 - |p - q|^2 / 4, written
+    # as features (qx^2, qy^2, qx, qy, 1) times a constant matrix.
+    q = node("Reshape", [node("Slice", ["point_coords", const("p0", [0], np.int64), const("p1", [1], np.int64), const("pax", [1], np.int64)]),
+                         const("q2", [1, 2], np.int64)])
+    ones = node("Add", [node("Mul", [node("Slice", [q, const("s0", [0], np.int64), const("e1", [1], np.int64), const("ax1", [1], np.int64)]),
+                                      const("zero", 0.0)]), const("one_f", 1.0)])
+    # has_mask_input and orig_im_size enter with weight 0 (every input must be used, or OpenCV
+    # 4.6 drops it and then refuses the inputs it is given).
+    unused = node("Concat", [node("Reshape", ["has_mask_input", const("r11", [1, 1], np.int64)]),
+                             node("Reshape", ["orig_im_size", const("r12", [1, 2], np.int64)])], axis=1)  # 1x3
+    feats = node("Concat", [node("Mul", [q, q]), q, ones, node("Mul", [unused, const("zero_u", 0.0)])], axis=1)  # 1x8
+    centres = (np.arange(LOW) + 0.5) * S / LOW
+    py, px = np.meshgrid(centres, centres, indexing="ij")
+    px, py = px.reshape(-1), py.reshape(-1)
+    radii = np.array([2.0, 4.0, 6.0, 8.0]) * S / LOW
+    w = np.zeros((8, K, LOW * LOW))
+    for k in range(K):
+        w[0, k] = w[1, k] = -0.25
+        w[2, k], w[3, k] = px / 2, py / 2
+        w[4, k] = radii[k] ** 2 / 4 - (px ** 2 + py ** 2) / 4
+    disc = node("Reshape", [node("MatMul", [feats, const("disc_w", w.reshape(8, -1))]), const("low_shape2", [1, K, LOW, LOW], np.int64)])
+    node("Add", [disc, node("Mul", [learned, const("eps_learned", 1e-3)])], ["low_res_masks"])
+    iou_learned = node("Reshape", [node("Sigmoid", [node("MatMul", [tokens, const("iou_w", rng.normal(0, 0.5, (C, K)))])]),
+                                   const("iou_shape", [1, K], np.int64)])
+    node("Add", [const("iou_base", [[0.5, 0.9, 0.95, 0.99]]), node("Mul", [iou_learned, const("eps_iou", 1e-3)])],
+         ["iou_predictions"])
+    f = TensorProto.FLOAT
+    if official_postprocessing:
+        # The real export's mask_postprocessing: Resize to SxS, Slice to the unpadded size and
+        # Resize to orig_im_size, both computed from the input at run time.
+        full = node("Resize", ["low_res_masks", "", const("scales_up", [1, 1, S / LOW, S / LOW])], mode="linear",
+                    coordinate_transformation_mode="pytorch_half_pixel")
+        longest = node("ReduceMax", ["orig_im_size"], keepdims=0)
+        pre = node("Cast", [node("Floor", [node("Add", [node("Mul", ["orig_im_size", node("Div", [const("s_f", float(S)), longest])]),
+                                                        const("half_r", 0.5)])])], to=TensorProto.INT64)
+        cropped = node("Slice", [full, const("zeros2", [0, 0], np.int64), pre, const("axes23", [2, 3], np.int64)])
+        size4 = node("Concat", [const("nk", [1, K], np.int64), node("Cast", ["orig_im_size"], to=TensorProto.INT64)], axis=0)
+        node("Resize", [cropped, "", "", size4], ["masks"], mode="linear", coordinate_transformation_mode="pytorch_half_pixel")
+        masks_shape = [1, K, "h", "w"]
+    else:
+        # mask_postprocessing replaced by the identity before export: masks = the low-res logits;
+        # orig_im_size is then unused (kept as an input, as the export keeps it).
+        node("Identity", ["low_res_masks"], ["masks"])
+        masks_shape = [1, K, LOW, LOW]
+    graph = helper.make_graph(
+        nodes, "tiny_sam_decoder",
+        [helper.make_tensor_value_info("image_embeddings", f, [1, C, E, E]),
+         helper.make_tensor_value_info("point_coords", f, [1, "num_points", 2]),
+         helper.make_tensor_value_info("point_labels", f, [1, "num_points"]),
+         helper.make_tensor_value_info("mask_input", f, [1, 1, LOW, LOW]),
+         helper.make_tensor_value_info("has_mask_input", f, [1]),
+         helper.make_tensor_value_info("orig_im_size", f, [2])],
+        [helper.make_tensor_value_info("masks", f, masks_shape),
+         helper.make_tensor_value_info("iou_predictions", f, [1, K]),
+         helper.make_tensor_value_info("low_res_masks", f, [1, K, LOW, LOW])], inits)
+    save(graph, path)
+
+
+def save(graph, path):
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)], producer_name="pugs make_tiny_sam.py")
+    model.ir_version = 7
+    onnx.checker.check_model(model)
+    onnx.save(model, path)
+    print(path, sum(len(t.raw_data) for t in graph.initializer), "bytes of weights")
+
+
+if __name__ == "__main__":
+    out = sys.argv[1] if len(sys.argv) > 1 else "."
+    encoder(f"{out}/tiny_sam_encoder.onnx")
+    encoder(f"{out}/tiny_sam_encoder_official_ln2d.onnx", official_ln2d=True)
+    decoder(f"{out}/tiny_sam_decoder.onnx")
+    decoder(f"{out}/tiny_sam_decoder_official_postprocess.onnx", official_postprocessing=True)
