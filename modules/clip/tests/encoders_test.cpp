@@ -140,6 +140,21 @@ TEST(TextEncoder, TinyModelOnTokenEmbeddingsMatchesReference) {
   EXPECT_NEAR(cv::norm(g.row(0) - f.row(1)), 0.0, 1e-6);
 }
 
+TEST(TextEncoder, TokenIdInputForm) {
+  // Without a token-embedding table the ids themselves are the input (int64 in the file,
+  // fed as float); the per-token output is pooled at the end-of-text position.
+  const auto ref = Reference();
+  TextEncoderOptions options;
+  options.model = (kData / "ids_text_encoder.onnx").string();
+  options.vocab = (kData / "tiny_bpe_vocab.txt.gz").string();
+  TextEncoder encoder(options);
+  const cv::Mat f = encoder.Encode(ref["text"]["texts"].get<std::vector<std::string>>());
+  ASSERT_EQ(f.rows, 2);
+  ASSERT_EQ(f.cols, 8);
+  for (int r = 0; r < 2; ++r)
+    for (int e = 0; e < 8; ++e) EXPECT_NEAR(f.at<float>(r, e), ref["text_ids_model"]["pooled"][r][e].get<float>(), 1e-5);
+}
+
 TEST(TextEncoder, TableMustMatchVocabulary) {
   const auto dir = std::filesystem::temp_directory_path() / ("pugs_clip_npy_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);

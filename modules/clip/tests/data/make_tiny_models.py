@@ -10,6 +10,8 @@ reference outputs the C++ tests compare against. Needs python3-onnx and numpy
   tiny_token_embedding.npy the token-embedding table [V,16], float32 (V = 512 + merges + 2)
   tiny_bpe_vocab.txt.gz    a small merges file in the format of bpe_simple_vocab_16e6.txt.gz
   tiny_reference.json      inputs (by formula / token ids) and expected outputs
+  ids_text_encoder.onnx    a non-CLIP model on the token-id input form (tests that path)
+  batch1_image_encoder.onnx, gather_on_ids.onnx  constructs OpenCV 4.6 limits (see below)
 
 Every op is recorded twice, as an ONNX node and as the numpy computation it stands for, so
 the reference outputs are what the graph computes. The graphs use the op types of real CLIP
@@ -137,10 +139,10 @@ class Graph:
         h = self.linear(h, RNG.normal(0, 0.3, (4 * WIDTH, WIDTH)), RNG.normal(0, 0.1, WIDTH))
         return self.add(x, h)
 
-    def save(self, path, inp, inp_shape, out, out_name, out_shape):
+    def save(self, path, inp, inp_shape, out, out_name, out_shape, inp_type=TensorProto.FLOAT):
         self.nodes.append(oh.make_node("Identity", [out], [out_name]))
         graph = oh.make_graph(self.nodes, os.path.basename(path)[:-5],
-                              [oh.make_tensor_value_info(inp, TensorProto.FLOAT, inp_shape)],
+                              [oh.make_tensor_value_info(inp, inp_type, inp_shape)],
                               [oh.make_tensor_value_info(out_name, TensorProto.FLOAT, out_shape)],
                               self.inits)
         model = oh.make_model(graph, opset_imports=[oh.make_opsetid("", 14)],
@@ -273,6 +275,19 @@ def main():
     first = g.op("Gather", [x, g.const(np.int64(1), "index")], lambda a, i: a[:, 1, :], axis=1)
     g.save(os.path.join(HERE, "batch1_image_encoder.onnx"), "image", ["N", 3, 224, 224], first,
            "image_features", ["N", 4])
+    # A text model on the token-id input form (declared int64 as exports declare it; OpenCV
+    # is fed the ids as float; per-token output pooled by the caller). OpenCV 4.6 imports no embedding lookup on an input, so this one maps each id
+    # linearly (Reshape, MatMul, Add, Sigmoid): it exercises the id path, not CLIP.
+    g = Graph()
+    g.vals["text"] = ids.astype(np.float32)
+    x = g.op("Reshape", ["text", g.const(np.array([0, CONTEXT, 1], np.int64), "shape")],
+             lambda a, s: a.reshape(a.shape[0], CONTEXT, 1))
+    x = g.matmul(x, RNG.normal(0, 0.01, (1, EMBED)))
+    x = g.op("Add", [x, g.const(RNG.normal(0, 1.0, (CONTEXT, EMBED)), "positional")], lambda a, b: a + b)
+    x = g.op("Sigmoid", [x], lambda u: 1.0 / (1.0 + np.exp(-u)))
+    nodes_out = g.save(os.path.join(HERE, "ids_text_encoder.onnx"), "text", ["N", CONTEXT], x, "text_tokens",
+                       ["N", CONTEXT, EMBED], inp_type=TensorProto.INT64)  # int64 ids, as exported
+    ref["text_ids_model"] = {"pooled": nodes_out[np.arange(2), ids.argmax(-1)].tolist()}
     with open(os.path.join(HERE, "tiny_reference.json"), "w") as f:
         json.dump(ref, f, indent=1)
         f.write("\n")
