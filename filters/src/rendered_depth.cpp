@@ -25,6 +25,14 @@ const char* DepthEstimatorName(DepthEstimator estimator) {
   return estimator == DepthEstimator::kExpected ? "expected" : "plane";
 }
 
+double RayStdDev(const GaussianPoint& p, const Rigid3d& cam_from_world) {
+  const Eigen::Vector3d centre = CameraCentre(cam_from_world);
+  const Eigen::Vector3d ray = (Eigen::Vector3d(p.x, p.y, p.z) - centre).normalized();
+  const Eigen::Matrix3d sigma = Covariance(p).cast<double>();
+  const double variance = ray.dot(sigma * ray);
+  return std::isfinite(variance) && variance > 0 ? std::sqrt(variance) : 0.0;
+}
+
 DepthMap RenderDepth(const GaussianCloud& cloud, const io::Camera& camera, const Rigid3d& cam_from_world,
                      const DepthRenderOptions& options) {
   CheckOptions(options);
@@ -37,7 +45,15 @@ DepthMap RenderDepth(const GaussianCloud& cloud, const io::Camera& camera, const
   raster::RasterizerOptions rasterizer_options;
   rasterizer_options.num_threads = options.threads;
   raster::Rasterizer rasterizer(rasterizer_options);
-  const raster::Gaussians gaussians = raster::ToRasterGaussians(cloud, 0, false);
+  raster::Gaussians gaussians;
+  if (options.min_opacity > 0.0) {
+    GaussianCloud opaque;
+    for (const auto& p : cloud)
+      if (ActivatedOpacity(p) >= options.min_opacity) opaque.push_back(p);
+    gaussians = raster::ToRasterGaussians(opaque, 0, false);
+  } else {
+    gaussians = raster::ToRasterGaussians(cloud, 0, false);
+  }
   raster::RenderOptions render;
   render.rgb = false;
   render.alpha = true;

@@ -106,6 +106,28 @@ TEST(VisibilityFilter, ReferenceZBufferDropsPointsWhoseRoundedPixelIsEmpty) {
   EXPECT_EQ(Visible(filter, cloud), (pcl::Indices{0, 2, 4, 5}));
 }
 
+TEST(VisibilityFilter, PerPointToleranceAndRayStdDev) {
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+  cloud->push_back(AtPixel(10.5, 10.5, 2.3));
+  cloud->push_back(AtPixel(20.5, 10.5, 2.3));
+  VisibilityFilter<pcl::PointXYZ> filter;
+  filter.setCamera(TestCamera(), Rigid3d::Identity());
+  filter.setDepthMap(ConstantDepth(2.f));
+  filter.setTolerance(0.1);
+  filter.setPointTolerances({0.25f, 0.f});  // 2.3 <= 2 + 0.1 + 0.25 only for point 0
+  EXPECT_EQ(Visible(filter, cloud), (pcl::Indices{0}));
+  filter.setPointTolerances({0.25f});
+  EXPECT_THROW(Visible(filter, cloud), DataError);
+  // Along the optical axis a Gaussian with standard deviations (0.1, 0.2, 0.3) has 0.3.
+  GaussianPoint g;
+  g.x = g.y = 0.f;
+  g.z = 2.f;
+  SetActivated(g, 0.9f, Eigen::Vector3f(0.1f, 0.2f, 0.3f), Eigen::Quaternionf::Identity());
+  EXPECT_NEAR(RayStdDev(g, Rigid3d::Identity()), 0.3, 1e-6);
+  g.x = 2.f;  // seen at 45 degrees in the x-z plane: sqrt((0.1^2 + 0.3^2) / 2)
+  EXPECT_NEAR(RayStdDev(g, Rigid3d::Identity()), std::sqrt((0.01 + 0.09) / 2), 1e-6);
+}
+
 TEST(VisibilityFilter, RelativeToleranceAndErrors) {
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
   cloud->push_back(AtPixel(10.5, 10.5, 2.0));

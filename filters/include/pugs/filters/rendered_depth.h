@@ -35,12 +35,16 @@ struct DepthRenderOptions {
   DepthEstimator estimator = DepthEstimator::kExpected;
   /// Pixels whose accumulated opacity is below this hold no surface (depth NaN).
   double min_alpha = 0.5;
+  /// Only Gaussians with activated opacity >= this are rendered (0 = all).
+  double min_opacity = 0.0;
   /// Rasterizer threads (0 = all).
   int threads = 0;
 
   bool Check() const {
     PUGS_CHECK_OPTION_GT(min_alpha, 0.0);
     PUGS_CHECK_OPTION_LE(min_alpha, 1.0);
+    PUGS_CHECK_OPTION_GE(min_opacity, 0.0);
+    PUGS_CHECK_OPTION_LT(min_opacity, 1.0);
     PUGS_CHECK_OPTION_GE(threads, 0);
     return true;
   }
@@ -55,6 +59,12 @@ struct DepthMap {
   std::vector<float> alpha;  ///< Accumulated opacity per pixel.
   float At(int x, int y) const { return depth[static_cast<std::size_t>(y) * width + x]; }
 };
+
+/// \brief Standard deviation of Gaussian `p` along the viewing ray from the camera centre of
+/// `cam_from_world` through its centre, metres: sqrt(r^T Sigma r). A Gaussian's splat starts
+/// in front of its centre, so the rendered surface lies up to about this much in front of the
+/// centres of the Gaussians that form it.
+double RayStdDev(const GaussianPoint& p, const Rigid3d& cam_from_world);
 
 /// \brief Renders `cloud` through a pinhole `camera` at `cam_from_world` and reads the surface
 /// depth. Throws DataError for a non-pinhole camera or a rasterizer error.

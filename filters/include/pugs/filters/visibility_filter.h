@@ -37,6 +37,7 @@
 #include <opencv2/core.hpp>
 
 #include <string>
+#include <vector>
 
 #include "pugs/core/conventions.h"
 #include "pugs/core/options.h"
@@ -102,6 +103,9 @@ class VisibilityFilter : public pcl::FilterIndices<PointT> {
   void setTolerance(double metres) { options_.tolerance = metres; }
   void setRelativeTolerance(double fraction) { options_.relative_tolerance = fraction; }
   void setMaskThreshold(double threshold) { options_.mask_threshold = threshold; }
+  /// \brief Extra tolerance per input point (indexed like the input cloud, metres), added to
+  /// the tolerance of that point; empty = none. See RayStdDev() in rendered_depth.h.
+  void setPointTolerances(std::vector<float> extra) { point_tolerances_ = std::move(extra); }
   /// \brief Tolerance used by the last filter() call, metres.
   double getUsedTolerance() const { return used_tolerance_; }
 
@@ -120,6 +124,7 @@ class VisibilityFilter : public pcl::FilterIndices<PointT> {
   bool has_camera_ = false;
   cv::Mat mask_;
   DepthMap depth_;
+  std::vector<float> point_tolerances_;
   double used_tolerance_ = 0.0;
 };
 

@@ -45,6 +45,9 @@ void VisibilityFilter<PointT>::applyFilter(pcl::Indices& indices) {
                         : options_.relative_tolerance *
                               ComputeRobustBounds(*input_, indices_.get(), options_.bounds_fraction).Diagonal();
 
+  if (!point_tolerances_.empty() && point_tolerances_.size() != input_->size())
+    throw DataError("VisibilityFilter: " + std::to_string(point_tolerances_.size()) +
+                    " point tolerances for " + std::to_string(input_->size()) + " points");
   const Eigen::Matrix3d R = cam_from_world_.linear();
   const Eigen::Vector3d t = cam_from_world_.translation();
   const double fx = camera_.fx(), fy = camera_.fy(), cx = camera_.cx(), cy = camera_.cy();
@@ -97,12 +100,14 @@ void VisibilityFilter<PointT>::applyFilter(pcl::Indices& indices) {
       visible = fx_pix >= 0 && fy_pix >= 0 && fx_pix < width && fy_pix < height;
       if (visible) {
         const int x = static_cast<int>(fx_pix), y = static_cast<int>(fy_pix);
+        const double tolerance =
+            used_tolerance_ + (point_tolerances_.empty() ? 0.0 : point_tolerances_[(*indices_)[k]]);
         if (!mask_.empty()) visible = internal::MaskAllows(mask_, x, y, options_.mask_threshold);
         if (visible && options_.occlusion == OcclusionTest::kRenderedDepth) {
           const float d = depth_.At(x, y);
-          visible = std::isnan(d) || q.z <= static_cast<double>(d) + used_tolerance_;
+          visible = std::isnan(d) || q.z <= static_cast<double>(d) + tolerance;
         } else if (visible && zbuffer) {
-          visible = q.distance <= buffer[static_cast<std::size_t>(y) * width + x] + used_tolerance_;
+          visible = q.distance <= buffer[static_cast<std::size_t>(y) * width + x] + tolerance;
         }
       }
     }
