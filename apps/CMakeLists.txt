@@ -19,6 +19,7 @@ pugs_add_app_if_present(pugs_segment LINK pugs::region pugs::eval nlohmann_json:
 pugs_add_app_if_present(pugs_sources LINK pugs::filters)
 pugs_add_app_if_present(pugs_clip LINK pugs::clip)
 pugs_add_app_if_present(pugs_propagate LINK pugs::filters)
+pugs_add_app_if_present(pugs_capture LINK pugs::capture)
 
 # `pugs_apps`: every program above (scripts/run_sample.sh builds just these).
 get_property(_pugs_app_targets GLOBAL PROPERTY PUGS_APP_TARGETS)

@@ -1,0 +1,74 @@
+// The whole capture path with the real colmap (CPU) on the rendered capture: 30 frames of a
+// textured object with an ArUco marker on a textured table -> scripts/capture_to_scene.sh ->
+// scene. Checks what issue 11 asks: masks IoU >= 0.85 against the truth, metric scale within
+// 3 %, a full capture.json. Prints the measured numbers (docs/capture.md quotes them).
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <Eigen/Geometry>
+#include <cstdlib>
+
+#include "pugs/capture/object.h"
+#include "pugs/core/atomic_file.h"
+#include "pugs/io/image.h"
+#include "pugs/io/scene.h"
+#include "synthetic_capture.h"
+
+namespace pugs::capture {
+namespace {
+
+TEST(CaptureColmap, RenderedCaptureGivesMasksAndMetricScale) {
+  const std::filesystem::path binary = std::filesystem::path(PUGS_BINARY_DIR) / "bin/pugs_capture";
+  if (!std::filesystem::exists(binary)) GTEST_SKIP() << "pugs_capture not built";
+  ASSERT_EQ(std::system("command -v colmap > /dev/null 2>&1"), 0) << "colmap is not installed (scripts/setup.sh)";
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("pugs_capture_colmap_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  const test::SyntheticCapture truth = test::RenderSyntheticCapture(dir / "capture");
+  const std::string command = "bash " + std::string(PUGS_SOURCE_DIR) + "/scripts/capture_to_scene.sh --bin " +
+                              binary.parent_path().string() + " " + (dir / "capture/images").string() + " " +
+                              (dir / "scene").string() +
+                              " --camera-model PINHOLE --max-features 2048 --threads 2 --marker-length 0.06 2> " +
+                              (dir / "log.txt").string();
+  const int status = std::system(command.c_str());
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << ReadTextFile(dir / "log.txt");
+
+  const auto doc = nlohmann::json::parse(ReadTextFile(dir / "scene/capture.json"));
+  EXPECT_EQ(doc["scale"]["source"], "marker");
+  const io::Scene scene = io::LoadScene(dir / "scene");
+  EXPECT_EQ(scene.source_format, "transforms-nerfstudio");
+  EXPECT_GE(scene.views.size(), 27u) << "registered " << scene.views.size() << " of 30";
+  // Scale error: the similarity from our (metric) camera centres to the true ones.
+  Eigen::Matrix3Xd ours(3, scene.views.size()), theirs(3, scene.views.size());
+  double iou_sum = 0, iou_min = 1;
+  for (std::size_t v = 0; v < scene.views.size(); ++v) {
+    const auto& view = scene.views[v];
+    const auto it = std::find(truth.names.begin(), truth.names.end(), view.name);
+    ASSERT_NE(it, truth.names.end()) << view.name;
+    ours.col(v) = CameraCentre(view.cam_from_world);
+    theirs.col(v) = CameraCentre(truth.cam_from_world[it - truth.names.begin()]);
+    const io::Image image = io::LoadViewImage(view);
+    ASSERT_TRUE(image.has_alpha());
+    const double iou = MaskIou(image.alpha > 0.5f, cv::imread((dir / "capture/gt_masks" / view.name).string(), cv::IMREAD_GRAYSCALE));
+    iou_sum += iou;
+    iou_min = std::min(iou_min, iou);
+  }
+  const Eigen::Matrix4d truth_from_ours = Eigen::umeyama(ours, theirs, true);
+  const double scale = std::cbrt(truth_from_ours.topLeftCorner<3, 3>().determinant());
+  const double iou_mean = iou_sum / scene.views.size();
+  // The output frame is the table's (origin at the object's foot, z up): close to the truth's.
+  const double offset = truth_from_ours.topRightCorner<3, 1>().norm();
+  std::cout << "registered " << scene.views.size() << "/30, scale error " << 100 * (scale - 1) << " %, mask IoU mean "
+            << iou_mean << " min " << iou_min << ", frame offset " << offset << " m, marker reprojection "
+            << doc["scale"]["marker"]["reprojection_rms_px"] << " px\n";
+  EXPECT_NEAR(scale, 1.0, 0.03);
+  EXPECT_GE(iou_mean, 0.85);
+  EXPECT_LT(offset, 0.02);
+  EXPECT_NEAR(doc["object"]["hull_height"].get<double>(), truth.object_height_m, 0.05 * truth.object_height_m);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace pugs::capture
