@@ -171,15 +171,18 @@ int main(int argc, char** argv) {
     const std::vector<Mode> modes = {
         {"rendered-depth expected a>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5},
         {"rendered-depth plane a>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kPlane, 0.5},
-        {"rendered-depth expected + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5, 0.0, 1.0},
-        {"rendered-depth expected + 2 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5, 0.0, 2.0},
-        {"rendered-depth plane + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kPlane, 0.5, 0.0, 1.0},
+        {"rendered-depth expected a>=0.5 + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5, 0.0, 1.0},
+        {"rendered-depth plane a>=0.5 + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kPlane, 0.5, 0.0, 1.0},
+        {"rendered-depth expected a>=0.5, opacity>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5, 0.5, 0.0},
         {"zbuffer (reference)", pf::OcclusionTest::kZBuffer, pf::DepthEstimator::kExpected, 0.5}};
     std::vector<std::vector<std::uint32_t>> views_of_point(n);
     for (const Mode& mode : modes) {
       std::size_t agree = 0, tp = 0, fp = 0, fn = 0;
       // Diagnostics: why the filter and the truth disagree.
       std::vector<std::size_t> hist_z(11, 0), hist_r(11, 0);
+      // Pairs whose truth is clear: the source lies more than one tolerance from the decision
+      // boundary (GT depth + tolerance), or projects outside the object.
+      std::size_t clear = 0, clear_agree = 0;
       std::size_t fp_no_surface = 0, fp_truth_background = 0, fp_depth = 0, fn_mask = 0, fn_depth = 0;
       for (std::size_t v = 0; v < v_count; ++v) {
         const auto& view = scene.views[v];
@@ -211,6 +214,16 @@ int main(int argc, char** argv) {
         for (std::size_t i = 0; i < n; ++i) {
           const bool o = ours[i], t = truth_visible[v][i];
           agree += o == t;
+          {
+            bool is_clear = truth_depth[v][i] <= 0;
+            if (!is_clear) {
+              const auto& p = (*sources)[i];
+              const double z = (view.cam_from_world * Eigen::Vector3d(p.x, p.y, p.z)).z();
+              is_clear = std::abs(z - truth_depth[v][i] - tolerance) > tolerance;
+            }
+            clear += is_clear;
+            clear_agree += is_clear && o == t;
+          }
           tp += o && t;
           fp += o && !t;
           fn += !o && t;
@@ -252,11 +265,13 @@ int main(int argc, char** argv) {
                      "false occluded: %zu outside mask, %zu depth\n", mode.name.c_str(), fp_truth_background,
                      fp_no_surface, fp_depth, fn_mask, fn_depth);
       report["visibility"][mode.name] = {{"agreement", agree / pairs},
+                                         {"clear_pairs", clear},
+                                         {"agreement_clear", clear ? double(clear_agree) / clear : 0.0},
                                          {"precision", tp + fp ? double(tp) / (tp + fp) : 0.0},
                                          {"recall", tp + fn ? double(tp) / (tp + fn) : 0.0},
                                          {"visible_pairs", tp + fp}};
-      std::printf("| %s | %s | %.2f%% | %.3f | %.3f |\n", sample.filename().c_str(), mode.name.c_str(),
-                  100.0 * agree / pairs, tp + fp ? double(tp) / (tp + fp) : 0.0, tp + fn ? double(tp) / (tp + fn) : 0.0);
+      std::printf("| %s | %s | %.2f%% | %.2f%% of %.1f%% | %.3f | %.3f |\n", sample.filename().c_str(), mode.name.c_str(),
+                  100.0 * agree / pairs, clear ? 100.0 * clear_agree / clear : 0.0, 100.0 * clear / pairs, tp + fp ? double(tp) / (tp + fp) : 0.0, tp + fn ? double(tp) / (tp + fn) : 0.0);
     }
 
     // Part-label sources (our harness), from the rendered-depth (default) visibility.
