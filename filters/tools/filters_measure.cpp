@@ -312,9 +312,21 @@ int main(int argc, char** argv) {
     bool has_features = false;
     for (const auto& p : *cloud)
       for (const float f : p.feat) has_features |= f != 0.f;
-    for (const auto method : {pf::PropagationMethod::kSoftmax, pf::PropagationMethod::kArgmax, pf::PropagationMethod::kKnn}) {
+    struct Run {
+      pf::PropagationMethod method;
+      double temperature;
+      std::string name;
+    };
+    const std::vector<Run> runs = {{pf::PropagationMethod::kSoftmax, 0.1, "softmax"},
+                                   {pf::PropagationMethod::kSoftmax, 0.05, "softmax T=0.05"},
+                                   {pf::PropagationMethod::kSoftmax, 0.02, "softmax T=0.02"},
+                                   {pf::PropagationMethod::kArgmax, 0.1, "argmax"},
+                                   {pf::PropagationMethod::kKnn, 0.1, "knn"}};
+    for (const Run& run : runs) {
+      const auto method = run.method;
       if (method != pf::PropagationMethod::kKnn && !has_features) continue;
       pf::MaterialPropagation propagation;
+      propagation.setTemperature(run.temperature);
       propagation.setInputCloud(cloud);
       propagation.setSources(labelled);
       propagation.setMaterials(candidates);
@@ -336,10 +348,10 @@ int main(int argc, char** argv) {
       for (int c = 0; c < k; ++c)
         per[candidates[c].name] = {{"targets", per_total[c]},
                                    {"accuracy", per_total[c] ? double(per_correct[c]) / per_total[c] : 0.0}};
-      report["accuracy"][pf::PropagationMethodName(method)] = {
+      report["accuracy"][run.name] = {
           {"accuracy", double(correct) / targets}, {"targets", targets}, {"per_material", per},
           {"knn_fallback_targets", propagation.getStats().knn_fallback_targets}};
-      std::printf("| %s | %s | %.2f%% | %zu targets |\n", sample.filename().c_str(), pf::PropagationMethodName(method),
+      std::printf("| %s | %s | %.2f%% | %zu targets |\n", sample.filename().c_str(), run.name.c_str(),
                   100.0 * correct / targets, targets);
     }
     if (!out_path.empty()) pugs::WriteTextAtomically(out_path, report.dump(2) + "\n");
