@@ -1,6 +1,6 @@
 # pugs::capture: real captures (issue 11): frames from a video or photos, object masks without a
 # learned segmenter (optical axes, PCL RANSAC table plane, GrabCut, visual hull), metric scale
-# from an ArUco marker. PCL templates only in plane.cpp.
+# from an ArUco marker; the grasp suggestion rule (grasp.h). PCL templates only in plane.cpp.
 pugs_add_module(NAME capture
   SRCS src/plane.cpp src/object.cpp src/capture_scene.cpp src/marker.cpp src/frames.cpp src/grasp.cpp
   PUBLIC_LINK pugs::io opencv_core

@@ -85,12 +85,7 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
   for (const auto& [id, p] : model.points3D) points[id] = p.xyz;
   timer.LogDone(views.size(), "views");
 
-  timer.Tic();
-  LogHighlight("Extracting the object ");
-  const ObjectExtraction object = ExtractObject(views, points, options.object, undistorted.string());
-  timer.LogDone(object.hull_voxels, "hull voxels");
-
-  // Scale.
+  // Scale from the marker first: it is cheap and may refuse.
   json scale_doc;
   std::optional<MarkerScale> marker;
   if (options.marker.length_m > 0) {
@@ -110,6 +105,14 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
               " % (diagonal/side " + std::to_string(marker->diagonal_ratio) + "): the scale may be off");
     summary.scale_source = "marker";
     summary.metres_per_unit = marker->scale;
+  }
+  timer.Tic();
+  LogHighlight("Extracting the object ");
+  const ObjectExtraction object = ExtractObject(views, points, options.object, undistorted.string());
+  timer.LogDone(object.hull_voxels, "hull voxels");
+
+  if (marker) {
+    // The marker gave the scale.
   } else if (options.object_height_m > 0) {
     summary.scale_source = "object_height";
     summary.metres_per_unit = options.object_height_m / object.hull_height;

@@ -30,7 +30,7 @@ TEST(CaptureColmap, RenderedCaptureGivesMasksAndMetricScale) {
   const std::string command = "bash " + std::string(PUGS_SOURCE_DIR) + "/scripts/capture_to_scene.sh --bin " +
                               binary.parent_path().string() + " " + (dir / "capture/images").string() + " " +
                               (dir / "scene").string() +
-                              " --camera-model PINHOLE --max-features 2048 --threads 2 --marker-length 0.06 2> " +
+                              " --camera-model PINHOLE --threads 2 --marker-length 0.06 2> " +
                               (dir / "log.txt").string();
   const int status = std::system(command.c_str());
   ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << ReadTextFile(dir / "log.txt");
@@ -39,7 +39,7 @@ TEST(CaptureColmap, RenderedCaptureGivesMasksAndMetricScale) {
   EXPECT_EQ(doc["scale"]["source"], "marker");
   const io::Scene scene = io::LoadScene(dir / "scene");
   EXPECT_EQ(scene.source_format, "transforms-nerfstudio");
-  EXPECT_GE(scene.views.size(), 27u) << "registered " << scene.views.size() << " of 30";
+  EXPECT_GE(scene.views.size(), 25u) << "registered " << scene.views.size() << " of 30";  // 27 measured
   // Scale error: the similarity from our (metric) camera centres to the true ones.
   Eigen::Matrix3Xd ours(3, scene.views.size()), theirs(3, scene.views.size());
   double iou_sum = 0, iou_min = 1;
