@@ -4,6 +4,7 @@
 // segmentation; writes OUTDIR/gaussians.pcd, OUTDIR/material_map_<view>.png, OUTDIR/propagate.json.
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <string>
 
@@ -184,7 +185,16 @@ int main(int argc, char** argv) {
     for (const auto& m : maps) files.push_back(m.first);
     report["material_maps"] = files;
 
-    // Pictures and the cloud first, the index (propagate.json) last.
+    // Pictures and the cloud first, the index (propagate.json) last. Pictures of an earlier
+    // run that this one does not redraw are removed, so the folder matches its index.
+    if (fs::is_directory(out)) {
+      for (const auto& entry : fs::directory_iterator(out)) {
+        const std::string name = entry.path().filename().string();
+        const bool ours = name.rfind("material_map_", 0) == 0 && entry.path().extension() == ".png";
+        const bool redrawn = std::any_of(maps.begin(), maps.end(), [&](const auto& m) { return m.first == name; });
+        if (ours && !redrawn) fs::remove(entry.path());
+      }
+    }
     for (const auto& m : maps) pugs::io::SaveImagePng(out / m.first, m.second);
     pugs::io::SaveGaussianPcd(out / "gaussians.pcd", result);
     pugs::WriteTextAtomically(out / "propagate.json", report.dump(2) + "\n");

@@ -184,6 +184,12 @@ TEST_F(FiltersApps, PropagateLabelsEveryOpaqueGaussian) {
                                       P("orbit") + " --render-views 1 --render-size 64"),
             0);
   EXPECT_TRUE(fs::exists(dir_ / "orbit/material_map_orbit_00.png"));
+  // A rerun with fewer pictures leaves only its own.
+  ASSERT_EQ(RunApp("pugs_propagate", P("gaussians.pcd") + " " + P("clip/sources.pcd") + " " + P("materials_2.json") +
+                                         " " + P("orbit") + " --render-views 0"),
+            0);
+  EXPECT_FALSE(fs::exists(dir_ / "orbit/material_map_orbit_00.png"));
+  EXPECT_TRUE(fs::exists(dir_ / "orbit/propagate.json"));
 }
 
 TEST_F(FiltersApps, PropagateRefusesBadInputs) {
