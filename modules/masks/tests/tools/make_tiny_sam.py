@@ -1,23 +1,30 @@
 #!/usr/bin/env python3
-"""Writes tiny SAM-shaped ONNX models for the pugs_masks onnx provider tests.
+"""Writes tiny SAM-shaped ONNX models for the pugs_masks onnx provider tests (opset 13).
 
     python3 make_tiny_sam.py OUT_DIR      (needs python3-onnx and numpy: scripts/setup.sh --models)
 
-tiny_sam_encoder.onnx: input `image` 1x3x64x64 -> `image_embeddings` 1x8x16x16, built from the
-operators of the real ViT encoder exports: Conv (patch embedding), Reshape/Transpose to tokens,
-LayerNorm decomposed (ReduceMean, Sub, Pow, Add, Sqrt, Div, Mul), MatMul + Add, GELU as Erf,
-back to NCHW and a Conv neck.
+The outputs are committed in modules/masks/tests/data, so the tests need no Python.
+
+tiny_sam_encoder.onnx: input `image` 1x3x64x64 -> `image_embeddings` 1x8x8x8, from the operators
+of the real ViT encoder exports: Conv (patch embedding), Reshape/Transpose to tokens, LayerNorm
+decomposed (ReduceMean, Sub, Pow, Add, Sqrt, Div; its affine part as MatMul with diag(gamma),
+because OpenCV 4.6 cannot run a Mul by a last-axis constant), MatMul + Add, GELU as Erf, back to
+NCHW, a 1x1 Conv neck and SAM's LayerNorm2d computed on the NHWC-permuted tensor.
+tiny_sam_encoder_official_ln2d.onnx: the same with LayerNorm2d in the pattern torch.onnx writes
+(mean over axis 1, channel-broadcast Sub, Mul by a Cx1x1 constant); OpenCV 4.6 runs it.
 
 tiny_sam_decoder.onnx: the input/output names and ranks of segment_anything/utils/onnx.py,
-scaled down (S = 64, E = 16, low-res masks 64x64, K = 4 masks). The point is embedded as the real
-export does (coords + 0.5, / S, MatMul with a Gaussian matrix, * 2 pi, Sin, Cos, Concat, label
-masks with Equal/Not/Cast), tokens go through MatMul/ReLU, the image embedding through
-ConvTranspose upscaling; `low_res_masks` are exactly analytic discs: logit_k(p) = r_k^2 - |p -
-q|^2 / 4 (p = low-res pixel centre in the S frame, q = the first prompt point, r_k = 2, 4, 6, 8
-low-res pixels) plus 1e-3 times the learned-looking path, so a test can check where masks land.
-`masks` = Resize to SxS, Slice to the unpadded size computed from orig_im_size, Resize to
-orig_im_size (the real export's post-processing, dynamic sizes). iou_predictions = fixed
-[0.5, 0.9, 0.95, 0.99] plus 1e-3 times a token MLP.
+scaled down (S = 64, E = 8, low-res masks 32x32, K = 4 masks): the point embedding as the export
+(coords + 0.5, / S, MatMul with a Gaussian matrix, 2 pi, Sin, Cos, Concat, padding-label mask
+with Unsqueeze/Equal/Not/Cast), a token MLP (MatMul/ReLU), the dense prompt (Conv of mask_input),
+ConvTranspose upscaling with LayerNorm2d and GELU, the hypernetwork MatMul. `low_res_masks` are
+analytic discs: logit_k(p) = (r_k^2 - |p - q|^2) / 4 in the S frame (p = low-res pixel centre,
+q = the first prompt point, r_k = 4, 8, 12, 16) plus 1e-3 times the learned-looking path, so a
+test knows where every mask lands. iou_predictions = [0.5, 0.9, 0.95, 0.99] + 1e-3 x an MLP.
+`masks` = low_res_masks (the export's mask_postprocessing replaced by the identity).
+tiny_sam_decoder_official_postprocess.onnx: the export's own forms, which OpenCV 4.6 cannot
+import: has_mask_input (shape [1]) multiplying the 1xCxExE dense embedding, and `masks` by
+Resize to SxS, Slice to the unpadded size and Resize to orig_im_size, sizes computed at run time.
 """
 import sys
 import numpy as np

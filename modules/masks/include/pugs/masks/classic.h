@@ -24,7 +24,7 @@ struct ClassicOptions {
   /// Merge thresholds in Lab units, one per level; sorted coarse (largest) to fine on use.
   std::vector<double> levels = {24.0, 12.0, 6.0};
   /// Weight of the mean-colour difference against the boundary contrast in the merge cost.
-  double colour_weight = 0.5;
+  double colour_weight = 1.0;
   /// Weight of the difference of the regions' lightness spreads (std of L: texture, shading).
   double texture_weight = 1.0;
   /// Regions smaller than this (pixels) are merged into their most similar neighbour first and
