@@ -28,7 +28,7 @@ int main(int argc, char** argv) {
   cli.add_option("output", output,
                  "frames: folder for the kept frames and frames.json; scene: the scene folder (replaced when done)")
       ->required();
-  const std::string f = "Frames", m = "Scale", o = "Object masks";
+  const std::string f = "Frames", m = "Scale", r = "Registration", o = "Object masks";
   cli.add_option("--every", frames.every, "Keep the sharpest frame of every N consecutive frames")
       ->capture_default_str()->group(f);
   cli.add_option("--blur-ratio", frames.blur_ratio,
@@ -51,12 +51,12 @@ int main(int argc, char** argv) {
                  "Known height of the object above the table in metres: the scale when there is no marker, a "
                  "cross-check when there is (0 = unknown)")
       ->capture_default_str()->group(m);
-  cli.add_option("--frames", scene.frames_folder, "The frames given to COLMAP, to check how many registered")->group(o);
+  cli.add_option("--frames", scene.frames_folder, "The frames given to COLMAP, to check how many registered")->group(r);
   cli.add_option("--min-registered-fraction", scene.min_registered_fraction,
                  "Refuse when fewer of the frames registered")
-      ->capture_default_str()->group(o);
+      ->capture_default_str()->group(r);
   cli.add_option("--min-registered", scene.min_registered, "Refuse when fewer frames registered")
-      ->capture_default_str()->group(o);
+      ->capture_default_str()->group(r);
   cli.add_option("--plane-threshold", scene.object.plane_threshold,
                  "Table RANSAC inlier distance, fraction of the median camera distance")
       ->capture_default_str()->group(o);
@@ -79,6 +79,13 @@ int main(int argc, char** argv) {
       ->capture_default_str()->group(o);
 
   return app.Run(argc, argv, [&] {
+    // An option of the other mode is a mistake, not something to ignore.
+    for (const CLI::Option* option : cli.get_options()) {
+      const bool frames_option = option->get_group() == f;
+      const bool scene_option = option->get_group() == m || option->get_group() == r || option->get_group() == o;
+      if (option->count() > 0 && ((mode == "frames" && scene_option) || (mode == "scene" && frames_option)))
+        throw pugs::OptionError(option->get_name() + " is not an option of pugs_capture " + mode);
+    }
     pugs::TicToc timer;
     if (mode == "frames") {
       pugs::CheckOptions(frames);

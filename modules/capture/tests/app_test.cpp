@@ -128,6 +128,8 @@ TEST_F(CaptureApp, RefusesMissingMarkerTooFewRegisteredAndBadInput) {
   EXPECT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("out3") + " --hull-tolerance 0.7"), 2);
   EXPECT_NE(err_.find("hull_tolerance"), std::string::npos) << err_;
   EXPECT_EQ(Run(kBinary.string() + " carve " + P("colmap") + " " + P("out3")), 2);
+  EXPECT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("out3") + " --every 3"), 2);
+  EXPECT_NE(err_.find("--every is not an option of pugs_capture scene"), std::string::npos) << err_;
   EXPECT_FALSE(std::filesystem::exists(*dir_ / "out3"));
   // An undecodable video: exit 1 naming the file.
   WriteTextAtomically(*dir_ / "broken.mp4", "not a video at all");
