@@ -1,7 +1,9 @@
 // pugs_volume: the volume of a Gaussian cloud by every method side by side (the paper's
-// Gaussian integration, OpenVDB occupancy with its convergence table, CGAL hulls) and the
-// mass estimates the material probabilities allow; writes OUTDIR/volume.json and
-// OUTDIR/occupancy.vdb.
+// Gaussian integration, OpenVDB occupancy with its convergence table, CGAL hulls, space
+// carving) and the mass estimates the material probabilities allow (the paper's, a geometric
+// one, the NeRF2Physics thickness baseline); writes OUTDIR/volume.json, OUTDIR/occupancy.vdb,
+// OUTDIR/report.html and OUTDIR/report.json (last).
+#include <algorithm>
 #include <filesystem>
 
 #include "pugs/core/app.h"
@@ -10,6 +12,8 @@
 #include "pugs/core/log.h"
 #include "pugs/core/options.h"
 #include "pugs/io/gaussian_io.h"
+#include "pugs/io/scene.h"
+#include "pugs/volume/mass_report.h"
 #include "pugs/volume/volume_report.h"
 
 namespace {
@@ -22,13 +26,30 @@ struct VolumeAppOptions {
   bool no_vdb = false;
   bool no_hull = false;
   double alpha_radius = 0.0;    ///< CGAL alpha shape radius, metres; 0 = off.
+  std::string scene;            ///< Cameras + alpha masks for the carving (thickness cap).
+  std::string material_maps;    ///< Folder with material_map_*.png to embed in report.html.
+  std::string id;               ///< Scene id in report.json; "" = scene folder or input folder name.
+  std::string cap_up = "none";  ///< Capping of open vessels: the up axis (+z, -y, ...).
+  std::string metric = "auto";  ///< Is the cloud in metres: auto, yes, no.
+  double occupancy_opacity = 0.5;  ///< Gaussians above this opacity make the geometry.
+  bool no_report = false;
+  pugs::volume::CarvingOptions carving;
+  pugs::volume::ThicknessOptions thickness;
+  pugs::volume::ReportOptions report;
 
   bool Check() const {
-    if (!integration.Check() || !occupancy.Check()) return false;
+    if (!integration.Check() || !occupancy.Check() || !carving.Check() || !thickness.Check() || !report.Check())
+      return false;
     PUGS_CHECK_OPTION_GE(alpha_radius, 0.0);
+    PUGS_CHECK_OPTION_GE(occupancy_opacity, 0.0);
+    PUGS_CHECK_OPTION_LT(occupancy_opacity, 1.0);
+    PUGS_CHECK_OPTION(metric == "auto" || metric == "yes" || metric == "no", "--metric must be auto, yes or no");
     return true;
   }
 };
+
+// Material maps to embed: OUTDIR/material_map_<view>.png of the propagate stage, sorted.
+constexpr std::size_t kMaxMaterialMaps = 12;
 
 std::string Fmt(double v) {
   char buffer[32];
@@ -53,6 +74,10 @@ int main(int argc, char** argv) {
   cli.add_option("--opacity-threshold", options.integration.opacity_threshold,
                  "Only Gaussians with opacity above this count")
       ->capture_default_str();
+  cli.add_option("--occupancy-opacity", options.occupancy_opacity,
+                 "Gaussians above this opacity make the occupancy, hulls and carving box (the mass integration "
+                 "keeps --opacity-threshold)")
+      ->capture_default_str();
   cli.add_option("--sigma-k", options.occupancy.sigma_k, "Rasterise each Gaussian as its k-sigma ellipsoid")
       ->capture_default_str();
   cli.add_option("--voxel-size", options.occupancy.voxel_size,
@@ -72,9 +97,37 @@ int main(int argc, char** argv) {
   cli.add_flag("--no-occupancy", options.no_occupancy, "Skip the OpenVDB occupancy");
   cli.add_flag("--no-vdb", options.no_vdb, "Do not write occupancy.vdb");
   cli.add_flag("--no-hull", options.no_hull, "Skip the CGAL convex hull");
+  cli.add_option("--scene", options.scene,
+                 "Scene (transforms.json or COLMAP folder) whose alpha masks carve the visual hull that caps the "
+                 "thickness baseline; also decides the metric scale");
+  cli.add_option("--cap-up", options.cap_up,
+                 "Cap open vessels: the axis pointing up out of the opening (+x, -y, +z, ...; none = off)")
+      ->capture_default_str();
+  cli.add_option("--carve-resolution", options.carving.resolution, "Carving voxels along the box's longest side")
+      ->capture_default_str();
+  cli.add_option("--thickness-cell", options.thickness.cell_fraction,
+                 "Thickness baseline cell side as a fraction of the centres' bbox diagonal")
+      ->capture_default_str();
+  cli.add_option("--correction-factor", options.thickness.correction_factor,
+                 "Thickness baseline final factor (NeRF2Physics)")
+      ->capture_default_str();
+  cli.add_option("--disagreement-factor", options.report.disagreement_factor,
+                 "Warn when two mass estimates differ by more than this factor")
+      ->capture_default_str();
+  cli.add_option("--material-maps", options.material_maps,
+                 "Folder with material_map_*.png (pugs_propagate) to embed in report.html");
+  cli.add_option("--id", options.id, "Scene id in report.json (default: the scene's or the input's folder name)");
+  cli.add_option("--metric", options.metric,
+                 "Is the cloud in metres: auto (a transforms.json scene yes, a COLMAP model or no scene no), yes, no")
+      ->capture_default_str();
+  cli.add_flag("--no-report", options.no_report, "Write only volume.json and occupancy.vdb");
 
   return app.Run(argc, argv, [&] {
     pugs::CheckOptions(options);
+    if (!pugs::volume::ParseCapDirection(options.cap_up, &options.occupancy))
+      throw pugs::OptionError("--cap-up must be none or an axis such as +z, -y, x (got \"" + options.cap_up + "\")");
+    if (!options.material_maps.empty() && !std::filesystem::is_directory(options.material_maps))
+      throw pugs::DataError(options.material_maps, "--material-maps is not a folder");
     const std::filesystem::path out(outdir);
     if (std::filesystem::exists(out) && !std::filesystem::is_directory(out))
       throw pugs::OptionError("OUTDIR exists and is not a folder: " + outdir);
@@ -83,6 +136,8 @@ int main(int argc, char** argv) {
     report.integration_options = options.integration;
     report.occupancy_options = options.occupancy;
     report.alpha_radius = options.alpha_radius;
+    report.carving_options = options.carving;
+    report.thickness_options = options.thickness;
 
     pugs::TicToc timer;
     pugs::LogHighlight("Loading " + input);
@@ -94,6 +149,14 @@ int main(int argc, char** argv) {
       if (!report.materials->pure_volume_m3)
         pugs::LogWarn(options.materials + ": pure_volume_m3 is null: no paper mass, only geometric ones");
     }
+    std::optional<pugs::io::Scene> scene;
+    if (!options.scene.empty()) {
+      timer.Tic();
+      pugs::LogHighlight("Loading scene " + options.scene);
+      scene = pugs::io::LoadScene(options.scene);
+      report.scene_path = options.scene;
+      timer.LogDone(scene->views.size(), "views");
+    }
 
     // Everything is computed before anything is written: a refusal leaves no partial output.
     timer.Tic();
@@ -103,6 +166,12 @@ int main(int argc, char** argv) {
     timer.LogDone(report.integral.opaque_count, "opaque Gaussians");
     pugs::LogInfo("  Gaussian sum volume " + Fmt(report.integral.volume_sum_m3) + " m^3");
     const pugs::GaussianCloud opaque = pugs::volume::OpaqueGaussians(cloud, options.integration.opacity_threshold);
+    // The geometry (occupancy, hulls, carving box) takes its own, lower threshold: the
+    // Gaussians above 0.95 are a few percent of a reconstruction and leave the surface open.
+    const pugs::GaussianCloud solid = pugs::volume::OpaqueGaussians(cloud, options.occupancy_opacity);
+    report.occupancy_opacity = options.occupancy_opacity;
+    pugs::LogInfo("  " + std::to_string(solid.size()) + " Gaussians above the occupancy opacity " +
+                  Fmt(options.occupancy_opacity));
 
     const std::filesystem::path vdb_tmp_dir = out / ".pugs_volume_tmp";
     const bool out_created = !std::filesystem::exists(out);
@@ -121,7 +190,7 @@ int main(int argc, char** argv) {
         vdb_staged = vdb_tmp_dir / "occupancy.vdb";
       }
       try {
-        report.occupancy = pugs::volume::ComputeOccupancy(opaque, options.occupancy, vdb_staged);
+        report.occupancy = pugs::volume::ComputeOccupancy(solid, options.occupancy, vdb_staged);
       } catch (...) {
         clean_up();
         throw;
@@ -137,14 +206,14 @@ int main(int argc, char** argv) {
       if (!options.no_hull) {
         timer.Tic();
         pugs::LogHighlight("CGAL convex hull ");
-        report.convex_hull = pugs::volume::ConvexHullVolume(opaque);
+        report.convex_hull = pugs::volume::ConvexHullVolume(solid);
         timer.LogDone(report.convex_hull->points, "centres");
         pugs::LogInfo("  convex hull " + Fmt(report.convex_hull->volume_m3) + " m^3");
       }
       if (options.alpha_radius > 0.0) {
         timer.Tic();
         pugs::LogHighlight("CGAL alpha shape ");
-        report.alpha_shape = pugs::volume::AlphaShapeVolume(opaque, options.alpha_radius);
+        report.alpha_shape = pugs::volume::AlphaShapeVolume(solid, options.alpha_radius);
         timer.LogDone(report.alpha_shape->points, "centres");
         pugs::LogInfo("  alpha shape " + Fmt(report.alpha_shape->volume_m3) + " m^3");
       }
@@ -152,16 +221,107 @@ int main(int argc, char** argv) {
       clean_up();
       throw pugs::DataError(input, e.what());
     }
+    try {
+      if (scene) {
+        timer.Tic();
+        pugs::LogHighlight("Space carving ");
+        report.carving = pugs::volume::CarveVisualHull(solid, *scene, options.carving);
+        timer.LogDone(report.carving->views, "views");
+        pugs::LogInfo("  carved visual hull " + Fmt(report.carving->volume_m3) + " m^3 (voxel " +
+                      Fmt(report.carving->voxel_size) + " m)");
+      }
+      if (report.materials && report.materials->HasAllThicknesses()) {
+        std::optional<double> cap;
+        if (report.carving) cap = report.carving->volume_m3;
+        report.thickness = pugs::volume::ThicknessBaseline(opaque, *report.materials, options.thickness, cap, input);
+      }
+    } catch (...) {
+      clean_up();
+      throw;
+    }
     for (const auto& m : pugs::volume::MassEstimates(report))
       pugs::LogInfo("  mass (" + m.name + ") " + Fmt(m.mass_kg.Mid()) + " kg [" + Fmt(m.mass_kg.low) + ", " +
                     Fmt(m.mass_kg.high) + "]");
 
     const std::string json = pugs::volume::VolumeReportToJson(report);
+
+    std::string report_json, report_html;
+    if (!options.no_report) {
+      try {
+        pugs::volume::MassReport mass;
+        mass.volume = report;
+        mass.options = options.report;
+        if (report.materials) mass.description = report.materials->description;
+        const std::filesystem::path input_path(input);
+        mass.id = !options.id.empty() ? options.id
+                  : scene ? std::filesystem::absolute(scene->root).lexically_normal().filename().string()
+                          : std::filesystem::absolute(input_path).parent_path().filename().string();
+        if (mass.id.empty()) mass.id = input_path.stem().string();
+        if (options.metric == "yes") {
+          mass.metric_scale = true;
+          mass.scale = "metres, as given by --metric yes";
+        } else if (options.metric == "no") {
+          mass.scale = "not metric, as given by --metric no";
+        } else if (!scene) {
+          mass.scale = "unknown: no --scene (give --metric yes if the cloud is in metres)";
+        } else if (scene->source_format.rfind("transforms", 0) == 0) {
+          mass.metric_scale = true;
+          mass.scale = "metres, assumed for a transforms.json scene (" + scene->source_format + ")";
+        } else {
+          mass.scale = "arbitrary: a " + scene->source_format + " reconstruction has no metric scale";
+        }
+        mass.inputs.push_back({"gaussians", input, pugs::volume::FileSha256(input)});
+        if (!options.materials.empty())
+          mass.inputs.push_back({"materials", options.materials, pugs::volume::FileSha256(options.materials)});
+        if (scene) {
+          const std::filesystem::path transforms = scene->root / "transforms.json";
+          mass.inputs.push_back({"scene", options.scene,
+                                 std::filesystem::is_regular_file(options.scene) ? pugs::volume::FileSha256(options.scene)
+                                 : std::filesystem::is_regular_file(transforms) ? pugs::volume::FileSha256(transforms)
+                                                                                 : ""});
+        }
+        if (report.occupancy) mass.slices = pugs::volume::OccupancySliceImages(*report.occupancy);
+        if (!options.material_maps.empty()) {
+          std::vector<std::filesystem::path> maps;
+          for (const auto& entry : std::filesystem::directory_iterator(options.material_maps)) {
+            const std::string name = entry.path().filename().string();
+            if (entry.is_regular_file() && name.rfind("material_map_", 0) == 0 && entry.path().extension() == ".png")
+              maps.push_back(entry.path());
+          }
+          std::sort(maps.begin(), maps.end());
+          if (maps.empty())
+            mass.warnings.push_back("no material_map_*.png in " + options.material_maps);
+          if (maps.size() > kMaxMaterialMaps) {
+            mass.warnings.push_back(std::to_string(maps.size()) + " material maps; the page shows the first " +
+                                    std::to_string(kMaxMaterialMaps));
+            maps.resize(kMaxMaterialMaps);
+          }
+          for (const auto& path : maps) {
+            mass.material_maps.push_back({path.filename().string(), pugs::ReadTextFile(path)});
+            mass.inputs.push_back({"material map", path.string(), pugs::volume::FileSha256(path)});
+          }
+        }
+        pugs::volume::FinishMassReport(mass);
+        for (const auto& w : mass.warnings) pugs::LogWarn(w);
+        report_json = pugs::volume::MassReportToJson(mass);
+        report_html = pugs::volume::MassReportToHtml(mass);
+      } catch (...) {
+        clean_up();
+        throw;
+      }
+    }
     if (!vdb_staged.empty()) {
       std::filesystem::rename(vdb_staged, out / "occupancy.vdb");
       std::filesystem::remove_all(vdb_tmp_dir);
     }
+    std::filesystem::create_directories(out);
     pugs::WriteTextAtomically(out / "volume.json", json);
     pugs::LogInfo("Wrote " + (out / "volume.json").string());
+    if (!options.no_report) {
+      // report.json is the index: written last.
+      pugs::WriteTextAtomically(out / "report.html", report_html);
+      pugs::WriteTextAtomically(out / "report.json", report_json);
+      pugs::LogInfo("Wrote " + (out / "report.html").string() + " and " + (out / "report.json").string());
+    }
   });
 }

@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -45,7 +46,19 @@ MaterialCandidates LoadMaterialCandidates(const std::filesystem::path& path) {
       throw DataError(path, where + ".density_kg_m3 must satisfy 0 < low <= high");
     out.names.push_back(m["name"].get<std::string>());
     out.density_kg_m3.push_back(density);
+    std::optional<Interval> thickness;
+    if (m.contains("thickness_m") && !m["thickness_m"].is_null()) {
+      const auto& t = m["thickness_m"];
+      if (!t.is_array() || t.size() != 2 || !t[0].is_number() || !t[1].is_number())
+        throw DataError(path, where + ".thickness_m must be [low, high] in metres or null");
+      thickness = Interval{t[0].get<double>(), t[1].get<double>()};
+      if (!(thickness->low > 0.0) || !(thickness->high >= thickness->low) || !std::isfinite(thickness->high))
+        throw DataError(path, where + ".thickness_m must satisfy 0 < low <= high");
+    }
+    out.thickness_m.push_back(thickness);
   }
+  if (doc.contains("description") && doc["description"].is_string())
+    out.description = doc["description"].get<std::string>();
   if (doc.contains("pure_volume_m3") && !doc["pure_volume_m3"].is_null()) {
     const auto& v = doc["pure_volume_m3"];
     if (!v.is_number() || !(v.get<double>() > 0.0) || !std::isfinite(v.get<double>()))
@@ -53,6 +66,11 @@ MaterialCandidates LoadMaterialCandidates(const std::filesystem::path& path) {
     out.pure_volume_m3 = v.get<double>();
   }
   return out;
+}
+
+bool MaterialCandidates::HasAllThicknesses() const {
+  return !thickness_m.empty() &&
+         std::all_of(thickness_m.begin(), thickness_m.end(), [](const auto& t) { return t.has_value(); });
 }
 
 double GaussianVolumeWeight(const GaussianPoint& point) {

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <sstream>
 
 #include "pugs/core/atomic_file.h"
@@ -31,6 +32,25 @@ bool OccupancyOptions::Check() const {
   PUGS_CHECK_OPTION_GE(min_semi_axis_voxels, 0.0);
   PUGS_CHECK_OPTION_LE(min_semi_axis_voxels, 2.0);
   PUGS_CHECK_OPTION(std::isfinite(voxel_size) && std::isfinite(closing_distance), "sizes must be finite");
+  PUGS_CHECK_OPTION(cap_up_axis >= -1 && cap_up_axis <= 2, "cap_up_axis must be -1 (none), 0, 1 or 2");
+  return true;
+}
+
+bool ParseCapDirection(const std::string& text, OccupancyOptions* options) {
+  if (text.empty() || text == "none") {
+    options->cap_up_axis = -1;
+    options->cap_up_negative = false;
+    return true;
+  }
+  std::string t = text;
+  bool negative = false;
+  if (t[0] == '+' || t[0] == '-') {
+    negative = t[0] == '-';
+    t = t.substr(1);
+  }
+  if (t.size() != 1 || t[0] < 'x' || t[0] > 'z') return false;
+  options->cap_up_axis = t[0] - 'x';
+  options->cap_up_negative = negative;
   return true;
 }
 
@@ -127,8 +147,67 @@ void CheckMemory(const GaussianCloud& cloud, const OccupancyOptions& options, do
 using Coord = openvdb::Coord;
 
 struct LevelGrids {
-  openvdb::BoolGrid::Ptr occupied, closed, enclosed;
+  openvdb::BoolGrid::Ptr occupied, closed, enclosed, capped;
 };
+
+enum : std::uint8_t { kFree = 0, kShell = 1, kExterior = 2, kCavity = 3, kSliceEnclosed = 4 };
+
+// Capping (OccupancyOptions::cap_up_axis): exterior voxels enclosed within their slice normal
+// to the up axis (2-D flood fill from the slice border, 4-neighbours) that have shell or
+// inside below them in their column become kCavity. `n` = dims, `index` as in RasteriseLevel.
+void CapOpenCavities(std::vector<std::uint8_t>& state, const std::int64_t n[3], int axis, bool up_negative) {
+  const int b = (axis + 1) % 3, c = (axis + 2) % 3;
+  auto index = [&](std::int64_t i, std::int64_t j, std::int64_t k) {
+    std::int64_t v[3];
+    v[axis] = i;
+    v[b] = j;
+    v[c] = k;
+    return (v[0] * n[1] + v[1]) * n[2] + v[2];
+  };
+  const std::int64_t nb = n[b], nc = n[c];
+  std::vector<std::uint8_t> reached(static_cast<std::size_t>(nb * nc));
+  std::vector<std::int64_t> stack;
+  for (std::int64_t i = 0; i < n[axis]; ++i) {
+    std::fill(reached.begin(), reached.end(), 0);
+    auto push = [&](std::int64_t j, std::int64_t k) {
+      const std::int64_t cell = j * nc + k;
+      if (reached[cell] || state[index(i, j, k)] != kExterior) return;
+      reached[cell] = 1;
+      stack.push_back(cell);
+    };
+    for (std::int64_t j = 0; j < nb; ++j) {
+      push(j, 0);
+      push(j, nc - 1);
+    }
+    for (std::int64_t k = 0; k < nc; ++k) {
+      push(0, k);
+      push(nb - 1, k);
+    }
+    while (!stack.empty()) {
+      const std::int64_t cell = stack.back();
+      stack.pop_back();
+      const std::int64_t j = cell / nc, k = cell % nc;
+      if (j > 0) push(j - 1, k);
+      if (j + 1 < nb) push(j + 1, k);
+      if (k > 0) push(j, k - 1);
+      if (k + 1 < nc) push(j, k + 1);
+    }
+    for (std::int64_t j = 0; j < nb; ++j)
+      for (std::int64_t k = 0; k < nc; ++k)
+        if (!reached[j * nc + k] && state[index(i, j, k)] == kExterior) state[index(i, j, k)] = kSliceEnclosed;
+  }
+  // Keep only what has the object below it: a bowl, not a through hole.
+  for (std::int64_t j = 0; j < nb; ++j)
+    for (std::int64_t k = 0; k < nc; ++k) {
+      bool object_below = false;
+      for (std::int64_t step = 0; step < n[axis]; ++step) {
+        const std::int64_t i = up_negative ? n[axis] - 1 - step : step;
+        std::uint8_t& v = state[index(i, j, k)];
+        if (v == kShell || v == kFree) object_below = true;
+        if (v == kSliceEnclosed) v = object_below ? kCavity : kExterior;
+      }
+    }
+}
 
 OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
                               double closing_distance, bool keep_enclosed, LevelGrids* grids) {
@@ -192,7 +271,6 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
   const std::int64_t nx = extent.x(), ny = extent.y(), nz = extent.z();
   const std::int64_t total = nx * ny * nz;
   if (total >= (std::int64_t(1) << 32)) throw OptionError("occupancy: grid too large for the flood fill");
-  enum : std::uint8_t { kFree = 0, kShell = 1, kExterior = 2 };
   std::vector<std::uint8_t> state(static_cast<std::size_t>(total), kFree);
   auto index = [&](std::int64_t x, std::int64_t y, std::int64_t z) { return (x * ny + y) * nz + z; };
   for (auto it = dilated->cbeginValueOn(); it; ++it) {
@@ -224,34 +302,96 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
     if (z + 1 < nz) visit(v + 1);
   }
   std::vector<std::uint32_t>().swap(stack);
+  const bool capping = options.cap_up_axis >= 0;
+  if (capping) {
+    const std::int64_t n[3] = {nx, ny, nz};
+    CapOpenCavities(state, n, options.cap_up_axis, options.cap_up_negative);
+  }
   auto enclosed = openvdb::BoolGrid::create(false);
   enclosed->setTransform(transform);
+  openvdb::BoolGrid::Ptr capped;
+  if (capping) {
+    capped = openvdb::BoolGrid::create(false);
+    capped->setTransform(transform);
+  }
   {
     auto accessor = enclosed->getAccessor();
+    std::optional<openvdb::BoolGrid::Accessor> capped_accessor;
+    if (capping) capped_accessor.emplace(capped->getAccessor());
     for (std::int64_t x = 0; x < nx; ++x)
       for (std::int64_t y = 0; y < ny; ++y)
-        for (std::int64_t z = 0; z < nz; ++z)
-          if (state[index(x, y, z)] != kExterior)
-            accessor.setValueOn(Coord(origin.x() + x, origin.y() + y, origin.z() + z), true);
+        for (std::int64_t z = 0; z < nz; ++z) {
+          const std::uint8_t v = state[index(x, y, z)];
+          const Coord ijk(origin.x() + x, origin.y() + y, origin.z() + z);
+          if (v == kFree || v == kShell) accessor.setValueOn(ijk, true);
+          if (capping && v != kExterior) capped_accessor->setValueOn(ijk, true);
+        }
   }
   std::vector<std::uint8_t>().swap(state);
   openvdb::tools::erodeActiveValues(enclosed->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
                                     openvdb::tools::IGNORE_TILES);
   enclosed->tree().prune();
   level.enclosed_voxels = enclosed->activeVoxelCount();
+  if (capping) {
+    openvdb::tools::erodeActiveValues(capped->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
+                                      openvdb::tools::IGNORE_TILES);
+    capped->tree().prune();
+    level.capped_voxels = capped->activeVoxelCount();
+  }
 
   const double voxel_volume = voxel_size * voxel_size * voxel_size;
   level.occupied_volume_m3 = level.occupied_voxels * voxel_volume;
   level.closed_volume_m3 = level.closed_voxels * voxel_volume;
   level.enclosed_volume_m3 = level.enclosed_voxels * voxel_volume;
+  level.capped_volume_m3 = level.capped_voxels * voxel_volume;
 
   if (keep_enclosed && grids) {
     grids->occupied = occupied;
     grids->closed = closed;
     grids->enclosed = enclosed;
+    grids->capped = capped;
   }
   level.seconds = timer.TocMs() / 1000.0;
   return level;
+}
+
+// The middle slice normal to each axis of the finest level, labelled for pictures.
+std::vector<OccupancySlice> MakeSlices(const LevelGrids& grids, double voxel_size) {
+  std::vector<OccupancySlice> slices;
+  openvdb::CoordBBox box = grids.occupied->evalActiveVoxelBoundingBox();
+  box.expand(grids.enclosed->evalActiveVoxelBoundingBox());
+  if (grids.capped) box.expand(grids.capped->evalActiveVoxelBoundingBox());
+  box.expand(2);
+  const auto occupied = grids.occupied->getConstAccessor();
+  const auto enclosed = grids.enclosed->getConstAccessor();
+  std::optional<openvdb::BoolGrid::ConstAccessor> capped;
+  if (grids.capped) capped.emplace(grids.capped->getConstAccessor());
+  for (int axis = 0; axis < 3; ++axis) {
+    const int a = axis == 0 ? 1 : 0, b = axis == 2 ? 1 : 2;  // the two other axes, in order
+    OccupancySlice slice;
+    slice.normal_axis = axis;
+    const int middle = (box.min()[axis] + box.max()[axis]) / 2;
+    slice.position_m = middle * voxel_size;
+    slice.width = box.max()[a] - box.min()[a] + 1;
+    slice.height = box.max()[b] - box.min()[b] + 1;
+    slice.origin_m[0] = box.min()[a] * voxel_size;
+    slice.origin_m[1] = box.min()[b] * voxel_size;
+    slice.labels.resize(static_cast<std::size_t>(slice.width) * slice.height);
+    for (int row = 0; row < slice.height; ++row)
+      for (int col = 0; col < slice.width; ++col) {
+        Coord ijk;
+        ijk[axis] = middle;
+        ijk[a] = box.min()[a] + col;
+        ijk[b] = box.min()[b] + row;
+        std::uint8_t label = 0;
+        if (occupied.isValueOn(ijk)) label = 2;
+        else if (enclosed.isValueOn(ijk)) label = 1;
+        else if (capped && capped->isValueOn(ijk)) label = 3;
+        slice.labels[static_cast<std::size_t>(row) * slice.width + col] = label;
+      }
+    slices.push_back(std::move(slice));
+  }
+  return slices;
 }
 
 // ParticlesToLevelSet wants a PosType; GaussianParticleList stays free of OpenVDB types.
@@ -301,12 +441,16 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
     if (!IsFinite(p)) throw DataError("occupancy: a Gaussian has a non-finite position, scale or rotation");
   openvdb::initialize();
   OccupancyResult result;
+  result.gaussian_count = cloud.size();
   result.sigma_k = options.sigma_k;
   result.voxel_size_automatic = options.voxel_size == 0.0;
   result.voxel_size = result.voxel_size_automatic ? AutoVoxelSize(cloud, options.sigma_k) : options.voxel_size;
   result.closing_automatic = options.closing_distance == 0.0;
   result.closing_distance =
       result.closing_automatic ? MedianSigmaRadius(cloud, options.sigma_k) : options.closing_distance;
+  result.capped = options.cap_up_axis >= 0;
+  result.cap_up_axis = options.cap_up_axis;
+  result.cap_up_negative = options.cap_up_negative;
   if (!(result.voxel_size > 0.0) || !std::isfinite(result.voxel_size))
     throw DataError("occupancy: the automatic voxel size is not positive (all scales zero?)");
 
@@ -321,18 +465,22 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
     const double h = result.voxel_size * std::ldexp(1.0, l);
     const bool finest = l == 0;
     result.levels.push_back(
-        RasteriseLevel(cloud, options, h, result.closing_distance, finest && !vdb_path.empty(), &grids));
+        RasteriseLevel(cloud, options, h, result.closing_distance, finest, &grids));
     const auto& level = result.levels.back();
     LogVerbose("  voxel " + std::to_string(h) + " m: enclosed " + std::to_string(level.enclosed_volume_m3) +
                " m^3 in " + std::to_string(level.seconds) + " s");
   }
   if (options.particle_level_set)
     result.particle_level_set = ParticleLevelSet(cloud, options.sigma_k, result.voxel_size);
+  if (grids.occupied) result.slices = MakeSlices(grids, result.voxel_size);
   if (!vdb_path.empty()) {
     openvdb::GridPtrVec to_write;
-    const std::pair<const char*, openvdb::BoolGrid::Ptr> named[] = {
-        {"occupied", grids.occupied}, {"closed", grids.closed}, {"enclosed", grids.enclosed}};
+    const std::pair<const char*, openvdb::BoolGrid::Ptr> named[] = {{"occupied", grids.occupied},
+                                                                     {"closed", grids.closed},
+                                                                     {"enclosed", grids.enclosed},
+                                                                     {"enclosed_capped", grids.capped}};
     for (const auto& [name, grid] : named) {
+      if (!grid) continue;
       grid->setName(name);
       grid->insertMeta("pugs_sigma_k", openvdb::DoubleMetadata(options.sigma_k));
       grid->insertMeta("pugs_closing_distance_m", openvdb::DoubleMetadata(result.closing_distance));

@@ -35,9 +35,17 @@ std::vector<MassEstimate> MassEstimates(const VolumeReport& report) {
   if (report.occupancy && !report.occupancy->levels.empty()) {
     const OccupancyLevel& finest = report.occupancy->levels.back();
     add("enclosed", "occupancy enclosed volume (finest voxel size) x mean density", finest.enclosed_volume_m3);
+    if (report.occupancy->capped)
+      add("enclosed_capped", "occupancy enclosed volume with open cavities capped x mean density",
+          finest.capped_volume_m3);
     add("closed_shell", "occupancy closed shell volume (finest voxel size) x mean density",
         finest.closed_volume_m3);
   }
+  if (report.thickness)
+    out.push_back({"thickness",
+                   "NeRF2Physics thickness baseline: sum P rho c^2 t over surface cells, capped by the carved "
+                   "volume, x " + std::to_string(report.thickness->correction_factor).substr(0, 4),
+                   report.thickness->plate_volume_m3 * report.thickness->cap_scale, report.thickness->mass_kg});
   return out;
 }
 
@@ -49,6 +57,7 @@ std::string VolumeReportToJson(const VolumeReport& report) {
   doc["input"] = report.input;
   doc["materials_file"] = report.materials_path.empty() ? json(nullptr) : json(report.materials_path);
   doc["counts"] = {{"gaussians", g.total_count}, {"opaque", g.opaque_count}};
+  if (report.occupancy) doc["counts"]["occupancy_gaussians"] = report.occupancy->gaussian_count;
 
   json volumes = json::array();
   volumes.push_back({{"name", "gaussian_sum"},
@@ -59,7 +68,8 @@ std::string VolumeReportToJson(const VolumeReport& report) {
   if (report.occupancy && !report.occupancy->levels.empty()) {
     const OccupancyResult& o = *report.occupancy;
     const OccupancyLevel& finest = o.levels.back();
-    const json parameters = {{"sigma_k", o.sigma_k},
+    const json parameters = {{"opacity_threshold", report.occupancy_opacity},
+                             {"sigma_k", o.sigma_k},
                              {"voxel_size_m", o.voxel_size},
                              {"voxel_size_automatic", o.voxel_size_automatic},
                              {"closing_distance_m", o.closing_distance},
@@ -78,6 +88,15 @@ std::string VolumeReportToJson(const VolumeReport& report) {
                        {"method", "OpenVDB: voxels the exterior flood fill cannot reach (closed shell included)"},
                        {"volume_m3", finest.enclosed_volume_m3},
                        {"parameters", parameters}});
+    if (o.capped) {
+      json capped_parameters = parameters;
+      capped_parameters["cap_up"] = std::string(o.cap_up_negative ? "-" : "+") + char('x' + o.cap_up_axis);
+      volumes.push_back({{"name", "enclosed_capped"},
+                         {"method", "OpenVDB: enclosed, plus open cavities capped at their rim (exterior voxels "
+                                    "enclosed in their slice normal to the up axis, with the object below)"},
+                         {"volume_m3", finest.capped_volume_m3},
+                         {"parameters", capped_parameters}});
+    }
     if (o.particle_level_set)
       volumes.push_back({{"name", "particle_level_set"},
                          {"method", "OpenVDB ParticlesToLevelSet of balls of k x the largest sigma, levelSetVolume "
@@ -96,6 +115,7 @@ std::string VolumeReportToJson(const VolumeReport& report) {
                        {"occupied_volume_m3", l.occupied_volume_m3},
                        {"closed_volume_m3", l.closed_volume_m3},
                        {"enclosed_volume_m3", l.enclosed_volume_m3},
+                       {"capped_volume_m3", o.capped ? json(l.capped_volume_m3) : json(nullptr)},
                        {"too_small_gaussians", l.too_small_count},
                        {"thin_gaussians", l.thin_count},
                        {"grid_dims", {l.dims[0], l.dims[1], l.dims[2]}},
@@ -116,6 +136,17 @@ std::string VolumeReportToJson(const VolumeReport& report) {
                        {"parameters", {{"alpha_radius_m", report.alpha_radius},
                                        {"points", report.alpha_shape->points},
                                        {"interior_cells", report.alpha_shape->faces}}}});
+  if (report.carving)
+    volumes.push_back({{"name", "carved_visual_hull"},
+                       {"method", "space carving: voxels inside every view's alpha mask (NeRF2Physics' cap, "
+                                  "silhouettes only; an upper bound)"},
+                       {"volume_m3", report.carving->volume_m3},
+                       {"parameters", {{"voxel_size_m", report.carving->voxel_size},
+                                       {"grid_dims", {report.carving->dims[0], report.carving->dims[1],
+                                                      report.carving->dims[2]}},
+                                       {"views", report.carving->views},
+                                       {"alpha_threshold", report.carving_options.alpha_threshold},
+                                       {"touches_box", report.carving->touches_box}}}});
   if (report.materials && report.materials->pure_volume_m3)
     volumes.push_back({{"name", "pure_volume"},
                        {"method", "language model's pure volume (materials.json)"},
@@ -142,6 +173,18 @@ std::string VolumeReportToJson(const VolumeReport& report) {
   for (const auto& m : MassEstimates(report))
     masses.push_back({{"name", m.name}, {"method", m.method}, {"volume_m3", m.volume_m3}, {"mass_kg", RangeJson(m.mass_kg)}});
   doc["mass"] = masses;
+  if (report.thickness) {
+    const ThicknessEstimate& t = *report.thickness;
+    doc["thickness"] = {{"diag_m", t.diag_m},
+                        {"cell_m", t.cell_m},
+                        {"points", t.points},
+                        {"plate_mass_kg", RangeJson(t.plate_mass_kg)},
+                        {"plate_volume_m3", t.plate_volume_m3},
+                        {"cap_volume_m3", t.cap_volume_m3 ? json(*t.cap_volume_m3) : json(nullptr)},
+                        {"cap_scale", t.cap_scale},
+                        {"correction_factor", t.correction_factor},
+                        {"mass_kg", RangeJson(t.mass_kg)}};
+  }
   if (report.materials && report.materials->pure_volume_m3 && report.occupancy && !report.occupancy->levels.empty() &&
       report.occupancy->levels.back().enclosed_volume_m3 > 0.0)
     doc["fill_factor"] = *report.materials->pure_volume_m3 / report.occupancy->levels.back().enclosed_volume_m3;

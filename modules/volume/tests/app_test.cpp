@@ -11,6 +11,7 @@
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/io/gaussian_io.h"
+#include "pugs/io/image.h"
 #include "test_clouds.h"
 
 namespace pugs::volume {
@@ -35,7 +36,12 @@ class VolumeApp : public ::testing::Test {
     for (auto& p : cloud) p.mat_prob[0] = 1.0f;
     io::SaveGaussianPcd(dir_ / "sphere_probs.pcd", cloud);
     WriteTextAtomically(dir_ / "materials.json",
-                        R"({"materials": [{"name": "wood", "density_kg_m3": [600, 800]}], "pure_volume_m3": 0.0005})");
+                        R"({"materials": [{"name": "wood", "density_kg_m3": [600, 800], "thickness_m": [0.01, 0.02]}],
+                            "pure_volume_m3": 0.0005})");
+    std::filesystem::create_directories(dir_ / "maps");
+    io::Image map;
+    map.rgb = cv::Mat(32, 32, CV_32FC3, cv::Scalar(0.2f, 0.6f, 0.9f));
+    io::SaveImagePng(dir_ / "maps/material_map_view_000.png", map);
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
   std::string Path(const char* name) const { return (dir_ / name).string(); }
@@ -44,7 +50,7 @@ class VolumeApp : public ::testing::Test {
 
 TEST_F(VolumeApp, WritesVolumeJsonAndGrids) {
   ASSERT_EQ(RunVolume(Path("sphere_probs.pcd") + " " + Path("out") + " --materials " + Path("materials.json") +
-                " --levels 2 --alpha-radius 0.01"),
+                " --levels 2 --alpha-radius 0.01 --material-maps " + Path("maps")),
             0);
   const auto doc = nlohmann::json::parse(ReadTextFile(dir_ / "out/volume.json"));
   EXPECT_EQ(doc["format"], "pugs.volume/1");
@@ -54,6 +60,38 @@ TEST_F(VolumeApp, WritesVolumeJsonAndGrids) {
   EXPECT_EQ(doc["volumes"].size(), 8u);
   EXPECT_TRUE(std::filesystem::exists(dir_ / "out/occupancy.vdb"));
   EXPECT_FALSE(std::filesystem::exists(dir_ / "out/.pugs_volume_tmp"));
+  // The report: pugs_eval reads id and mass_kg; the pipeline reads estimates.<name>.low_kg/high_kg.
+  const auto report = nlohmann::json::parse(ReadTextFile(dir_ / "out/report.json"));
+  EXPECT_EQ(report["format"], "pugs.report/1");
+  EXPECT_EQ(report["id"], dir_.filename().string());  // the input's folder name
+  EXPECT_NEAR(report["mass_kg"][0].get<double>(), 0.3, 1e-9);
+  EXPECT_NEAR(report["mass_kg"][1].get<double>(), 0.4, 1e-9);
+  for (const char* name : {"paper", "geometric", "thickness"}) {
+    EXPECT_TRUE(report["estimates"][name]["low_kg"].is_number()) << name;
+    EXPECT_TRUE(report["estimates"][name]["high_kg"].is_number()) << name;
+  }
+  EXPECT_EQ(report["inputs"][0]["sha256"].get<std::string>().size(), 64u);
+  const std::string html = ReadTextFile(dir_ / "out/report.html");
+  EXPECT_NE(html.find("material_map_view_000.png"), std::string::npos);
+  // No scene: not capped by carving, and no known metric scale; both said.
+  bool uncapped = false, scale = false;
+  for (const auto& w : report["warnings"]) {
+    uncapped |= w.get<std::string>().find("not capped") != std::string::npos;
+    scale |= w.get<std::string>().find("metric scale") != std::string::npos;
+  }
+  EXPECT_TRUE(uncapped);
+  EXPECT_TRUE(scale);
+  // --id and --metric yes; --no-report writes only volume.json.
+  ASSERT_EQ(RunVolume(Path("sphere_probs.pcd") + " " + Path("out2") + " --materials " + Path("materials.json") +
+                " --levels 1 --no-hull --id ball_7 --metric yes --cap-up +z"),
+            0);
+  const auto second = nlohmann::json::parse(ReadTextFile(dir_ / "out2/report.json"));
+  EXPECT_EQ(second["id"], "ball_7");
+  EXPECT_TRUE(second["scale"]["metric"].get<bool>());
+  EXPECT_EQ(second["occupancy"]["cap_up"], "+z");
+  ASSERT_EQ(RunVolume(Path("sphere_probs.pcd") + " " + Path("out3") + " --levels 1 --no-report"), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir_ / "out3/volume.json"));
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "out3/report.json"));
 }
 
 TEST_F(VolumeApp, RefusesWithoutLeavingOutputs) {
@@ -71,6 +109,12 @@ TEST_F(VolumeApp, RefusesWithoutLeavingOutputs) {
   EXPECT_EQ(RunVolume(Path("missing.pcd") + " " + Path("e")), 1);
   EXPECT_FALSE(std::filesystem::exists(dir_ / "d"));
   EXPECT_FALSE(std::filesystem::exists(dir_ / "e"));
+  // Bad capping axis, bad --metric: exit 2; a missing scene or material-map folder: exit 1.
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --cap-up up"), 2);
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --metric maybe"), 2);
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --scene " + Path("no_scene")), 1);
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --material-maps " + Path("no_maps")), 1);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "f"));
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 
 #include "pugs/core/error.h"
@@ -178,6 +179,80 @@ TEST(Hull, ConvexHullAndAlphaShapeOfASphere) {
   GaussianCloud flat;
   for (int i = 0; i < 10; ++i) flat.push_back(test::Isotropic({0.01 * i, 0.02 * (i % 3), 0}, 0.001));
   EXPECT_THROW(ConvexHullVolume(flat), DataError);
+}
+
+}  // namespace
+}  // namespace pugs::volume
+
+namespace pugs::volume {
+namespace {
+
+// An open box "cup": Gaussians of radius r = 2 sigma on the mid-surface of its bottom and four
+// walls (an a x a square at z = 0 and walls up to H, a = 0.1 - 2r, H = 0.07; step r/4, so the
+// dimples between the balls are 1.6% of r deep), whose union is a wall of thickness 2r with a
+// rounded rim; `upside_down` mirrors it in z.
+GaussianCloud OpenCup(double sigma, bool upside_down = false) {
+  GaussianCloud cloud;
+  const double r = 2 * sigma, step = r / 4, half = 0.05 - r, height = 0.07;
+  const int n = static_cast<int>(std::round(2 * half / step)), m = static_cast<int>(std::round(height / step));
+  auto add = [&](double x, double y, double z) { cloud.push_back(test::Isotropic({x, y, upside_down ? -z : z}, sigma)); };
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) add(-half + 2 * half * i / n, -half + 2 * half * j / n, 0.0);
+  for (int k = 1; k <= m; ++k)
+    for (int i = 0; i <= n; ++i) {
+      const double t = -half + 2 * half * i / n, z = height * k / m;
+      add(t, -half, z);
+      add(t, half, z);
+      add(-half, t, z);
+      add(half, t, z);
+    }
+  return cloud;
+}
+
+TEST(Occupancy, CappingFillsAnOpenCupToItsRim) {
+  const double sigma = 0.0025, r = 2 * sigma;
+  const GaussianCloud cup = OpenCup(sigma);
+  OccupancyOptions options;
+  options.voxel_size = 0.00125;
+  options.convergence_levels = 2;
+  options.particle_level_set = false;
+  ASSERT_TRUE(ParseCapDirection("+z", &options));
+  const OccupancyResult result = ComputeOccupancy(cup, options);
+  const OccupancyLevel& fine = result.levels.back();
+  // Truth: everything inside the outer surface up to the rim. Below z = H the Minkowski sum of
+  // the a x a x H box with the ball (top face excluded): box, bottom and side slabs, quarter
+  // cylinders on the bottom and vertical edges, eighth balls at the bottom corners; above H,
+  // slices of area a^2 + 4 a w + pi w^2 with w = sqrt(r^2 - d^2) up to d = r.
+  const double pi = std::numbers::pi, a = 0.1 - 2 * r, H = 0.07;
+  const double below = a * a * H + a * a * r + 4 * a * H * r + (4 * a + 4 * H) * pi * r * r / 4 + 2.0 / 3.0 * pi * r * r * r;
+  const double above = a * a * r + a * pi * r * r + 2.0 / 3.0 * pi * r * r * r;
+  const double capped_truth = below + above;
+  const double wall_truth = (0.09 * 0.09 + 4 * 0.09 * 0.07) * 2 * r;  // mid-surface area x thickness
+  std::printf("open cup: enclosed %.6g (walls ~%.6g), capped %.6g (truth %.6g, %+.2f%%), coarse capped %.6g\n",
+              fine.enclosed_volume_m3, wall_truth, fine.capped_volume_m3, capped_truth,
+              100 * (fine.capped_volume_m3 / capped_truth - 1), result.levels.front().capped_volume_m3);
+  EXPECT_TRUE(result.capped);
+  EXPECT_LT(RelativeError(fine.capped_volume_m3, capped_truth), 0.02);
+  EXPECT_LT(RelativeError(fine.enclosed_volume_m3, wall_truth), 0.1);  // the cavity is not enclosed
+  EXPECT_LE(RelativeError(fine.capped_volume_m3, capped_truth),
+            RelativeError(result.levels.front().capped_volume_m3, capped_truth) + 1e-3);
+  // Slices: the one normal to x shows the capped cavity (label 3) and the walls (2).
+  ASSERT_EQ(result.slices.size(), 3u);
+  const auto& labels = result.slices[0].labels;
+  EXPECT_GT(std::count(labels.begin(), labels.end(), 3), 100);
+  EXPECT_GT(std::count(labels.begin(), labels.end(), 2), 100);
+
+  // Without capping, nothing is capped; upside down, +z finds no bowl and -z does.
+  options.cap_up_axis = -1;
+  EXPECT_EQ(ComputeOccupancy(cup, options).levels.back().capped_voxels, 0u);
+  const GaussianCloud down = OpenCup(sigma, true);
+  ASSERT_TRUE(ParseCapDirection("+z", &options));
+  const OccupancyLevel wrong_way = ComputeOccupancy(down, options).levels.back();
+  EXPECT_EQ(wrong_way.capped_voxels, wrong_way.enclosed_voxels);
+  ASSERT_TRUE(ParseCapDirection("-z", &options));
+  EXPECT_LT(RelativeError(ComputeOccupancy(down, options).levels.back().capped_volume_m3, capped_truth), 0.02);
+  EXPECT_FALSE(ParseCapDirection("up", &options));
+  EXPECT_FALSE(ParseCapDirection("+w", &options));
 }
 
 }  // namespace

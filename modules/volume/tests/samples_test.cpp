@@ -10,8 +10,11 @@
 #include <cstdlib>
 #include <numbers>
 
+#include <sys/wait.h>
+
 #include "pugs/core/atomic_file.h"
 #include "pugs/io/gaussian_io.h"
+#include "pugs/io/mesh.h"
 #include "pugs/volume/volume_report.h"
 
 namespace pugs::volume {
@@ -115,6 +118,68 @@ TEST(Samples, VolumesAndPaperMassOnMeshSampledGaussians) {
       EXPECT_NEAR(r.paper_mass_mid, 0.0001342 * 2300, 1e-6);
       EXPECT_GE(r.gt_mass, r.paper_low);
       EXPECT_LE(r.gt_mass, r.paper_high);
+    }
+  }
+}
+
+// Measurement on Gaussians reconstructed by pugs_reconstruct (PUGS_RECON_DIR/<id>/gaussians.pcd,
+// not shipped; skipped without it), end to end through bin/pugs_volume with the scene (carving)
+// and the hand-written reference answers. Probabilities, until the propagate stage is run:
+// "gt-parts" = one-hot on the material of the ground-truth part of each Gaussian's nearest
+// mesh triangle; "uniform" = equal over the candidates. The numbers are in docs/volume.md.
+TEST(Samples, ReportOnReconstructedGaussians) {
+  const char* recon = std::getenv("PUGS_RECON_DIR");
+  if (!recon) GTEST_SKIP() << "set PUGS_RECON_DIR to a folder of <sample>/gaussians.pcd";
+  const std::filesystem::path binary = std::filesystem::path(PUGS_BINARY_DIR) / "bin/pugs_volume";
+  if (!std::filesystem::exists(binary)) GTEST_SKIP() << "pugs_volume not built";
+  const char* extra = std::getenv("PUGS_VOLUME_ARGS");
+  std::printf("| sample | probabilities | enclosed (gt) | enclosed | capped | err vs gt | pure (gt) | fill | carved | "
+              "paper [low, high] | geometric | thickness | gt mass |\n");
+  for (const std::string id : {"pugs_mug_0001", "pugs_stool_0002", "pugs_pan_0003"}) {
+    const auto input = std::filesystem::path(recon) / id / "gaussians.pcd";
+    if (!std::filesystem::exists(input)) continue;
+    const auto scene = kSource / "samples/scenes" / id;
+    const auto gt = nlohmann::json::parse(ReadTextFile(scene / "ground_truth.json"));
+    const MaterialCandidates answer = LoadMaterialCandidates(scene / "reference_answer.json");
+    GaussianCloud cloud = io::LoadGaussians(input);
+    const io::TriangleMesh mesh = io::LoadTriangleMesh(scene / "mesh.ply");
+    std::vector<Eigen::Vector3d, Eigen::aligned_allocator<Eigen::Vector3d>> centres;
+    for (const auto& p : cloud) centres.emplace_back(p.x, p.y, p.z);
+    const std::vector<int> parts = io::NearestTriangleParts(mesh, centres);
+    for (const char* labels : {"gt-parts", "uniform"}) {
+      for (std::size_t i = 0; i < cloud.size(); ++i) {
+        std::fill(std::begin(cloud[i].mat_prob), std::end(cloud[i].mat_prob), 0.0f);
+        for (std::size_t k = 0; k < answer.names.size(); ++k) {
+          if (std::string(labels) == "uniform") {
+            cloud[i].mat_prob[k] = 1.0f / answer.names.size();
+            continue;
+          }
+          for (const auto& part : gt["parts"])
+            if (part["part_id"].get<int>() == parts[i] && part["material"] == answer.names[k]) cloud[i].mat_prob[k] = 1.0f;
+        }
+      }
+      const auto dir = std::filesystem::temp_directory_path() / ("pugs_volume_recon_" + id + "_" + labels);
+      std::filesystem::create_directories(dir);
+      io::SaveGaussianPcd(dir / "labelled.pcd", cloud);
+      const std::string command = binary.string() + " " + (dir / "labelled.pcd").string() + " " + (dir / "out").string() +
+                                  " --materials " + (scene / "reference_answer.json").string() + " --scene " +
+                                  scene.string() + " --cap-up +z --id " + id + " " + (extra ? extra : "") + " -q";
+      const int status = std::system(command.c_str());
+      ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << command;
+      const auto r = nlohmann::json::parse(ReadTextFile(dir / "out/report.json"));
+      const auto& e = r["estimates"];
+      const double gt_enclosed = gt["enclosed_volume_m3"].get<double>();
+      const double capped = r["volumes"]["enclosed_capped"].get<double>();
+      std::printf("| %s | %s | %.4g | %.4g | %.4g | %+.1f%% | %.4g | %.3f | %.4g | %.3f [%.3f, %.3f] | %.3f | %.3f | %.3f |\n",
+                  id.c_str(), labels, gt_enclosed, r["volumes"]["enclosed"].get<double>(), capped,
+                  100 * (capped / gt_enclosed - 1), gt["pure_volume_m3"].get<double>(), r["fill_factor"].get<double>(),
+                  r["volumes"]["carved_visual_hull"].get<double>(), e["paper"]["mid_kg"].get<double>(),
+                  e["paper"]["low_kg"].get<double>(), e["paper"]["high_kg"].get<double>(),
+                  e["geometric"]["mid_kg"].get<double>(), e["thickness"]["mid_kg"].get<double>(),
+                  gt["total_mass_kg"].get<double>());
+      std::printf("    written to %s; warnings:", (dir / "out").c_str());
+      for (const auto& w : r["warnings"]) std::printf(" [%s]", w.get<std::string>().c_str());
+      std::printf("\n");
     }
   }
 }

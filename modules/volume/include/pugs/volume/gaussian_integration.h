@@ -40,10 +40,16 @@ struct GaussianIntegrationOptions {
 struct MaterialCandidates {
   std::vector<std::string> names;
   std::vector<Interval> density_kg_m3;  ///< Same order as names = the mat_prob slot.
+  /// Per material, the model's thickness (`thickness_m`, metres) if it gave one; the
+  /// NeRF2Physics thickness baseline needs it for every material.
+  std::vector<std::optional<Interval>> thickness_m;
   std::optional<double> pure_volume_m3;
+  std::string description;               ///< The answer's description, if any.
+  bool HasAllThicknesses() const;
 };
 
-/// \brief Reads the names, density ranges and pure volume of a `materials.json`.
+/// \brief Reads the names, density ranges, thicknesses (optional) and pure volume of a
+/// `materials.json`.
 /// Throws DataError naming the file for a missing or malformed field or more than
 /// kMaxMaterials materials.
 MaterialCandidates LoadMaterialCandidates(const std::filesystem::path& path);

@@ -15,8 +15,10 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "pugs/core/gaussian_point.h"
@@ -59,8 +61,19 @@ struct OccupancyOptions {
   /// Also OpenVDB's ParticlesToLevelSet volume of the union of k-sigma balls (largest axis)
   /// at the finest voxel size, through GaussianParticleList.
   bool particle_level_set = true;
+  /// Capping of open vessels: the axis (0 = x, 1 = y, 2 = z) that points up out of an
+  /// opening, -1 = no capping. With it, the enclosed volume is also given capped: exterior
+  /// voxels that are enclosed within their slice normal to this axis (2-D flood fill from the
+  /// slice border) and have shell below them in their column count as inside, i.e. a cavity
+  /// capped at its rim (a mug's or a pan's interior) is filled, while through holes (a ring
+  /// lying flat, the space between a stool's legs) are not.
+  int cap_up_axis = -1;
+  bool cap_up_negative = false;  ///< The opening faces -axis instead of +axis.
   bool Check() const;
 };
+
+/// \brief Parses "+z", "z", "-y", "none" into cap_up_axis / cap_up_negative; false if not one.
+bool ParseCapDirection(const std::string& text, OccupancyOptions* options);
 
 /// \brief One voxel size of the convergence table.
 struct OccupancyLevel {
@@ -69,9 +82,11 @@ struct OccupancyLevel {
   std::size_t occupied_voxels = 0;      ///< Active voxels of the rasterised shell.
   std::size_t closed_voxels = 0;        ///< After the closing.
   std::size_t enclosed_voxels = 0;      ///< Not reachable from outside (shell included).
+  std::size_t capped_voxels = 0;        ///< Enclosed with open cavities capped (0 = no capping).
   double occupied_volume_m3 = 0.0;      ///< Shell volume.
   double closed_volume_m3 = 0.0;
   double enclosed_volume_m3 = 0.0;
+  double capped_volume_m3 = 0.0;        ///< Only with capping.
   std::size_t too_small_count = 0;      ///< Gaussians whose k-sigma radius < half a voxel
                                         ///< (rasterised as the voxel holding their centre).
   std::size_t thin_count = 0;           ///< Gaussians with some axis widened to half a voxel.
@@ -90,7 +105,19 @@ struct ParticleLevelSetVolume {
   std::size_t max_count = 0;  ///< Radius above OpenVDB's maximum (getMaxCount()).
 };
 
+/// \brief One axis-normal slice of the finest level, through the middle of the grid, for
+/// pictures: labels 0 = outside, 1 = enclosed (inside, not occupied), 2 = occupied shell,
+/// 3 = cavity filled by the capping; row-major, `width` x `height`.
+struct OccupancySlice {
+  int normal_axis = 2;        ///< The slice is normal to this axis (0 x, 1 y, 2 z).
+  double position_m = 0.0;    ///< Its coordinate along that axis.
+  int width = 0, height = 0;  ///< Along the two other axes, in increasing axis order.
+  double origin_m[2] = {0.0, 0.0};  ///< World coordinates of the first pixel's centre.
+  std::vector<std::uint8_t> labels;
+};
+
 struct OccupancyResult {
+  std::size_t gaussian_count = 0;  ///< Gaussians rasterised.
   double sigma_k = 0.0;
   double voxel_size = 0.0;        ///< Finest level's voxel size.
   bool voxel_size_automatic = false;
@@ -98,6 +125,10 @@ struct OccupancyResult {
   bool closing_automatic = false;
   std::vector<OccupancyLevel> levels;  ///< Coarsest first; levels.back() is the finest.
   std::optional<ParticleLevelSetVolume> particle_level_set;
+  bool capped = false;                 ///< Capping was on (levels carry capped volumes).
+  int cap_up_axis = -1;
+  bool cap_up_negative = false;
+  std::vector<OccupancySlice> slices;  ///< Finest level: normal to x, y and z.
 };
 
 /// \brief Automatic voxel size: half the median k-sigma radius (largest axis) of the
@@ -113,7 +144,7 @@ double EstimateOccupancyMemoryMb(const GaussianCloud& cloud, double sigma_k, dou
 
 /// \brief Rasterises `cloud` (pass only the opaque Gaussians) at every level. If `vdb_path`
 /// is not empty, the finest level's grids ("occupied", "closed", "enclosed", BoolGrids with
-/// the voxel size as transform) are written there atomically. Throws OptionError when a
+/// the voxel size as transform; "enclosed_capped" too with capping) are written there atomically. Throws OptionError when a
 /// level would need more than max_memory_mb (naming the need and the smallest voxel size
 /// that fits), DataError on an empty cloud or a non-finite Gaussian.
 OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOptions& options,

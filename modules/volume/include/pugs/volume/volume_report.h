@@ -8,9 +8,11 @@
 #include <optional>
 #include <string>
 
+#include "pugs/volume/carving.h"
 #include "pugs/volume/gaussian_integration.h"
 #include "pugs/volume/hull.h"
 #include "pugs/volume/occupancy.h"
+#include "pugs/volume/thickness.h"
 
 namespace pugs::volume {
 
@@ -23,23 +25,31 @@ struct VolumeReport {
   GaussianIntegral integral;
   std::optional<MaterialCandidates> materials;
   OccupancyOptions occupancy_options;
+  /// Opacity above which Gaussians make the geometry (occupancy, hulls, carving box); the
+  /// integration keeps integration_options.opacity_threshold.
+  double occupancy_opacity = 0.5;
   std::optional<OccupancyResult> occupancy;
   std::string vdb_file;              ///< Written grids, empty if none.
   std::optional<HullVolume> convex_hull;
   std::optional<HullVolume> alpha_shape;
   double alpha_radius = 0.0;
+  std::string scene_path;            ///< --scene, empty if none.
+  CarvingOptions carving_options;
+  std::optional<CarvingResult> carving;  ///< Visual hull from the scene's alpha masks.
+  ThicknessOptions thickness_options;
+  std::optional<ThicknessEstimate> thickness;  ///< Needs mat_prob and every material's thickness.
 };
 
 /// \brief One mass estimate: a volume times the volume-weighted mean density.
 struct MassEstimate {
-  std::string name;     ///< "paper", "gaussian_sum", "enclosed", "closed_shell".
+  std::string name;     ///< "paper", "gaussian_sum", "enclosed", "enclosed_capped", "closed_shell", "thickness".
   std::string method;   ///< In words.
   double volume_m3 = 0.0;
   Interval mass_kg;
 };
 
 /// \brief The mass estimates the report can give (none without densities; "paper" only with
-/// a pure volume; the occupancy ones only with occupancy).
+/// a pure volume; the occupancy ones only with occupancy; "thickness" only when computed).
 std::vector<MassEstimate> MassEstimates(const VolumeReport& report);
 
 /// \brief `volume.json` text (pretty-printed, trailing newline).

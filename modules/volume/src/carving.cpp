@@ -1,0 +1,116 @@
+#include "pugs/volume/carving.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "pugs/core/error.h"
+#include "pugs/core/log.h"
+#include "pugs/core/options.h"
+#include "pugs/io/image.h"
+
+namespace pugs::volume {
+
+bool CarvingOptions::Check() const {
+  PUGS_CHECK_OPTION_GE(resolution, 8);
+  PUGS_CHECK_OPTION_LE(resolution, 1024);
+  PUGS_CHECK_OPTION_GE(alpha_threshold, 0.0);
+  PUGS_CHECK_OPTION_LT(alpha_threshold, 1.0);
+  PUGS_CHECK_OPTION_GE(box_percentile, 0.0);
+  PUGS_CHECK_OPTION_LT(box_percentile, 0.5);
+  PUGS_CHECK_OPTION_GE(box_margin, 0.0);
+  PUGS_CHECK_OPTION_GE(downscale, 1);
+  return true;
+}
+
+namespace {
+
+double Percentile(std::vector<double> values, double q) {
+  const std::size_t i = std::min(values.size() - 1, static_cast<std::size_t>(std::floor(q * (values.size() - 1))));
+  std::nth_element(values.begin(), values.begin() + i, values.end());
+  return values[i];
+}
+
+struct MaskView {
+  cv::Mat mask;  // CV_8U, 1 = object
+  Rigid3d cam_from_world;
+  double fx, fy, cx, cy;
+};
+
+}  // namespace
+
+CarvingResult CarveVisualHull(const GaussianCloud& centres, const io::Scene& scene, const CarvingOptions& options) {
+  CheckOptions(options);
+  if (centres.empty()) throw DataError("carving: no Gaussians to carve around");
+  if (scene.views.empty()) throw DataError(scene.root, "the scene has no views to carve with");
+  CarvingResult result;
+  // The box of the Gaussians' 3-sigma extents (centres lie inside the surface they draw).
+  std::vector<double> lows[3], highs[3];
+  for (const auto& p : centres) {
+    const double extent = 3.0 * ActivatedScales(p).maxCoeff();
+    const double c[3] = {p.x, p.y, p.z};
+    for (int j = 0; j < 3; ++j) {
+      lows[j].push_back(c[j] - extent);
+      highs[j].push_back(c[j] + extent);
+    }
+  }
+  for (int j = 0; j < 3; ++j) {
+    const double lo = Percentile(lows[j], options.box_percentile);
+    const double hi = Percentile(highs[j], 1.0 - options.box_percentile);
+    const double margin = options.box_margin * (hi - lo);
+    result.box_min[j] = lo - margin;
+    result.box_max[j] = hi + margin;
+  }
+  const Eigen::Vector3d size = result.box_max - result.box_min;
+  if (!(size.maxCoeff() > 0.0)) throw DataError("carving: the Gaussian centres span no volume");
+  result.voxel_size = size.maxCoeff() / options.resolution;
+  for (int j = 0; j < 3; ++j) result.dims[j] = std::max(1, static_cast<int>(std::ceil(size[j] / result.voxel_size)));
+
+  std::vector<MaskView> views;
+  for (const auto& view : scene.views) {
+    io::Camera camera;
+    const io::Image image = io::LoadViewImage(view, options.downscale, &camera);
+    if (!image.has_alpha())
+      throw DataError(view.image_path, "has no alpha channel: carving needs the object mask as alpha");
+    MaskView m;
+    cv::Mat binary = image.alpha > options.alpha_threshold;  // 255 where object
+    m.mask = binary;
+    m.cam_from_world = view.cam_from_world;
+    m.fx = camera.fx();
+    m.fy = camera.fy();
+    m.cx = camera.cx();
+    m.cy = camera.cy();
+    views.push_back(std::move(m));
+  }
+  result.views = views.size();
+
+  const int nx = result.dims[0], ny = result.dims[1], nz = result.dims[2];
+  std::size_t kept = 0;
+  bool touches = false;
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j)
+      for (int k = 0; k < nz; ++k) {
+        const Eigen::Vector3d x = result.box_min + result.voxel_size * Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5);
+        bool inside = true;
+        for (const MaskView& v : views) {
+          const Eigen::Vector3d c = v.cam_from_world * x;
+          if (!(c.z() > 0.0)) continue;  // behind the camera: no evidence
+          const Eigen::Vector2d uv = ProjectPinhole(c, v.fx, v.fy, v.cx, v.cy);
+          const int u = static_cast<int>(std::floor(uv.x())), w = static_cast<int>(std::floor(uv.y()));
+          if (u < 0 || w < 0 || u >= v.mask.cols || w >= v.mask.rows) continue;  // outside: no evidence
+          if (!v.mask.at<std::uint8_t>(w, u)) {
+            inside = false;
+            break;
+          }
+        }
+        if (!inside) continue;
+        ++kept;
+        if (i == 0 || j == 0 || k == 0 || i == nx - 1 || j == ny - 1 || k == nz - 1) touches = true;
+      }
+  result.kept_voxels = kept;
+  result.touches_box = touches;
+  result.volume_m3 = kept * result.voxel_size * result.voxel_size * result.voxel_size;
+  return result;
+}
+
+}  // namespace pugs::volume

@@ -1,0 +1,174 @@
+// report.json / report.html: the estimates, warnings, every number on the page equal to
+// report.json's, a self-contained page, and a headless-Chromium screenshot of it.
+#include "pugs/volume/mass_report.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include <cstdlib>
+#include <filesystem>
+#include <regex>
+#include <set>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "pugs/core/atomic_file.h"
+#include "test_clouds.h"
+
+namespace pugs::volume {
+namespace {
+
+// A cloud with one material on a sphere, occupancy and the thickness baseline: a report with
+// all three estimates.
+MassReport SphereReport(double pure_volume, double disagreement_factor = 2.0) {
+  GaussianCloud cloud = test::SolidSphere(0.05, 0.005);
+  for (auto& p : cloud) p.mat_prob[0] = 1.0f;
+  MassReport report;
+  report.id = "sphere_0001";
+  report.description = "a <wooden> ball";
+  report.options.disagreement_factor = disagreement_factor;
+  report.metric_scale = true;
+  report.scale = "metres (test)";
+  VolumeReport& v = report.volume;
+  MaterialCandidates materials;
+  materials.names = {"wood"};
+  materials.density_kg_m3 = {{600, 800}};
+  materials.thickness_m = {Interval{0.01, 0.02}};
+  materials.pure_volume_m3 = pure_volume;
+  v.materials = materials;
+  v.integral = IntegrateGaussians(cloud, {}, &*v.materials);
+  v.occupancy_options.convergence_levels = 2;
+  v.occupancy = ComputeOccupancy(cloud, v.occupancy_options);
+  v.thickness = ThicknessBaseline(OpaqueGaussians(cloud, 0.95), materials, {}, 4e-4);
+  report.inputs.push_back({"gaussians", "sphere.pcd", std::string(64, 'a')});
+  report.slices = OccupancySliceImages(*v.occupancy);
+  FinishMassReport(report);
+  return report;
+}
+
+TEST(MassReport, EstimatesSideBySideInReportJson) {
+  const MassReport report = SphereReport(5e-4);
+  const auto doc = nlohmann::json::parse(MassReportToJson(report));
+  EXPECT_EQ(doc["format"], kReportFormat);
+  EXPECT_EQ(doc["id"], "sphere_0001");
+  // mass_kg is the paper's estimate: pure volume x the mean density (one material).
+  EXPECT_NEAR(doc["mass_kg"][0].get<double>(), 5e-4 * 600, 1e-12);
+  EXPECT_NEAR(doc["mass_kg"][1].get<double>(), 5e-4 * 800, 1e-12);
+  EXPECT_NEAR(doc["mass_mid_kg"].get<double>(), 0.35, 1e-12);
+  EXPECT_EQ(doc["mass_estimate"], "paper");
+  for (const char* name : {"paper", "geometric", "thickness"}) {
+    SCOPED_TRACE(name);
+    ASSERT_TRUE(doc["estimates"].contains(name));
+    const auto& e = doc["estimates"][name];
+    EXPECT_LE(e["low_kg"].get<double>(), e["mid_kg"].get<double>());
+    EXPECT_LE(e["mid_kg"].get<double>(), e["high_kg"].get<double>());
+  }
+  const double enclosed = doc["volumes"]["enclosed"].get<double>();
+  EXPECT_NEAR(doc["estimates"]["geometric"]["mid_kg"].get<double>(), enclosed * 700, 1e-9);
+  EXPECT_NEAR(doc["fill_factor"].get<double>(), 5e-4 / enclosed, 1e-12);
+  EXPECT_NEAR(doc["estimates"]["thickness"]["low_kg"].get<double>(), report.volume.thickness->mass_kg.low, 1e-15);
+  EXPECT_EQ(doc["convergence"].size(), 2u);
+  EXPECT_EQ(doc["inputs"][0]["sha256"], std::string(64, 'a'));
+  EXPECT_TRUE(doc["scale"]["metric"].get<bool>());
+}
+
+TEST(MassReport, WarnsOnDisagreementAndMissingScale) {
+  // Pure volume 10x the ball: paper and geometric differ by about 10 > 2; and more solid than fits.
+  MassReport report = SphereReport(10 * test::BallVolume(0.05));
+  auto contains = [&](const std::string& part) {
+    for (const auto& w : report.warnings)
+      if (w.find(part) != std::string::npos) return true;
+    return false;
+  };
+  EXPECT_TRUE(contains("paper (")) << "disagreement warning";
+  EXPECT_TRUE(contains("differ by a factor"));
+  EXPECT_TRUE(contains("more solid than fits"));
+  EXPECT_FALSE(contains("metric scale"));
+  // A looser factor silences the disagreement; no metric scale adds its warning.
+  report = SphereReport(10 * test::BallVolume(0.05), 1000.0);
+  EXPECT_FALSE(contains("differ by a factor"));
+  report.metric_scale = false;
+  report.scale = "arbitrary: a colmap-bin reconstruction has no metric scale";
+  report.warnings.clear();
+  FinishMassReport(report);
+  EXPECT_TRUE(contains("no known metric scale"));
+  const auto doc = nlohmann::json::parse(MassReportToJson(report));
+  EXPECT_EQ(doc["warnings"].size(), report.warnings.size());
+}
+
+TEST(MassReport, EveryNumberOnThePageEqualsReportJson) {
+  const MassReport report = SphereReport(5e-4);
+  const auto doc = nlohmann::json::parse(MassReportToJson(report));
+  const std::string html = MassReportToHtml(report);
+  const std::regex tagged("data-key=\"([^\"]+)\">([^<]*)<");
+  std::size_t checked = 0;
+  std::set<std::string> keys;
+  for (auto it = std::sregex_iterator(html.begin(), html.end(), tagged); it != std::sregex_iterator(); ++it) {
+    const std::string pointer = (*it)[1], text = (*it)[2];
+    SCOPED_TRACE(pointer + " = " + text);
+    ASSERT_TRUE(doc.contains(nlohmann::json::json_pointer(pointer)));
+    const double expected = doc.at(nlohmann::json::json_pointer(pointer)).get<double>();
+    const double shown = std::stod(text);
+    EXPECT_NEAR(shown, expected, 5e-4 * std::abs(expected) + 1e-300);
+    keys.insert(pointer);
+    ++checked;
+  }
+  EXPECT_GT(checked, 30u);
+  for (const char* key : {"/mass_mid_kg", "/estimates/paper/low_kg", "/estimates/geometric/high_kg",
+                          "/estimates/thickness/mid_kg", "/volumes/enclosed", "/convergence/1/enclosed_m3",
+                          "/fill_factor"})
+    EXPECT_TRUE(keys.count(key)) << key;
+  // Self-contained: no scripts, no external resources; the slices are inline PNGs.
+  EXPECT_EQ(html.find("<script"), std::string::npos);
+  EXPECT_EQ(html.find("src=\"http"), std::string::npos);
+  EXPECT_EQ(html.find("href="), std::string::npos);
+  EXPECT_EQ(html.find("url("), std::string::npos);
+  EXPECT_NE(html.find("data:image/png;base64,"), std::string::npos);
+  EXPECT_NE(html.find("<svg"), std::string::npos);
+  EXPECT_NE(html.find("a &lt;wooden&gt; ball"), std::string::npos);  // escaped
+  EXPECT_EQ(report.slices.size(), 3u);
+}
+
+// Runs a shell command; its exit status.
+int RunShell(const std::string& command) {
+  const int status = std::system(command.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(MassReport, HeadlessChromiumScreenshotShowsTheChart) {
+  if (RunShell("command -v chromium > /dev/null 2>&1") != 0) GTEST_SKIP() << "chromium not installed (scripts/setup.sh)";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / (std::string("pugs_report_shot_") += std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  WriteTextAtomically(dir / "report.html", MassReportToHtml(SphereReport(5e-4)));
+  const std::filesystem::path shot = dir / "shot.png";
+  const int width = 1000, height = 1400;
+  const int rc = RunShell("cd " + dir.string() + " && HOME=" + dir.string() +
+                     " timeout 120 chromium --headless --no-sandbox --disable-gpu --hide-scrollbars"
+                     " --user-data-dir=" + (dir / "profile").string() + " --screenshot=" + shot.string() +
+                     " --window-size=" + std::to_string(width) + "," + std::to_string(height) + " file://" +
+                     (dir / "report.html").string() + " > " + (dir / "log.txt").string() + " 2>&1");
+  ASSERT_EQ(rc, 0) << ReadTextFile(dir / "log.txt");
+  const cv::Mat image = cv::imread(shot.string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(image.empty());
+  EXPECT_EQ(image.cols, width);
+  EXPECT_EQ(image.rows, height);
+  // Not blank: enough non-white pixels, and the bars' colours (#1f77b4, #2ca02c, #d62728) drawn.
+  std::size_t non_white = 0, bars = 0;
+  for (int r = 0; r < image.rows; ++r)
+    for (int c = 0; c < image.cols; ++c) {
+      const cv::Vec3b p = image.at<cv::Vec3b>(r, c);  // BGR
+      if (p[0] < 240 || p[1] < 240 || p[2] < 240) ++non_white;
+      auto near = [&](int b, int g, int rr) { return std::abs(p[0] - b) + std::abs(p[1] - g) + std::abs(p[2] - rr) < 30; };
+      if (near(180, 119, 31) || near(44, 160, 44) || near(40, 39, 214)) ++bars;
+    }
+  std::printf("screenshot %dx%d: %zu non-white, %zu bar pixels\n", image.cols, image.rows, non_white, bars);
+  EXPECT_GT(non_white, std::size_t(width) * height / 50);
+  EXPECT_GT(bars, 1500u);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace pugs::volume

@@ -1,0 +1,185 @@
+// The NeRF2Physics thickness baseline (against a plate of known mass and a slow cell count)
+// and the space carving (a sphere seen from many views).
+#include "pugs/volume/thickness.h"
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <set>
+#include <tuple>
+
+#include <unistd.h>
+
+#include "pugs/core/error.h"
+#include "pugs/volume/carving.h"
+#include "test_clouds.h"
+
+namespace pugs::volume {
+namespace {
+
+// A square plate of side L in the z = 0 plane, Gaussians every `spacing`.
+GaussianCloud Plate(double side, double spacing) {
+  GaussianCloud cloud;
+  const int n = static_cast<int>(std::round(side / spacing));
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) {
+      GaussianPoint p = test::Isotropic({-side / 2 + side * i / n, -side / 2 + side * j / n, 0.0}, spacing);
+      p.mat_prob[0] = 1.0f;
+      cloud.push_back(p);
+    }
+  return cloud;
+}
+
+MaterialCandidates OneMaterial(Interval density, std::optional<Interval> thickness) {
+  MaterialCandidates m;
+  m.names = {"steel"};
+  m.density_kg_m3 = {density};
+  m.thickness_m = {thickness};
+  return m;
+}
+
+TEST(ThicknessBaseline, PlateMassIsAreaTimesDensityTimesThickness) {
+  const double side = 0.2;
+  const GaussianCloud plate = Plate(side, 0.0005);
+  const MaterialCandidates materials = OneMaterial({1000, 2000}, Interval{0.01, 0.02});
+  const ThicknessEstimate t = ThicknessBaseline(plate, materials, {}, std::nullopt);
+  EXPECT_NEAR(t.diag_m, side * std::sqrt(2.0), 1e-6);
+  EXPECT_NEAR(t.cell_m, 0.005 * side * std::sqrt(2.0), 1e-8);
+  // Slow reference: the occupied cells counted with a std::set.
+  float lo_x = 1e9f, lo_y = 1e9f;
+  for (const auto& p : plate) lo_x = std::min(lo_x, p.x), lo_y = std::min(lo_y, p.y);
+  std::set<std::tuple<long, long, long>> cells;
+  for (const auto& p : plate)
+    cells.insert({static_cast<long>(std::floor((double(p.x) - lo_x) / t.cell_m)),
+                  static_cast<long>(std::floor((double(p.y) - lo_y) / t.cell_m)), 0L});
+  EXPECT_EQ(t.points, cells.size());
+  const double area = cells.size() * t.cell_m * t.cell_m;
+  EXPECT_NEAR(t.plate_mass_kg.low, area * 1000 * 0.01, 1e-9);
+  EXPECT_NEAR(t.plate_mass_kg.high, area * 2000 * 0.02, 1e-9);
+  EXPECT_NEAR(t.plate_volume_m3, area * 0.02, 1e-12);
+  EXPECT_DOUBLE_EQ(t.cap_scale, 1.0);
+  EXPECT_NEAR(t.mass_kg.low, 0.6 * area * 10, 1e-9);
+  // Against the analytic plate: the cells cover the plate plus at most one cell per edge.
+  EXPECT_NEAR(area / (side * side), 1.0, 4 * t.cell_m / side);
+}
+
+TEST(ThicknessBaseline, CarvedVolumeCapsAndProbabilitiesMix) {
+  GaussianCloud plate = Plate(0.1, 0.0005);
+  MaterialCandidates materials = OneMaterial({1000, 2000}, Interval{0.01, 0.02});
+  materials.names.push_back("foam");
+  materials.density_kg_m3.push_back({20, 40});
+  materials.thickness_m.push_back(Interval{0.05, 0.1});
+  for (auto& p : plate) p.mat_prob[0] = p.mat_prob[1] = 0.5f;
+  const ThicknessEstimate free = ThicknessBaseline(plate, materials, {}, std::nullopt);
+  const double area = free.points * free.cell_m * free.cell_m;
+  EXPECT_NEAR(free.plate_mass_kg.high, area * 0.5 * (2000 * 0.02 + 40 * 0.1), 1e-9);
+  EXPECT_NEAR(free.plate_volume_m3, area * 0.5 * (0.02 + 0.1), 1e-12);
+  // A carved volume below the plates' volume scales both ends by carved / plates.
+  const double carved = 0.25 * free.plate_volume_m3;
+  const ThicknessEstimate capped = ThicknessBaseline(plate, materials, {}, carved);
+  EXPECT_NEAR(capped.cap_scale, 0.25, 1e-12);
+  EXPECT_NEAR(capped.mass_kg.low, free.mass_kg.low * 0.25, 1e-12);
+  EXPECT_NEAR(capped.mass_kg.high, free.mass_kg.high * 0.25, 1e-12);
+  // A larger carved volume does not raise it.
+  EXPECT_DOUBLE_EQ(ThicknessBaseline(plate, materials, {}, 10 * free.plate_volume_m3).cap_scale, 1.0);
+}
+
+TEST(ThicknessBaseline, RefusesWithoutThicknessOrProbabilities) {
+  GaussianCloud plate = Plate(0.1, 0.002);
+  EXPECT_THROW(ThicknessBaseline(plate, OneMaterial({1000, 2000}, std::nullopt), {}, std::nullopt), DataError);
+  for (auto& p : plate) p.mat_prob[0] = 0.0f;
+  EXPECT_THROW(ThicknessBaseline(plate, OneMaterial({1000, 2000}, Interval{0.01, 0.02}), {}, std::nullopt), DataError);
+  EXPECT_THROW(ThicknessBaseline(GaussianCloud(), OneMaterial({1000, 2000}, Interval{0.01, 0.02}), {}, std::nullopt),
+               DataError);
+  ThicknessOptions bad;
+  bad.cell_fraction = 0.0;
+  EXPECT_FALSE(bad.Check());
+}
+
+// Views on a sphere around a ball of radius R at the origin, their alpha masks drawn
+// conservatively (a pixel is object if its centre ray passes within R plus half a pixel
+// diagonal of the ball's centre), so the carved hull bounds the ball from above.
+class Carving : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() / (std::string("pugs_carving_test_") += std::to_string(::getpid()));
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  io::Scene BallScene(double radius, int views, bool with_alpha = true) {
+    io::Scene scene;
+    scene.root = dir_;
+    scene.source_format = "transforms-blender";
+    const int size = 96;
+    const double f = 120.0, distance = 0.5;
+    for (int v = 0; v < views; ++v) {
+      // Fibonacci directions: views from every side.
+      const double z = 1.0 - 2.0 * (v + 0.5) / views, r = std::sqrt(1 - z * z), phi = 2.399963 * v;
+      const Eigen::Vector3d centre = distance * Eigen::Vector3d(r * std::cos(phi), r * std::sin(phi), z);
+      const Eigen::Vector3d forward = -centre.normalized();
+      Eigen::Vector3d up = std::abs(forward.z()) > 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitZ();
+      const Eigen::Vector3d right = forward.cross(up).normalized();
+      const Eigen::Vector3d down = forward.cross(right);
+      Eigen::Matrix3d world_from_cam;
+      world_from_cam << right, down, forward;
+      io::View view;
+      char name[32];
+      std::snprintf(name, sizeof name, "v%03d.png", v);
+      view.name = name;
+      view.image_path = dir_ / view.name;
+      view.camera = io::Camera::Pinhole(size, size, f, f, size / 2.0, size / 2.0);
+      view.cam_from_world = Rigid3d::Identity();
+      view.cam_from_world.linear() = world_from_cam.transpose();
+      view.cam_from_world.translation() = -world_from_cam.transpose() * centre;
+      cv::Mat image(size, size, with_alpha ? CV_8UC4 : CV_8UC3, cv::Scalar::all(255));
+      for (int row = 0; row < size; ++row)
+        for (int col = 0; col < size; ++col) {
+          const Eigen::Vector3d ray =
+              (world_from_cam * Eigen::Vector3d((col + 0.5 - size / 2.0) / f, (row + 0.5 - size / 2.0) / f, 1.0))
+                  .normalized();
+          // Distance of the ball centre (origin) from the ray.
+          const double along = -centre.dot(ray);
+          const bool hit = (centre + along * ray).norm() <= radius + 0.71 * along / f;
+          if (with_alpha) image.at<cv::Vec4b>(row, col)[3] = hit ? 255 : 0;
+        }
+      cv::imwrite(view.image_path.string(), image);
+      scene.views.push_back(view);
+    }
+    return scene;
+  }
+  std::filesystem::path dir_;
+};
+
+TEST_F(Carving, VisualHullOfABallBoundsItFromAbove) {
+  const double radius = 0.05;
+  const GaussianCloud ball = test::SolidSphere(radius, 0.005);
+  const io::Scene scene = BallScene(radius, 24);
+  CarvingOptions options;
+  options.resolution = 32;
+  const CarvingResult coarse = CarveVisualHull(ball, scene, options);
+  options.resolution = 96;
+  const CarvingResult fine = CarveVisualHull(ball, scene, options);
+  const double truth = test::BallVolume(radius);
+  std::printf("carved ball: %.6g (res 32), %.6g (res 96), truth %.6g\n", coarse.volume_m3, fine.volume_m3, truth);
+  EXPECT_EQ(fine.views, 24u);
+  EXPECT_FALSE(fine.touches_box);
+  // An upper bound of the ball (up to voxel sampling), and 24 silhouettes leave little beyond
+  // the ball the conservative masks draw (radius R + half a pixel diagonal at 0.5 m).
+  const double drawn = test::BallVolume(radius + 0.71 * 0.5 / 120.0);
+  EXPECT_GT(fine.volume_m3, 0.99 * truth);
+  EXPECT_LT(fine.volume_m3, 1.1 * drawn);
+  EXPECT_GT(coarse.volume_m3, 0.95 * truth);
+  EXPECT_LT(coarse.volume_m3, 1.2 * drawn);
+}
+
+TEST_F(Carving, RefusesViewsWithoutAlpha) {
+  const GaussianCloud ball = test::SolidSphere(0.05, 0.005);
+  EXPECT_THROW(CarveVisualHull(ball, BallScene(0.05, 3, false), {}), DataError);
+  EXPECT_THROW(CarveVisualHull(ball, io::Scene(), {}), DataError);
+}
+
+}  // namespace
+}  // namespace pugs::volume
