@@ -83,6 +83,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--vote", options.vote_neighbours, "Majority vote of the part over this many nearest centres (0 = off)")
       ->capture_default_str();
+  cli.add_option("--merge-colour", options.merge_colour,
+                 "Merge parts whose mean colours differ by less than this CIELAB Delta E (0 = off): regions -> material parts")
+      ->capture_default_str();
   cli.add_option("--silhouette-samples", options.silhouette_samples, "Gaussians the silhouette is computed on")
       ->capture_default_str();
   cli.add_option("--seed", options.seed, "Random seed (k-means++ seeding, silhouette sample)")->capture_default_str();
@@ -133,10 +136,12 @@ int main(int argc, char** argv) {
                             {"max_clusters", options.max_clusters},
                             {"fit_min_opacity", options.fit_min_opacity},
                             {"vote", options.vote_neighbours},
+                            {"merge_colour", options.merge_colour},
                             {"silhouette_samples", options.silhouette_samples},
                             {"seed", options.seed}}},
                           {"num_gaussians", cloud.size()},
                           {"fitted_gaussians", seg.fitted},
+                          {"regions", seg.regions},
                           {"clusters", seg.clusters},
                           {"counts", seg.counts}};
     nlohmann::json sil = nlohmann::json::array();

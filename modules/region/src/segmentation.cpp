@@ -22,6 +22,7 @@ bool SegmentOptions::Check() const {
   PUGS_CHECK_OPTION_GE(restarts, 1);
   PUGS_CHECK_OPTION_GE(max_iterations, 1);
   PUGS_CHECK_OPTION_GE(vote_neighbours, 0);
+  PUGS_CHECK_OPTION_GE(merge_colour, 0.0);
   return true;
 }
 
@@ -126,6 +127,21 @@ std::vector<int> KMeans(const std::vector<float>& points, int dim, int k, int re
   return best_labels;
 }
 
+Eigen::Vector3d SrgbToLab(const Eigen::Vector3d& rgb) {
+  auto linear = [](double c) {
+    c = std::clamp(c, 0.0, 1.0);
+    return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
+  };
+  const Eigen::Vector3d l(linear(rgb[0]), linear(rgb[1]), linear(rgb[2]));
+  Eigen::Matrix3d m;
+  m << 0.4124564, 0.3575761, 0.1804375, 0.2126729, 0.7151522, 0.0721750, 0.0193339, 0.1191920, 0.9503041;
+  const Eigen::Vector3d xyz = m * l;
+  const Eigen::Vector3d white(0.95047, 1.0, 1.08883);
+  auto f = [](double t) { return t > 216.0 / 24389.0 ? std::cbrt(t) : (24389.0 / 27.0 * t + 16.0) / 116.0; };
+  const double fx = f(xyz[0] / white[0]), fy = f(xyz[1] / white[1]), fz = f(xyz[2] / white[2]);
+  return {116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)};
+}
+
 double MeanSilhouette(const std::vector<float>& points, int dim, const std::vector<int>& labels) {
   const std::size_t n = labels.size();
   const int k = n ? *std::max_element(labels.begin(), labels.end()) + 1 : 0;
@@ -217,6 +233,37 @@ Segmentation SegmentGaussians(const GaussianCloud& cloud, const SegmentOptions& 
   // Label every Gaussian by its nearest centroid.
   std::vector<int> labels(n);
   for (std::size_t i = 0; i < n; ++i) labels[i] = Nearest(&space[i * dim], centroids, dim, k);
+  result.regions = k;
+  if (options.merge_colour > 0 && k > 1) {
+    // Mean colour of each cluster over the fitted (opaque) Gaussians, then centroid-linkage
+    // merging of the closest pair while it is closer than merge_colour.
+    std::vector<Eigen::Vector3d> lab(k, Eigen::Vector3d::Zero());
+    std::vector<double> weight(k, 0.0);
+    for (std::size_t i : fit) {
+      lab[labels[i]] += SrgbToLab(DcColour(cloud[i]).cast<double>());
+      weight[labels[i]] += 1;
+    }
+    std::vector<int> group(k);
+    std::iota(group.begin(), group.end(), 0);
+    for (int c = 0; c < k; ++c)
+      if (weight[c] > 0) lab[c] /= weight[c];
+    while (true) {
+      int best_a = -1, best_b = -1;
+      double best = options.merge_colour;
+      for (int a = 0; a < k; ++a)
+        for (int b = a + 1; b < k; ++b) {
+          if (group[a] != a || group[b] != b || weight[a] == 0 || weight[b] == 0) continue;
+          const double d = (lab[a] - lab[b]).norm();
+          if (d < best) best = d, best_a = a, best_b = b;
+        }
+      if (best_a < 0) break;
+      lab[best_a] = (weight[best_a] * lab[best_a] + weight[best_b] * lab[best_b]) / (weight[best_a] + weight[best_b]);
+      weight[best_a] += weight[best_b];
+      for (int c = 0; c < k; ++c)
+        if (group[c] == best_b) group[c] = best_a;
+    }
+    for (int& l : labels) l = group[l];
+  }
   if (options.vote_neighbours > 1) {
     const int kn = static_cast<int>(std::min<std::size_t>(options.vote_neighbours, n));
     const std::vector<int> nb = NearestNeighbours(cloud, kn);

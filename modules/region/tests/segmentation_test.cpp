@@ -95,6 +95,36 @@ TEST(SegmentGaussians, FeaturesAndPositionsFindThreeParts) {
   EXPECT_EQ(two.labels, SegmentGaussians(cloud, options).labels);
 }
 
+TEST(SegmentGaussians, MergesSameColouredRegions) {
+  // Four feature regions; regions 0 and 2 red, 1 and 3 green: two parts by colour.
+  std::mt19937 rng(4);
+  std::normal_distribution<float> g(0.f, 1.f);
+  GaussianCloud cloud;
+  std::vector<int> colour;
+  for (int region = 0; region < 4; ++region)
+    for (int i = 0; i < 100; ++i) {
+      GaussianPoint p;
+      p.x = region + 0.1f * g(rng);
+      p.opacity = 3;
+      for (int d = 0; d < kFeatureDim; ++d) p.feat[d] = (d % 4 == region ? 1.f : 0.f) + 0.1f * g(rng);
+      SetDcColour(p, region % 2 ? Eigen::Vector3f(0.1f, 0.8f, 0.1f) : Eigen::Vector3f(0.8f, 0.1f, 0.1f));
+      cloud.push_back(p);
+      colour.push_back(region % 2);
+    }
+  SegmentOptions options;
+  options.clusters = 4;
+  EXPECT_EQ(SegmentGaussians(cloud, options).clusters, 4);
+  options.merge_colour = 10;
+  const Segmentation merged = SegmentGaussians(cloud, options);
+  EXPECT_EQ(merged.regions, 4);
+  EXPECT_EQ(merged.clusters, 2);
+  EXPECT_DOUBLE_EQ(eval::AdjustedRandIndex(colour, merged.labels), 1.0);
+  // CIELAB of white and mid grey (sRGB 0.5 -> L* 53.39).
+  EXPECT_NEAR(SrgbToLab(Eigen::Vector3d(1, 1, 1))[0], 100.0, 1e-3);
+  EXPECT_NEAR(SrgbToLab(Eigen::Vector3d(0.5, 0.5, 0.5))[0], 53.389, 1e-2);
+  EXPECT_NEAR(SrgbToLab(Eigen::Vector3d(0.5, 0.5, 0.5))[1], 0.0, 1e-3);
+}
+
 TEST(SegmentGaussians, RefusesUntrainedFeaturesAndTooManyClusters) {
   GaussianCloud cloud;
   for (int i = 0; i < 5; ++i) {

@@ -40,8 +40,8 @@ std::vector<FeatureView> MatchMasksToViews(const io::Scene& scene, const std::ve
 
 struct RegionFeatureOptions {
   ContrastiveLossOptions loss;
-  int iterations = 3000;            ///< One view per iteration (reference: 10000).
-  int pixels_per_iteration = 1000;  ///< Sampled mask-covered pixels per iteration (reference ~1000).
+  int iterations = 300;             ///< One view per iteration (reference: 10000; see docs/region.md).
+  int pixels_per_iteration = 500;   ///< Sampled mask-covered pixels per iteration (reference ~1000).
   int random_scales = 8;            ///< SAGA: random mask scales per iteration (+ smallest + above max).
   double learning_rate = 2.5e-3;    ///< Adam, features and scale gate (reference 2.5e-3).
   int neighbours = 16;              ///< k of the kNN smoothing (reference 16; 1 = none).

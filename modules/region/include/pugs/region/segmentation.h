@@ -23,6 +23,10 @@ struct SegmentOptions {
   int restarts = 4;                ///< k-means++ seeds tried; the lowest inertia wins.
   int max_iterations = 100;        ///< Lloyd iterations per seed.
   int vote_neighbours = 0;         ///< Majority vote over this many nearest centres (0 = off).
+  /// Merge parts whose mean base colours (CIELAB, D65) are closer than this Delta E (CIE76),
+  /// closest pair first (0 = off). Regions are what the masks separate (each leg of a stool is
+  /// its own region); merging same-looking regions gives material parts.
+  double merge_colour = 0.0;
   std::uint64_t seed = 1;
   bool Check() const;
 };
@@ -33,6 +37,7 @@ struct Segmentation {
   std::vector<int> counts;   ///< Gaussians per part.
   std::vector<std::pair<int, double>> silhouette;  ///< (k, mean silhouette) of each k tried.
   int fitted = 0;            ///< Gaussians the clusters were fitted on.
+  int regions = 0;           ///< Clusters before the colour merge (= clusters without it).
 };
 
 /// \brief Segments a cloud into parts. Throws DataError for an empty cloud, or (features) when no
@@ -43,6 +48,9 @@ Segmentation SegmentGaussians(const GaussianCloud& cloud, const SegmentOptions& 
 /// (n x dim); returns a label per point and, optionally, the centroids (k x dim) and inertia.
 std::vector<int> KMeans(const std::vector<float>& points, int dim, int k, int restarts, int max_iterations,
                         std::uint64_t seed, std::vector<float>* centroids = nullptr, double* inertia = nullptr);
+
+/// \brief CIELAB (D65) of an sRGB colour in [0, 1].
+Eigen::Vector3d SrgbToLab(const Eigen::Vector3d& rgb);
 
 /// \brief Mean silhouette (Rousseeuw 1987) of a labelling, Euclidean distance, over all points.
 double MeanSilhouette(const std::vector<float>& points, int dim, const std::vector<int>& labels);
