@@ -14,6 +14,8 @@ class BinaryReader {
  public:
   explicit BinaryReader(const std::filesystem::path& path) : path_(path), in_(path, std::ios::binary) {
     if (!in_) throw DataError(path, "cannot open for reading");
+    std::error_code ec;
+    size_ = std::filesystem::file_size(path, ec);
   }
   template <typename T>
   T Read(const char* what) {
@@ -32,10 +34,19 @@ class BinaryReader {
     if (!in_) throw DataError(path_, "file ends inside an image name" + Where());
     return name;
   }
-  std::uint64_t ReadCount(const char* what, std::uint64_t max_plausible) {
+  // A count of records taking at least `min_bytes_each` bytes: refused when the rest of the file
+  // cannot hold them, before anything is allocated for them (found by fuzz_colmap_bin: a
+  // 100-byte images.bin announcing 2^26 2D points made the reader allocate 1.5 GB).
+  std::uint64_t ReadCount(const char* what, std::uint64_t max_plausible, std::uint64_t min_bytes_each) {
     const auto count = Read<std::uint64_t>(what);
     if (count > max_plausible)
       throw DataError(path_, std::string("implausible ") + what + " " + std::to_string(count) + Where());
+    const auto at = in_.tellg();
+    const std::uint64_t left = at < 0 || static_cast<std::uint64_t>(at) > size_ ? 0 : size_ - static_cast<std::uint64_t>(at);
+    if (count > left / min_bytes_each)
+      throw DataError(path_, std::string("file ends: ") + what + " " + std::to_string(count) + " needs at least " +
+                                 std::to_string(count * min_bytes_each) + " bytes, " + std::to_string(left) +
+                                 " left" + Where());
     return count;
   }
   void SetRecord(std::uint64_t record) { record_ = record; }
@@ -46,6 +57,7 @@ class BinaryReader {
   std::filesystem::path path_;
   std::ifstream in_;
   std::uint64_t record_ = 0;
+  std::uint64_t size_ = 0;
 };
 
 class BinaryWriter {
@@ -97,7 +109,7 @@ ColmapModel ReadColmapModelBinary(const std::filesystem::path& folder) {
   {
     const auto path = folder / "cameras.bin";
     BinaryReader in(path);
-    const auto count = in.ReadCount("camera count", 1u << 24);
+    const auto count = in.ReadCount("camera count", 1u << 24, 24);
     for (std::uint64_t i = 0; i < count; ++i) {
       in.SetRecord(i);
       Camera camera;
@@ -117,7 +129,7 @@ ColmapModel ReadColmapModelBinary(const std::filesystem::path& folder) {
   {
     const auto path = folder / "images.bin";
     BinaryReader in(path);
-    const auto count = in.ReadCount("image count", 1u << 24);
+    const auto count = in.ReadCount("image count", 1u << 24, 73);
     for (std::uint64_t i = 0; i < count; ++i) {
       in.SetRecord(i);
       ColmapImage image;
@@ -128,7 +140,7 @@ ColmapModel ReadColmapModelBinary(const std::filesystem::path& folder) {
       SetPose(q, t, path, &image);
       image.camera_id = in.Read<std::uint32_t>("camera_id");
       image.name = in.ReadName();
-      const auto n2d = in.ReadCount("2D point count", 1u << 26);
+      const auto n2d = in.ReadCount("2D point count", 1u << 26, 24);
       image.points2D.resize(n2d);
       image.point3D_ids.resize(n2d);
       for (std::uint64_t k = 0; k < n2d; ++k) {
@@ -144,7 +156,7 @@ ColmapModel ReadColmapModelBinary(const std::filesystem::path& folder) {
     const auto path = folder / "points3D.bin";
     if (std::filesystem::exists(path)) {
       BinaryReader in(path);
-      const auto count = in.ReadCount("point count", 1u << 28);
+      const auto count = in.ReadCount("point count", 1u << 28, 51);
       for (std::uint64_t i = 0; i < count; ++i) {
         in.SetRecord(i);
         ColmapPoint3D point;
@@ -152,7 +164,7 @@ ColmapModel ReadColmapModelBinary(const std::filesystem::path& folder) {
         for (int k = 0; k < 3; ++k) point.xyz[k] = in.Read<double>("xyz");
         for (auto& c : point.rgb) c = in.Read<std::uint8_t>("rgb");
         point.error = in.Read<double>("error");
-        const auto track_length = in.ReadCount("track length", 1u << 20);
+        const auto track_length = in.ReadCount("track length", 1u << 20, 8);
         point.track.resize(track_length);
         for (auto& element : point.track) {
           element.image_id = in.Read<std::uint32_t>("track image_id");
@@ -220,7 +232,10 @@ ColmapModel ReadColmapModelText(const std::filesystem::path& folder) {
       std::istringstream points(points_line);
       double x, y;
       long long id;
-      while (points >> x >> y >> id) {
+      // `points >> x >> y >> id` as a loop condition would take a trailing "X Y" for the end.
+      while (points >> x) {
+        if (!(points >> y >> id))
+          throw DataError(path, TextLineError(line_number, "incomplete 2D point (expected X Y POINT3D_ID triples)"));
         image.points2D.emplace_back(x, y);
         image.point3D_ids.push_back(id < 0 ? kInvalidPoint3DId : static_cast<std::uint64_t>(id));
       }
@@ -247,7 +262,11 @@ ColmapModel ReadColmapModelText(const std::filesystem::path& folder) {
         point.rgb[k] = static_cast<std::uint8_t>(rgb[k]);
       }
       ColmapTrackElement element;
-      while (words >> element.image_id >> element.point2D_idx) point.track.push_back(element);
+      while (words >> element.image_id) {
+        if (!(words >> element.point2D_idx))
+          throw DataError(path, TextLineError(line_number, "incomplete track (expected IMAGE_ID POINT2D_IDX pairs)"));
+        point.track.push_back(element);
+      }
       if (!words.eof()) throw DataError(path, TextLineError(line_number, "malformed track"));
       model.points3D[point.point3D_id] = std::move(point);
     }

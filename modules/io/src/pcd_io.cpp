@@ -2,7 +2,10 @@
 // impl), so it is the only io TU that includes pcl/io.
 #include <pcl/io/pcd_io.h>
 
+#include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -36,20 +39,106 @@ std::string Describe(const pcl::PCLPointField& f) {
   return s.str();
 }
 
+// What the header promises, read before PCL sees the file: PCL's readHeader sizes its buffer
+// from POINTS (a lying count is a huge allocation), takes an unknown DATA kind for ascii and
+// reads a file without a DATA line as if its header were the body.
+void CheckPcdHeaderPromises(const std::filesystem::path& path, std::uint64_t file_size) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  std::uint64_t width = 1, height = 1, points = 0;
+  bool have_points = false, have_width = false;
+  auto count = [&](std::istringstream& words, const std::string& key) {
+    std::string word;
+    words >> word;
+    if (word.empty() || word.find_first_not_of("0123456789") != std::string::npos || word.size() > 19)
+      throw DataError(path, "not a valid PCD file (" + key + " '" + word + "' is not a count)");
+    return std::stoull(word);
+  };
+  while (std::getline(in, line)) {
+    std::istringstream words(line);
+    std::string key;
+    words >> key;
+    if (key == "WIDTH") width = count(words, key), have_width = true;
+    else if (key == "HEIGHT") height = count(words, key);
+    else if (key == "POINTS") points = count(words, key), have_points = true;
+    else if (key == "DATA") {
+      std::string kind;
+      words >> kind;
+      if (kind != "ascii" && kind != "binary" && kind != "binary_compressed")
+        throw DataError(path, "not a valid PCD file (unknown DATA '" + kind +
+                                  "', expected ascii, binary or binary_compressed)");
+      // Without WIDTH, PCL's reader sizes the cloud and its buffer differently and indexes
+      // past the end (found by fuzz_pcd); a v0.7 header always has it.
+      if (!have_width) throw DataError(path, "not a valid PCD file (no WIDTH line)");
+      // Every point takes at least one byte (ascii, binary); LZF expands at most ~100-fold.
+      const std::uint64_t limit = kind == "binary_compressed" ? file_size * 128 : file_size;
+      const bool grid_fits = height == 0 || width <= limit / height;
+      if (!grid_fits || (have_points && points > limit))
+        throw DataError(path, "header promises " +
+                                  (grid_fits ? std::to_string(points)
+                                             : std::to_string(width) + " x " + std::to_string(height)) +
+                                  " points, more than a " + std::to_string(file_size) +
+                                  "-byte file can hold");
+      if (have_points && points != width * height)
+        throw DataError(path, "not a valid PCD file (WIDTH x HEIGHT = " + std::to_string(width * height) +
+                                  " but POINTS " + std::to_string(points) + ")");
+      return;
+    }
+  }
+  throw DataError(path, "not a valid PCD file (no DATA line)");
+}
+
+// Checks every ascii row: exactly `values` numbers (PCL would zero what is missing or not a
+// number, and read only the first values of a long row).
+void CheckPcdAsciiRows(const std::filesystem::path& path, std::uint64_t data_idx, std::uint64_t points,
+                       std::uint64_t values) {
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(data_idx));
+  std::uint64_t rows = 0;
+  std::string line;
+  while (rows < points && std::getline(in, line)) {
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    std::istringstream words(line);
+    std::string word;
+    std::uint64_t n = 0;
+    while (words >> word) {
+      ++n;
+      char* end = nullptr;
+      errno = 0;
+      (void)std::strtod(word.c_str(), &end);
+      if (end == word.c_str() || *end != '\0')
+        throw DataError(path, "ascii point " + std::to_string(rows) + ": value " + std::to_string(n) +
+                                  " '" + word.substr(0, 32) + "' is not a number");
+    }
+    if (n != values)
+      throw DataError(path, "ascii point " + std::to_string(rows) + " has " + std::to_string(n) +
+                                " values, the header's fields need " + std::to_string(values));
+    ++rows;
+  }
+  if (rows < points)
+    throw DataError(path, "truncated ascii body: header promises " + std::to_string(points) +
+                              " points, file has " + std::to_string(rows));
+}
+
 // Checks the header against GaussianPoint and the body size against the file size, so that
 // PCL never silently zeroes a field or reads past a truncated body.
 void ValidatePcd(const std::filesystem::path& path) {
   std::error_code ec;
   const auto file_size = std::filesystem::file_size(path, ec);
   if (ec) throw DataError(path, "cannot open: " + ec.message());
+  CheckPcdHeaderPromises(path, file_size);
   pcl::PCLPointCloud2 header;
   Eigen::Vector4f origin;
   Eigen::Quaternionf orientation;
   int version = 0, data_type = 0;
   unsigned int data_idx = 0;
   pcl::PCDReader reader;
-  if (reader.readHeader(path.string(), header, origin, orientation, version, data_type, data_idx) < 0)
-    throw DataError(path, "not a valid PCD file (unreadable or inconsistent header)");
+  // PCL reports header problems on stderr itself; the DataError below is the one error line.
+  const auto verbosity = pcl::console::getVerbosityLevel();
+  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
+  const int status = reader.readHeader(path.string(), header, origin, orientation, version, data_type, data_idx);
+  pcl::console::setVerbosityLevel(verbosity);
+  if (status < 0) throw DataError(path, "not a valid PCD file (unreadable or inconsistent header)");
   const std::uint64_t points = static_cast<std::uint64_t>(header.width) * header.height;
 
   std::vector<pcl::PCLPointField> expected;
@@ -92,15 +181,9 @@ void ValidatePcd(const std::filesystem::path& path) {
       throw DataError(path, "binary_compressed body holds " + std::to_string(sizes[1]) +
                                 " bytes, header promises " + std::to_string(point_size * points));
   } else {
-    std::ifstream in(path, std::ios::binary);
-    in.seekg(data_idx);
-    std::uint64_t lines = 0;
-    std::string line;
-    while (lines < points && std::getline(in, line))
-      if (line.find_first_not_of(" \t\r") != std::string::npos) ++lines;
-    if (lines < points)
-      throw DataError(path, "truncated ascii body: header promises " + std::to_string(points) +
-                                " points, file has " + std::to_string(lines));
+    std::uint64_t values = 0;
+    for (const auto& f : header.fields) values += f.count;
+    CheckPcdAsciiRows(path, data_idx, points, values);
   }
 }
 
@@ -110,12 +193,16 @@ GaussianCloud LoadGaussianPcd(const std::filesystem::path& path) {
   ValidatePcd(path);
   GaussianCloud cloud;
   pcl::PCDReader reader;
-  // Absent optional fields are expected (validated above); keep PCL from warning about each.
+  // Absent optional fields are expected (validated above); keep PCL from warning about each,
+  // and from printing its own error line beside ours (errors are one line naming the file).
   const auto verbosity = pcl::console::getVerbosityLevel();
-  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);
+  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
   const int status = reader.read(path.string(), cloud);
   pcl::console::setVerbosityLevel(verbosity);
-  if (status < 0) throw DataError(path, "PCL could not read the body");
+  if (status < 0) throw DataError(path, "PCL could not read the body (corrupt data)");
+  if (cloud.size() != static_cast<std::size_t>(cloud.width) * cloud.height)
+    throw DataError(path, "PCL read " + std::to_string(cloud.size()) + " points, the header promises " +
+                              std::to_string(static_cast<std::uint64_t>(cloud.width) * cloud.height));
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (!IsFinite(cloud[i]))
       throw DataError(path, "point " + std::to_string(i) +
@@ -130,16 +217,22 @@ void SaveGaussianPcd(const std::filesystem::path& path, const GaussianCloud& clo
   WriteFileAtomically(path, [&](const std::filesystem::path& tmp) {
     pcl::PCDWriter writer;
     int status = 0;
-    switch (encoding) {
-      case PcdEncoding::kAscii:
-        status = writer.writeASCII(tmp.string(), cloud, 9);
-        break;
-      case PcdEncoding::kBinary:
-        status = writer.writeBinary(tmp.string(), cloud);
-        break;
-      case PcdEncoding::kBinaryCompressed:
-        status = writer.writeBinaryCompressed(tmp.string(), cloud);
-        break;
+    try {
+      switch (encoding) {
+        case PcdEncoding::kAscii:
+          status = writer.writeASCII(tmp.string(), cloud, 9);
+          break;
+        case PcdEncoding::kBinary:
+          status = writer.writeBinary(tmp.string(), cloud);
+          break;
+        case PcdEncoding::kBinaryCompressed:
+          status = writer.writeBinaryCompressed(tmp.string(), cloud);
+          break;
+      }
+    } catch (const std::exception& e) {  // PCL throws pcl::IOException when fallocate/mmap fail
+      std::string what = e.what();
+      while (!what.empty() && (what.front() == ':' || what.front() == ' ')) what.erase(0, 1);
+      throw DataError(path, "PCL could not write the file (disk full?): " + what);
     }
     if (status < 0) throw DataError(path, "PCL could not write the file (disk full?)");
   });

@@ -140,6 +140,53 @@ TEST(ColmapBadInput, TruncatedBinaryDanglingCameraAndBadText) {
   EXPECT_THROW(ReadColmapModelText(dir / "t2"), DataError);
 }
 
+// Regression (tests/bad_inputs): a trailing incomplete 2D point ("X Y") or track element
+// (IMAGE_ID alone) used to end the list silently instead of failing.
+TEST(ColmapBadInput, IncompleteTextPointsAndTracksAreRefused) {
+  TempDir dir("colmap_incomplete");
+  WriteBytes(dir / "cameras.txt", "1 PINHOLE 64 48 50 50 32 24\n");
+  WriteBytes(dir / "points3D.txt", "");
+  WriteBytes(dir / "images.txt", "1 1 0 0 0 0 0 3 1 view.png\n1.5 2.5 -1 4 5\n");
+  try {
+    ReadColmapModelText(dir.path());
+    ADD_FAILURE() << "incomplete 2D point accepted";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("images.txt: line 2: incomplete 2D point"), std::string::npos) << e.what();
+  }
+  WriteBytes(dir / "images.txt", "1 1 0 0 0 0 0 3 1 view.png\n1.5 2.5 -1\n");
+  EXPECT_EQ(ReadColmapModelText(dir.path()).images.at(1).points2D.size(), 1u);
+  WriteBytes(dir / "points3D.txt", "1 0 0 0 255 0 0 0.5 1 0 1\n");
+  try {
+    ReadColmapModelText(dir.path());
+    ADD_FAILURE() << "incomplete track accepted";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("points3D.txt: line 1: incomplete track"), std::string::npos) << e.what();
+  }
+  WriteBytes(dir / "points3D.txt", "1 0 0 0 255 0 0 0.5 1 0\n");
+  EXPECT_EQ(ReadColmapModelText(dir.path()).points3D.at(1).track.size(), 1u);
+}
+
+// Regression (fuzz_colmap_bin): a count larger than the rest of the file can hold is refused
+// before anything is allocated for it (it used to allocate 1.5 GB for 2^26 2D points).
+TEST(ColmapBadInput, CountsBeyondTheFileAreRefusedBeforeAllocating) {
+  TempDir dir("colmap_counts");
+  WriteColmapModelBinary(SyntheticModel(), dir / "m");
+  std::string images = ReadBytes(dir / "m" / "images.bin");
+  // The first image's 2D point count sits right after its name's terminating zero.
+  const auto name_end = images.find('\0', 8 + 4 + 56 + 4);
+  ASSERT_NE(name_end, std::string::npos);
+  const std::uint64_t huge = 1u << 25;
+  images.replace(name_end + 1, 8, reinterpret_cast<const char*>(&huge), 8);
+  WriteBytes(dir / "m" / "images.bin", images);
+  try {
+    ReadColmapModelBinary(dir / "m");
+    ADD_FAILURE() << "accepted";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("images.bin: file ends: 2D point count 33554432 needs at least"),
+              std::string::npos) << e.what();
+  }
+}
+
 TEST(Camera, ModelsNamesAndDistortion) {
   EXPECT_EQ(CameraModelName(4).value(), "OPENCV");
   EXPECT_EQ(static_cast<int>(CameraModelFromName("FULL_OPENCV").value()), 6);

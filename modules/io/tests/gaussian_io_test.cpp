@@ -135,6 +135,53 @@ TEST(PcdBadInput, TruncatedAndLyingBodiesAreRefused) {
   EXPECT_THROW(LoadGaussianPcd(dir / "absent.pcd"), DataError);
 }
 
+// Regressions from the bad-input corpus (tests/bad_inputs): PCL's reader would allocate what a
+// lying POINTS asks, read an unknown DATA kind or a missing DATA line as ascii, and zero
+// missing or non-numeric ascii values.
+TEST(PcdBadInput, HeaderPromisesAndAsciiRowsAreChecked) {
+  TempDir dir("pcd_promises");
+  const GaussianCloud cloud = testing::RandomGaussians(3, 0);
+  SaveGaussianPcd(dir / "a.pcd", cloud, PcdEncoding::kAscii);
+  SaveGaussianPcd(dir / "b.pcd", cloud, PcdEncoding::kBinary);
+  const std::string ascii = ReadBytes(dir / "a.pcd");
+  const std::string binary = ReadBytes(dir / "b.pcd");
+  auto expect_refused = [&](const std::string& name, const std::string& bytes, const std::string& fragment) {
+    WriteBytes(dir / name, bytes);
+    try {
+      LoadGaussianPcd(dir / name);
+      ADD_FAILURE() << name << " was accepted";
+    } catch (const DataError& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << name << ": " << e.what();
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    }
+  };
+  auto replaced = [](std::string s, const std::string& from, const std::string& to) {
+    const auto at = s.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return s.replace(at, from.size(), to);
+  };
+  const auto body = ascii.find("DATA ascii\n") + 11;
+  expect_refused("short_row.pcd", ascii.substr(0, body) + "0 0 0 1 2\n" + ascii.substr(ascii.find('\n', body) + 1),
+                 "ascii point 0 has 5 values");
+  expect_refused("word.pcd", ascii.substr(0, body) + "zero" + ascii.substr(ascii.find(' ', body)),
+                 "'zero' is not a number");
+  expect_refused("long_row.pcd", std::string(ascii).insert(ascii.find('\n', body), " 7"),
+                 "values, the header's fields need");
+  expect_refused("zipped.pcd", replaced(ascii, "DATA ascii", "DATA zipped"), "unknown DATA 'zipped'");
+  expect_refused("no_data.pcd", ascii.substr(0, ascii.find("DATA ascii")), "no DATA line");
+  expect_refused("huge.pcd", replaced(replaced(binary, "POINTS 3", "POINTS 4000000000"), "WIDTH 3", "WIDTH 4000000000"),
+                 "more than a");
+  expect_refused("huge_grid.pcd", replaced(replaced(binary, "WIDTH 3", "WIDTH 4294967295"), "HEIGHT 1", "HEIGHT 4294967295"),
+                 "more than a");
+  expect_refused("bad_count.pcd", replaced(binary, "WIDTH 3", "WIDTH -3"), "is not a count");
+  // fuzz_pcd: a mangled WIDTH line made PCL index past the end of the cloud (UBSan).
+  expect_refused("no_width.pcd", replaced(binary, "WIDTH 3", "WIDWWWTH 3"), "no WIDTH line");
+  expect_refused("grid_mismatch.pcd", replaced(binary, "WIDTH 3", "WIDTH 2"), "WIDTH x HEIGHT = 2 but POINTS 3");
+  // The untouched files still load.
+  EXPECT_EQ(LoadGaussianPcd(dir / "a.pcd").size(), 3u);
+  EXPECT_EQ(LoadGaussianPcd(dir / "b.pcd").size(), 3u);
+}
+
 TEST(PcdBadInput, NaNPositionIsRefused) {
   TempDir dir("pcd_nan");
   WriteCustomPcd(dir / "nan.pcd", 32, true, std::numeric_limits<float>::quiet_NaN());
