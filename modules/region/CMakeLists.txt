@@ -11,6 +11,16 @@ pugs_add_module(NAME region
   PUBLIC_LINK pugs::masks pugs::raster_pcl pugs::raster pugs::io pugs::core opencv_core
   PRIVATE_LINK opencv_imgproc TBB::tbb)
 
+# Helper (not installed): label images (e.g. a sample's gt/part/) to a mask folder.
+add_executable(region_labels_to_masks tools/labels_to_masks.cpp)
+target_link_libraries(region_labels_to_masks PRIVATE pugs::masks opencv_imgcodecs)
+set_target_properties(region_labels_to_masks PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+# The tests score with the adjusted Rand index of pugs::eval (and pugs_segment needs it too).
+if(NOT TARGET pugs::eval)
+  message(STATUS "pugs: region tests skipped: pugs::eval is not built (PUGS_MODULES)")
+  return()
+endif()
 pugs_add_test(NAME region_test
   SRCS tests/contrastive_loss_test.cpp tests/feature_smoothing_test.cpp tests/segmentation_test.cpp
        tests/region_features_test.cpp
@@ -22,8 +32,3 @@ pugs_add_test(NAME region_app_test SRCS tests/region_app_test.cpp LINK pugs::reg
 if(TARGET region_app_test AND PUGS_BUILD_APPS)
   add_dependencies(region_app_test pugs_region_features pugs_segment)
 endif()
-
-# Helper (not installed): label images (e.g. a sample's gt/part/) to a mask folder.
-add_executable(region_labels_to_masks tools/labels_to_masks.cpp)
-target_link_libraries(region_labels_to_masks PRIVATE pugs::masks opencv_imgcodecs)
-set_target_properties(region_labels_to_masks PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
