@@ -9,7 +9,7 @@ pugs_add_module(NAME masks
 
 pugs_add_test(NAME masks_test
   SRCS tests/mask_set_test.cpp tests/classic_test.cpp tests/sam_import_test.cpp tests/sam_onnx_test.cpp
-  LINK pugs::masks opencv_imgcodecs opencv_imgproc)
+  LINK pugs::masks opencv_imgcodecs opencv_imgproc opencv_dnn)
 # Runs bin/pugs_masks (skips if the app is not built).
 pugs_add_test(NAME masks_app_test SRCS tests/app_test.cpp LINK pugs::masks opencv_imgcodecs opencv_imgproc)
 if(TARGET masks_app_test AND PUGS_BUILD_APPS)

@@ -3,12 +3,16 @@
 // their decoder's low-res masks are analytic discs around the prompt point, so the test knows
 // where every mask must land and how large it must be.
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
+#include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
 #include "pugs/masks/sam_onnx.h"
 
@@ -98,6 +102,62 @@ void ExpectDiscsOnGrid(const std::vector<Mask>& masks, int width, int height, in
   }
 }
 
+// OpenCV DNN's numbers against the generator's plain-numpy evaluation of the same graphs
+// (tiny_sam_expected.json): every operator of the tiny models computes what ONNX specifies.
+TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
+  const auto expected = nlohmann::json::parse(ReadTextFile(kData / "tiny_sam_expected.json"));
+  const int image_shape[] = {1, 3, 64, 64};
+  cv::Mat image(4, image_shape, CV_32F);
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64; ++x) image.ptr<float>(0, c, y)[x] = static_cast<float>(std::sin(0.3 * x + 0.2 * y + c));
+  cv::dnn::Net encoder = cv::dnn::readNetFromONNX((kData / "tiny_sam_encoder.onnx").string());
+  encoder.setInput(image, "image");
+  const cv::Mat embedding = encoder.forward("image_embeddings").clone();
+  const auto want_embedding = expected["image_embeddings"].get<std::vector<double>>();
+  ASSERT_EQ(embedding.total(), want_embedding.size());
+  for (std::size_t i = 0; i < want_embedding.size(); ++i)
+    ASSERT_NEAR(embedding.ptr<float>()[i], want_embedding[i], 1e-4) << "embedding " << i;
+
+  // The encoder with LayerNorm2d in torch.onnx's own pattern (channel mean, channel-broadcast
+  // Sub) runs in OpenCV 4.6 but computes something else: pinned down here, since it is why
+  // docs/masks.md says real SAM encoders cannot be trusted on this OpenCV. If a newer OpenCV
+  // fixes it, this expectation fails and the docs should say so.
+  cv::dnn::Net official = cv::dnn::readNetFromONNX((kData / "tiny_sam_encoder_official_ln2d.onnx").string());
+  official.setInput(image, "image");
+  const cv::Mat official_embedding = official.forward("image_embeddings").clone();
+  const auto want_official = expected["image_embeddings_official_ln2d"].get<std::vector<double>>();
+  ASSERT_EQ(official_embedding.total(), want_official.size());
+  double worst = 0;
+  for (std::size_t i = 0; i < want_official.size(); ++i)
+    worst = std::max(worst, std::abs(official_embedding.ptr<float>()[i] - want_official[i]));
+  std::printf("OpenCV %s, SAM's LayerNorm2d pattern: largest deviation from ONNX semantics %.4f\n", CV_VERSION, worst);
+  if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) EXPECT_GT(worst, 1e-2);
+
+  cv::dnn::Net decoder = cv::dnn::readNetFromONNX((kData / "tiny_sam_decoder.onnx").string());
+  cv::Mat reference_embedding(4, embedding.size.p, CV_32F);
+  for (std::size_t i = 0; i < want_embedding.size(); ++i)
+    reference_embedding.ptr<float>()[i] = static_cast<float>(want_embedding[i]);
+  float coords[] = {20.0f, 30.0f, 0.0f, 0.0f}, labels[] = {1.0f, -1.0f};
+  const int coords_shape[] = {1, 2, 2}, labels_shape[] = {1, 2}, mask_shape[] = {1, 1, 32, 32};
+  decoder.setInput(reference_embedding, "image_embeddings");
+  decoder.setInput(cv::Mat(3, coords_shape, CV_32F, coords), "point_coords");
+  decoder.setInput(cv::Mat(2, labels_shape, CV_32F, labels), "point_labels");
+  decoder.setInput(cv::Mat(4, mask_shape, CV_32F, cv::Scalar(0)), "mask_input");
+  decoder.setInput(cv::Mat(1, 1, CV_32F, cv::Scalar(0)), "has_mask_input");
+  const cv::Mat orig_size = (cv::Mat_<float>(1, 2) << 48.0f, 64.0f);
+  decoder.setInput(orig_size, "orig_im_size");
+  std::vector<cv::Mat> outs;
+  decoder.forward(outs, std::vector<cv::String>{"iou_predictions", "low_res_masks"});
+  const auto want_iou = expected["iou_predictions"].get<std::vector<double>>();
+  const auto want_low = expected["low_res_masks"].get<std::vector<double>>();
+  ASSERT_EQ(outs[0].total(), want_iou.size());
+  ASSERT_EQ(outs[1].total(), want_low.size());
+  for (std::size_t i = 0; i < want_iou.size(); ++i) EXPECT_NEAR(outs[0].ptr<float>()[i], want_iou[i], 1e-6);
+  for (std::size_t i = 0; i < want_low.size(); ++i)
+    ASSERT_NEAR(outs[1].ptr<float>()[i], want_low[i], 1e-5 * (1.0 + std::abs(want_low[i]))) << "low-res logit " << i;
+}
+
 TEST(SamOnnx, RunsEndToEndOnTheTinyModels) {
   SamOnnxGenerator generator(TinyOptions());
   cv::Mat rgb(48, 64, CV_32FC3);
@@ -158,13 +218,6 @@ TEST(SamOnnx, RefusesBadModelsNamingTheFile) {
   EXPECT_NE(LoadError(o).find("tiny_sam_encoder.onnx"), std::string::npos) << LoadError(o);
 }
 
-TEST(SamOnnx, EncoderWithSamsLayerNorm2dPatternRuns) {
-  SamOnnxOptions o = TinyOptions();
-  o.encoder = (kData / "tiny_sam_encoder_official_ln2d.onnx").string();
-  SamOnnxGenerator generator(o);
-  cv::Mat rgb(64, 64, CV_32FC3, cv::Scalar(0.2, 0.4, 0.6));
-  ExpectDiscsOnGrid(generator.Generate(rgb), 64, 64, 4);
-}
 
 }  // namespace
 }  // namespace pugs::masks

@@ -11,7 +11,8 @@ decomposed (ReduceMean, Sub, Pow, Add, Sqrt, Div; its affine part as MatMul with
 because OpenCV 4.6 cannot run a Mul by a last-axis constant), MatMul + Add, GELU as Erf, back to
 NCHW, a 1x1 Conv neck and SAM's LayerNorm2d computed on the NHWC-permuted tensor.
 tiny_sam_encoder_official_ln2d.onnx: the same with LayerNorm2d in the pattern torch.onnx writes
-(mean over axis 1, channel-broadcast Sub, Mul by a Cx1x1 constant); OpenCV 4.6 runs it.
+(mean over axis 1, channel-broadcast Sub, Mul by a Cx1x1 constant); OpenCV 4.6 runs it but its
+numbers differ from the ONNX semantics (see tiny_sam_expected.json and the test).
 
 tiny_sam_decoder.onnx: the input/output names and ranks of segment_anything/utils/onnx.py,
 scaled down (S = 64, E = 8, low-res masks 32x32, K = 4 masks): the point embedding as the export
@@ -25,6 +26,7 @@ test knows where every mask lands. iou_predictions = [0.5, 0.9, 0.95, 0.99] + 1e
 tiny_sam_decoder_official_postprocess.onnx: the export's own forms, which OpenCV 4.6 cannot
 import: has_mask_input (shape [1]) multiplying the 1xCxExE dense embedding, and `masks` by
 Resize to SxS, Slice to the unpadded size and Resize to orig_im_size, sizes computed at run time.
+tiny_sam_expected.json: fixed inputs and the outputs of a plain numpy evaluation of the graphs.
 """
 import sys
 import numpy as np
@@ -201,9 +203,86 @@ def save(graph, path):
     print(path, sum(len(t.raw_data) for t in graph.initializer), "bytes of weights")
 
 
+# --- Reference outputs: a plain numpy evaluator of the graphs (independent of OpenCV), so the
+# tests can check OpenCV DNN's numbers, not only its shapes.
+def evaluate(path, feeds):
+    import math
+    model = onnx.load(path)
+    env = {t.name: numpy_helper.to_array(t).astype(np.float64) if numpy_helper.to_array(t).dtype == np.float32
+           else numpy_helper.to_array(t) for t in model.graph.initializer}
+    env.update(feeds)
+    erf = np.vectorize(math.erf)
+    for n in model.graph.node:
+        a = {x.name: helper.get_attribute_value(x) for x in n.attribute}
+        x = [env[i] if i else None for i in n.input]
+        op = n.op_type
+        if op in ("Add", "Sub", "Mul", "Div", "Pow", "Equal"):
+            y = {"Add": np.add, "Sub": np.subtract, "Mul": np.multiply, "Div": np.divide, "Pow": np.power,
+                 "Equal": np.equal}[op](x[0], x[1])
+        elif op in ("Sqrt", "Sin", "Cos", "Relu", "Sigmoid", "Erf", "Not", "Identity", "Floor"):
+            y = {"Sqrt": np.sqrt, "Sin": np.sin, "Cos": np.cos, "Relu": lambda v: np.maximum(v, 0),
+                 "Sigmoid": lambda v: 1 / (1 + np.exp(-v)), "Erf": erf, "Not": np.logical_not,
+                 "Identity": lambda v: v, "Floor": np.floor}[op](x[0])
+        elif op == "MatMul":
+            y = np.matmul(x[0], x[1])
+        elif op == "Cast":
+            y = x[0].astype(np.float64 if a["to"] == TensorProto.FLOAT else np.int64)
+        elif op == "Reshape":
+            y = x[0].reshape([int(v) for v in x[1]])
+        elif op == "Transpose":
+            y = np.transpose(x[0], a["perm"])
+        elif op == "Unsqueeze":
+            y = np.expand_dims(x[0], tuple(int(v) for v in x[1]))
+        elif op == "Concat":
+            y = np.concatenate(x, axis=a["axis"])
+        elif op in ("ReduceMean", "ReduceMax"):
+            f = np.mean if op == "ReduceMean" else np.max
+            y = f(x[0], axis=tuple(a["axes"]) if "axes" in a else None, keepdims=bool(a.get("keepdims", 1)))
+        elif op == "Slice":
+            index = [slice(None)] * x[0].ndim
+            for st, en, ax in zip(x[1], x[2], x[3]):
+                index[int(ax)] = slice(int(st), int(en))
+            y = x[0][tuple(index)]
+        elif op == "Conv":  # groups 1, no padding, stride = kernel or 1x1
+            w = x[1]; k = w.shape[2]; s_ = a.get("strides", [1, 1])[0]
+            n_, c, h, wd = x[0].shape
+            patches = x[0].reshape(n_, c, h // k, k, wd // k, k).transpose(0, 2, 4, 1, 3, 5) if s_ == k else None
+            y = np.einsum("nijcab,ocab->noij", patches, w)
+            if len(x) > 2: y = y + x[2].reshape(1, -1, 1, 1)
+        elif op == "ConvTranspose":  # kernel 2, stride 2
+            w = x[1]; n_, c, h, wd = x[0].shape; o = w.shape[1]
+            y = np.einsum("ncij,coab->noiajb", x[0], w).reshape(n_, o, 2 * h, 2 * wd)
+        else:
+            raise NotImplementedError(op)
+        env[n.output[0]] = y
+    return {o.name: env[o.name] for o in model.graph.output}
+
+
+def write_reference(out):
+    """tiny_sam_expected.json: fixed inputs and the numpy outputs of both tiny models."""
+    import json
+    image = np.fromfunction(lambda n, c, y, x: np.sin(0.3 * x + 0.2 * y + c), (1, 3, S, S))
+    emb = evaluate(f"{out}/tiny_sam_encoder.onnx", {"image": image})["image_embeddings"]
+    feeds = {"image_embeddings": emb, "point_coords": np.array([[[20.0, 30.0], [0.0, 0.0]]]),
+             "point_labels": np.array([[1.0, -1.0]]), "mask_input": np.zeros((1, 1, LOW, LOW)),
+             "has_mask_input": np.zeros(1), "orig_im_size": np.array([48.0, 64.0])}
+    dec = evaluate(f"{out}/tiny_sam_decoder.onnx", feeds)
+    doc = {"image": "sin(0.3 x + 0.2 y + c), 1x3x64x64", "point_coords": [[20, 30], [0, 0]],
+           "point_labels": [1, -1], "orig_im_size": [48, 64],
+           "image_embeddings": emb.reshape(-1).tolist(),
+           "image_embeddings_official_ln2d": evaluate(f"{out}/tiny_sam_encoder_official_ln2d.onnx", {"image": image})[
+               "image_embeddings"].reshape(-1).tolist(),
+           "iou_predictions": dec["iou_predictions"].reshape(-1).tolist(),
+           "low_res_masks": dec["low_res_masks"].reshape(-1).tolist()}
+    with open(f"{out}/tiny_sam_expected.json", "w") as f:
+        json.dump(doc, f, separators=(",", ":"))
+    print(f"{out}/tiny_sam_expected.json")
+
+
 if __name__ == "__main__":
     out = sys.argv[1] if len(sys.argv) > 1 else "."
     encoder(f"{out}/tiny_sam_encoder.onnx")
     encoder(f"{out}/tiny_sam_encoder_official_ln2d.onnx", official_ln2d=True)
     decoder(f"{out}/tiny_sam_decoder.onnx")
     decoder(f"{out}/tiny_sam_decoder_official_postprocess.onnx", official_postprocessing=True)
+    write_reference(out)
