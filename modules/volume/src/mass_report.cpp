@@ -300,7 +300,7 @@ std::string ImageTag(const ReportImage& image) {
 std::string BarChart(const MassReport& report) {
   if (report.estimates.empty()) return "<p>No mass estimates.</p>";
   const int width = 760, left = 200, right = 120, row = 44, top = 20;
-  const int height = top + row * static_cast<int>(report.estimates.size()) + 40;
+  const int height = top + row * static_cast<int>(report.estimates.size()) + 48;
   double max_value = 0.0;
   for (const auto& e : report.estimates) max_value = std::max(max_value, e.mass_kg.high);
   if (!(max_value > 0.0)) max_value = 1.0;
@@ -320,10 +320,11 @@ std::string BarChart(const MassReport& report) {
   for (int t = 0; t <= 5; ++t) {
     const double value = axis_end * t / 5.0;
     svg << "<line x1=\"" << x(value) << "\" y1=\"" << top - 5 << "\" x2=\"" << x(value) << "\" y2=\"" << height - 30
-        << "\" stroke=\"#ddd\"/>\n<text class=\"tick\" x=\"" << x(value) << "\" y=\"" << height - 12
+        << "\" stroke=\"#ddd\"/>\n<text class=\"tick\" x=\"" << x(value) << "\" y=\"" << height - 20
         << "\" text-anchor=\"middle\">" << Fmt(value, 3) << "</text>\n";
   }
-  svg << "<text class=\"tick\" x=\"" << left + plot / 2 << "\" y=\"" << height << "\" text-anchor=\"middle\">mass (kg)</text>\n";
+  svg << "<text class=\"tick\" x=\"" << left + plot / 2 << "\" y=\"" << height - 2
+      << "\" text-anchor=\"middle\">mass (kg)</text>\n";
   static const char* kColours[] = {"#1f77b4", "#2ca02c", "#d62728", "#9467bd"};
   for (std::size_t i = 0; i < report.estimates.size(); ++i) {
     const ReportEstimate& e = report.estimates[i];
@@ -367,7 +368,7 @@ std::string MassReportToHtml(const MassReport& report) {
   h << "<h1>Mass of " << Escape(report.id) << "</h1>\n";
   if (!report.description.empty()) h << "<p>" << Escape(report.description) << "</p>\n";
   if (const ReportEstimate* primary = report.Primary())
-    h << "<p><b>Mass (" << Escape(primary->title) << "): " << Num("/mass_mid_kg", primary->mass_kg.Mid()) << " kg</b>, range "
+    h << "<p><b>Mass, " << Escape(primary->title) << " estimate: " << Num("/mass_mid_kg", primary->mass_kg.Mid()) << " kg</b>, range "
       << Num("/mass_kg/0", primary->mass_kg.low) << " to " << Num("/mass_kg/1", primary->mass_kg.high) << " kg</p>\n";
 
   h << "<h2>Warnings</h2>\n";
