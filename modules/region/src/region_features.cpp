@@ -27,7 +27,8 @@ bool RegionFeatureOptions::Check() const {
   PUGS_CHECK_OPTION_GT(learning_rate, 0.0);
   PUGS_CHECK_OPTION_GE(neighbours, 1);
   PUGS_CHECK_OPTION_GE(dropout_neighbours, 1);
-  PUGS_CHECK_OPTION_LE(dropout_neighbours, neighbours);
+  PUGS_CHECK_OPTION(neighbours == 1 || dropout_neighbours <= neighbours,
+                    "dropout_neighbours must be <= neighbours (or neighbours = 1: no smoothing)");
   PUGS_CHECK_OPTION_GE(init_std, 0.0);
   PUGS_CHECK_OPTION_GE(min_mask_points, 2);
   PUGS_CHECK_OPTION(min_alpha > 0 && min_alpha <= 1, "min_alpha must be in (0, 1]");
@@ -266,7 +267,7 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
     const int W = view.camera.width, H = view.camera.height;
 
     TicToc timer;
-    const int subset = options.neighbours > 1 ? options.dropout_neighbours : 1;
+    const int subset = std::min(options.dropout_neighbours, k);
     smoothing.Forward(features, subset, true, rng(), &smoothed);
     gaussians.features = smoothed;
     report.smoothing_ms += timer.TocMs();

@@ -169,6 +169,7 @@ TEST_F(RegionApps, RefusesBadInputsWithoutOutputs) {
   EXPECT_FALSE(std::filesystem::exists(dir_ / "o4"));
   r = RunApp("pugs_region_features", base + P("masks") + " " + P("o5") + " --dropout 20", dir_ / "l5");
   EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("dropout_neighbours must be <= neighbours"), std::string::npos) << r.output;
   EXPECT_FALSE(std::filesystem::exists(dir_ / "o5"));
   // pugs_segment: untrained features, bad --clusters, missing mesh.
   r = RunApp("pugs_segment", P("gaussians.pcd") + " " + P("s1"), dir_ / "l6");
