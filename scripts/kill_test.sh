@@ -1,0 +1,243 @@
+#!/usr/bin/env bash
+# Fault injection (issue 12, docs/reliability.md): runs an app on a sample input N times, sends
+# SIGKILL at a random moment of each run, and checks that every output file is then absent,
+# the previous complete output, or the new complete output (byte-identical to a reference run;
+# JSON compared without its timing fields) - never truncated or corrupt. Every run starts from
+# either no output or a previous complete output (made by a different command), alternately.
+# After each kill the same command is rerun to completion (as the pipeline would on resume) and
+# must reproduce the reference exactly (after every kill; every 10th for reconstruct).
+#   scripts/kill_test.sh APP [N]     APP: convert_pcd convert_ply convert_colmap reconstruct
+#                                    volume vlm eval, or all (default N 100)
+#   scripts/kill_test.sh diskfull    a 64 KiB tmpfs (root) or ulimit -f: each app must fail
+#                                    with exit 1, a clear error and no partial file
+# Env: PUGS_BUILD_DIR (default build), PUGS_KILL_SEED (default 1), PUGS_KILL_RESUME_EVERY.
+# Exit 1 when any run left a corrupt file or a resumed run failed. New apps: add a spec_<name>.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${PUGS_BUILD_DIR:-$root/build}"
+case "$build" in /*) ;; *) build="$root/$build";; esac
+bin="$build/bin"
+mode="${1:-}"
+runs="${2:-100}"
+seed="${PUGS_KILL_SEED:-1}"
+samples="$root/samples"
+# The system interpreter: a pyenv shim costs seconds per call on a loaded machine.
+python=python3
+[ -x /usr/bin/python3 ] && python=/usr/bin/python3
+mug="$samples/scenes/pugs_mug_0001"
+stool="$samples/scenes/pugs_stool_0002"
+work="$(mktemp -d "${TMPDIR:-/tmp}/pugs_kill.XXXXXX")"
+trap 'rm -rf "$work"' EXIT
+
+# Shared inputs: a Gaussian PCD (the mug's mesh-sampled Gaussians) and a second, different one.
+prepare_inputs() {
+  [ -f "$work/in/mug.pcd" ] && return
+  mkdir -p "$work/in"
+  "$bin/pugs_convert" -q "$mug/gaussians_on_mesh.ply" "$work/in/mug.pcd"
+  "$bin/pugs_convert" -q "$mug/gaussians_on_mesh.ply" "$work/in/mug_ascii.pcd" --pcd-encoding ascii
+  printf '{"PUGS": {"pugs_mug_0001": [0.25, 0.4], "pugs_stool_0002": [1.0, 2.5], "pugs_pan_0003": 0.9}}\n' > "$work/in/preds_all.json"
+  printf '{"pugs_mug_0001": [0.2, 0.3], "pugs_stool_0002": [1.5, 2.0], "pugs_pan_0003": [0.5, 1.1]}\n' > "$work/in/preds.json"
+  printf '{"pugs_mug_0001": 0.5}\n' > "$work/in/preds_other.json"
+}
+
+# spec_<app> sets CMD and ALT (arrays; the word OUT is replaced by the output folder) and may
+# set RESUME_EVERY (rerun after every k-th kill; default every kill).
+spec_convert_pcd() { CMD=(pugs_convert "$mug/gaussians_on_mesh.ply" OUT/g.pcd); ALT=(pugs_convert "$work/in/mug_ascii.pcd" OUT/g.pcd --pcd-encoding ascii --min-opacity 0.5); }
+spec_convert_ply() { CMD=(pugs_convert "$work/in/mug.pcd" OUT/g.ply); ALT=(pugs_convert "$work/in/mug.pcd" OUT/g.ply --ascii-ply --sh-degree 0); }
+spec_convert_colmap() { CMD=(pugs_convert "$mug" OUT/model --colmap-format bin); ALT=(pugs_convert "$stool" OUT/model --colmap-format bin); }
+spec_reconstruct() { CMD=(pugs_reconstruct "$mug" OUT/r --iterations 20 --downscale 4 --seed 1 --threads 1); ALT=(pugs_reconstruct "$mug" OUT/r --iterations 10 --downscale 4 --seed 2 --threads 1); RESUME_EVERY=10; }
+spec_volume() { CMD=(pugs_volume "$work/in/mug.pcd" OUT/v --no-vdb --opacity-threshold 0.3 --threads 1); ALT=(pugs_volume "$work/in/mug.pcd" OUT/v --no-vdb --opacity-threshold 0.5 --threads 1); }
+spec_vlm() { CMD=(pugs_vlm "$mug" OUT/materials.json --response "$mug/reference_answer.json" --no-cache); ALT=(pugs_vlm "$stool" OUT/materials.json --response "$stool/reference_answer.json" --no-cache); }
+spec_eval() { CMD=(pugs_eval "$work/in/preds.json" OUT/eval --truth "$samples"); ALT=(pugs_eval "$work/in/preds_other.json" OUT/eval --truth "$samples" --skip-missing); }
+all_apps=(convert_pcd convert_ply convert_colmap reconstruct volume vlm eval)
+
+# run_cmd OUTDIR CMD... : the command with OUT replaced, in the background or not.
+expand() {
+  local out="$1"; shift
+  EXPANDED=("$bin/$1"); shift
+  local a
+  for a in "$@"; do EXPANDED+=("${a//OUT/$out}"); done
+}
+
+# Compares OUT against the reference and the previous output: prints one verdict line.
+check() {
+  "$python" - "$@" <<'PY'
+import json, os, re, sys
+run, ref, prev = sys.argv[1], sys.argv[2], sys.argv[3]
+VOLATILE = {"timings_s", "seconds", "ms", "threads", "wall_s", "date", "created"}
+TMP = re.compile(r"^\..*\.tmp$")
+def files(d):
+    out = {}
+    if not os.path.isdir(d): return out
+    for base, _, names in os.walk(d):
+        for n in names:
+            p = os.path.join(base, n)
+            out[os.path.relpath(p, d)] = p
+    return out
+def strip(j):
+    if isinstance(j, dict): return {k: strip(v) for k, v in j.items() if k not in VOLATILE}
+    if isinstance(j, list): return [strip(v) for v in j]
+    return j
+def same(a, b):
+    with open(a, "rb") as f: x = f.read()
+    with open(b, "rb") as f: y = f.read()
+    if x == y: return True
+    if a.endswith(".json"):
+        try: return strip(json.loads(x)) == strip(json.loads(y))
+        except ValueError: return False
+    return False
+r, R, P = files(run), files(ref), files(prev) if prev != "-" else {}
+tmp = [k for k in r if TMP.match(os.path.basename(k))]
+kinds, corrupt = set(), []
+for name in sorted(set(R) | set(P) | set(r)):
+    if name in tmp: continue
+    if name not in R and name in P and name in r and same(r[name], P[name]):
+        continue  # a previous run's file this command does not write (another label): stale, intact
+    if name not in r: kinds.add("absent"); continue
+    if name in R and same(r[name], R[name]): kinds.add("new"); continue
+    if name in P and same(r[name], P[name]): kinds.add("previous"); continue
+    corrupt.append(name)
+if corrupt: verdict = "corrupt:" + ",".join(corrupt)
+elif kinds <= {"absent"}: verdict = "none"
+elif kinds == {"new"}: verdict = "new"
+elif kinds == {"previous"}: verdict = "previous"
+elif kinds == {"previous", "absent"} and not set(P) - set(r) - set(R): verdict = "previous"
+else: verdict = "mixed:" + "+".join(sorted(kinds))
+print(verdict, len(tmp))
+PY
+}
+
+# True when every file of the reference exists in OUT with the reference's content.
+check_all_new() {
+  "$python" - "$1" "$2" <<'PY'
+import json, os, sys
+run, ref = sys.argv[1], sys.argv[2]
+VOLATILE = {"timings_s", "seconds", "ms", "threads", "wall_s", "date", "created"}
+def strip(j):
+    if isinstance(j, dict): return {k: strip(v) for k, v in j.items() if k not in VOLATILE}
+    if isinstance(j, list): return [strip(v) for v in j]
+    return j
+for base, _, names in os.walk(ref):
+    for n in names:
+        r = os.path.join(base, n); o = os.path.join(run, os.path.relpath(r, ref))
+        if not os.path.isfile(o): sys.exit(1)
+        x, y = open(r, "rb").read(), open(o, "rb").read()
+        if x != y and not (n.endswith(".json") and strip(json.loads(x)) == strip(json.loads(y))): sys.exit(1)
+PY
+}
+
+kill_app() {
+  local app="$1" n="$2"
+  RESUME_EVERY=1
+  "spec_$app"
+  local resume_every="${PUGS_KILL_RESUME_EVERY:-$RESUME_EVERY}"
+  local base="$work/$app"
+  rm -rf "$base"; mkdir -p "$base"
+  # Reference and previous outputs, and the reference run time.
+  expand "$base/ref" "${CMD[@]}"
+  local t0 t1
+  t0=$(date +%s.%N)
+  "${EXPANDED[@]}" -q
+  t1=$(date +%s.%N)
+  local duration
+  duration=$(awk -v a="$t0" -v b="$t1" 'BEGIN{print b-a}')
+  expand "$base/prev" "${ALT[@]}"
+  "${EXPANDED[@]}" -q
+  local none=0 previous=0 new=0 mixed=0 corrupt=0 tmp_total=0 resumed=0 resume_failed=0
+  local i
+  for ((i = 1; i <= n; i++)); do
+    local out="$base/run" prev="-"
+    rm -rf "$out"; mkdir -p "$out"
+    if (( i % 2 == 0 )); then cp -a "$base/prev/." "$out/"; prev="$base/prev"; fi
+    # Half the kills anywhere in the run, half in its last third (where outputs are written).
+    local delay
+    delay=$(awk -v s="$((seed * 100003 + i))" -v t="$duration" -v i="$i" \
+      'BEGIN{srand(s); r=rand(); if (i % 4 < 2) print r*t*1.05; else print t*(0.67+0.4*r)}')
+    expand "$out" "${CMD[@]}"
+    "${EXPANDED[@]}" -q > /dev/null 2>&1 &
+    local pid=$!
+    sleep "$delay"
+    kill -KILL "$pid" 2> /dev/null || true
+    wait "$pid" 2> /dev/null || true
+    local verdict tmps
+    read -r verdict tmps < <(check "$out" "$base/ref" "$prev")
+    tmp_total=$((tmp_total + tmps))
+    case "$verdict" in
+      none) none=$((none + 1));;
+      previous) previous=$((previous + 1));;
+      new) new=$((new + 1));;
+      mixed*) mixed=$((mixed + 1)); echo "kill_test: $app run $i (delay ${delay}s): $verdict" >&2;;
+      *) corrupt=$((corrupt + 1)); echo "kill_test: $app run $i (delay ${delay}s): $verdict" >&2
+         mkdir -p "$build/kill-test-failures"; cp -a "$out" "$build/kill-test-failures/$app-$i";;
+    esac
+    if (( resume_every > 0 && i % resume_every == 0 )); then
+      resumed=$((resumed + 1))
+      if ! "${EXPANDED[@]}" -q > /dev/null 2>&1; then
+        resume_failed=$((resume_failed + 1)); echo "kill_test: $app run $i: rerun after the kill failed" >&2
+      else
+        # Every reference file must now be the new one (a previous run's file the new run
+        # does not write, another label say, may stay).
+        check_all_new "$out" "$base/ref" || {
+          resume_failed=$((resume_failed + 1)); echo "kill_test: $app run $i: rerun did not reproduce the reference" >&2; }
+      fi
+    fi
+  done
+  printf 'kill_test: %-15s %3d kills (reference run %.2fs): none %d, previous %d, new %d, mixed %d, corrupt %d; temp files left by kills %d; reruns %d, failed %d\n' \
+    "$app" "$n" "$duration" "$none" "$previous" "$new" "$mixed" "$corrupt" "$tmp_total" "$resumed" "$resume_failed"
+  [ "$corrupt" -eq 0 ] && [ "$resume_failed" -eq 0 ]
+}
+
+# Full disk: each app writes into a full 64 KiB file system (a tmpfs filled up, when we may
+# mount one; else ulimit -f with SIGXFSZ ignored so writes past 64 KiB fail with EFBIG). It must exit 1 with one error line
+# naming the output, leave no file (not even its temporary), and keep a previous output intact.
+diskfull() {
+  prepare_inputs
+  local disk="$work/disk" how
+  mkdir -p "$disk"
+  if [ "$(id -u)" = 0 ] && mount -t tmpfs -o size=64k pugs_kill_test "$disk" 2> /dev/null; then
+    how="tmpfs 64 KiB"
+    trap 'umount "$work/disk" 2> /dev/null; rm -rf "$work"' EXIT
+  else
+    how="ulimit -f 128 (64 KiB)"
+  fi
+  local failed=0 app
+  for app in convert_pcd convert_ply convert_colmap reconstruct vlm; do
+    "spec_$app"
+    rm -rf "${disk:?}"/*
+    mkdir -p "$disk/out"
+    printf 'previous\n' > "$disk/out/keep.txt"
+    # Fill what is left (tmpfs): the app finds a full disk.
+    [ "$how" = "tmpfs 64 KiB" ] && { dd if=/dev/zero of="$disk/filler" bs=4k 2> /dev/null || true; }
+    expand "$disk/out" "${CMD[@]}"
+    local rc=0 err
+    if [ "$how" = "tmpfs 64 KiB" ]; then
+      err=$("${EXPANDED[@]}" -q 2>&1 > /dev/null) || rc=$?
+    else
+      err=$( (trap '' XFSZ; ulimit -f 128; exec "${EXPANDED[@]}" -q) 2>&1 > /dev/null) || rc=$?
+    fi
+    local left
+    left=$(find "$disk/out" -type f ! -name keep.txt | wc -l)
+    local verdict=ok
+    if [ "$rc" -ne 1 ] || [ "$(printf '%s\n' "$err" | wc -l)" -ne 1 ] || [ "$left" -ne 0 ] || \
+       [ "$(cat "$disk/out/keep.txt")" != previous ]; then
+      verdict=FAILED; failed=1
+    fi
+    printf 'kill_test: diskfull %-15s (%s): %s, exit %d, files left %d: %s\n' "$app" "$how" "$verdict" "$rc" "$left" "$err"
+  done
+  return $failed
+}
+
+case "$mode" in
+  diskfull) diskfull; exit $? ;;
+  all) apps=("${all_apps[@]}") ;;
+  convert_pcd|convert_ply|convert_colmap|reconstruct|volume|vlm|eval) apps=("$mode") ;;
+  *) echo "usage: scripts/kill_test.sh APP|all|diskfull [N]   (APP: ${all_apps[*]})" >&2; exit 2 ;;
+esac
+case "$runs" in ''|*[!0-9]*) echo "kill_test.sh: N must be a whole number" >&2; exit 2;; esac
+for app in "${apps[@]}"; do
+  [ -x "$bin/${app%%_*}" ] || [ -x "$bin/pugs_${app%%_*}" ] || { echo "kill_test.sh: $bin/pugs_${app%%_*} is not built" >&2; exit 1; }
+done
+prepare_inputs
+status=0
+for app in "${apps[@]}"; do kill_app "$app" "$runs" || status=1; done
+exit $status

@@ -1,0 +1,78 @@
+#!/usr/bin/env bash
+# Sanitizer builds of the test suite (issue 12, docs/reliability.md).
+#   scripts/sanitize.sh asan [ctest args...]   ASan+UBSan: whole project in build-asan, runs
+#                                              ctest (default -L unit; pass e.g. -LE slow)
+#   scripts/sanitize.sh tsan [ctest args...]   TSan: the rasterizer (modules/raster) and its
+#                                              multi-threaded tests in build-tsan
+# Any sanitizer report fails the test that produced it: UBSan halts on the first error,
+# ASan/LSan/TSan exit non-zero (TSan with exitcode=66). Env: PUGS_JOBS (default 1),
+# PUGS_SANITIZE_BUILD (build folder), PUGS_TARGETS (limit targets), PUGS_SANITIZE_NO_BUILD=1.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+kind="${1:-}"
+shift || true
+case "$kind" in
+  asan)
+    build="${PUGS_SANITIZE_BUILD:-$root/build-asan}"
+    cmake_args=(-DPUGS_SANITIZE=address,undefined -DPUGS_MODULES= -DPUGS_BUILD_BENCHMARKS=OFF)
+    default_ctest=(-L unit)
+    ;;
+  tsan)
+    build="${PUGS_SANITIZE_BUILD:-$root/build-tsan}"
+    cmake_args=(-DPUGS_SANITIZE=thread -DPUGS_MODULES=raster -DPUGS_BUILD_BENCHMARKS=OFF
+                -DPUGS_BUILD_APPS=OFF)
+    default_ctest=(-R '^raster_')
+    ;;
+  *)
+    echo "usage: scripts/sanitize.sh asan|tsan [ctest args...]" >&2
+    exit 2
+    ;;
+esac
+ctest_args=("$@")
+[ ${#ctest_args[@]} -eq 0 ] && ctest_args=("${default_ctest[@]}")
+
+if [ "${PUGS_SANITIZE_NO_BUILD:-0}" != 1 ]; then
+  start=$(date +%s)
+  generator=()
+  command -v ninja > /dev/null && generator=(-G Ninja)
+  cmake -S "$root" -B "$build" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPUGS_BUILD_TESTS=ON \
+    -DPUGS_ALLOW_INCOMPLETE=OFF "${cmake_args[@]}"
+  targets=()
+  for t in ${PUGS_TARGETS:-}; do targets+=(--target "$t"); done
+  keep_going=()
+  [ "${PUGS_SANITIZE_KEEP_GOING:-0}" = 1 ] && keep_going=(-- -k 0)
+  set +e
+  nice -n 10 cmake --build "$build" -j "${PUGS_JOBS:-1}" "${targets[@]}" "${keep_going[@]}"
+  build_rc=$?
+  set -e
+  # PUGS_SANITIZE_KEEP_GOING=1: build what builds and test it (for measuring; CI leaves it off).
+  [ "$build_rc" -ne 0 ] && [ "${PUGS_SANITIZE_KEEP_GOING:-0}" != 1 ] && exit "$build_rc"
+  echo "sanitize.sh: $kind build took $(( $(date +%s) - start )) s"
+fi
+
+# Suppressions (written into the build folder; each entry says why; docs/reliability.md).
+cat > "$build/lsan.supp" <<'SUPP'
+SUPP
+# TBB's task and partitioner objects (inline code of oneapi/tbb/*.h compiled into our
+# binaries: start_for, auto_partition_type, small_object_allocator) are synchronised inside
+# libtbb.so, which is not instrumented, so TSan cannot see the happens-before and reports
+# their fields and vptrs as racing. race_top suppresses a report only when the top frame of
+# the racing access is TBB's own code; a race in pugs code (our lambdas, our buffers) has our
+# function on top and is still reported.
+cat > "$build/tsan.supp" <<'SUPP'
+race_top:tbb::detail::
+race_top:std::__atomic_base
+SUPP
+
+# Reports go to stderr (ctest --output-on-failure shows them); make every report fatal.
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
+export LSAN_OPTIONS="suppressions=$build/lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
+export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
+export TSAN_OPTIONS="exitcode=66:halt_on_error=1:second_deadlock_stack=1:suppressions=$build/tsan.supp${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
+start=$(date +%s)
+set +e
+(cd "$build" && ctest --output-on-failure -j "${PUGS_JOBS:-1}" --timeout 900 "${ctest_args[@]}")
+rc=$?
+set -e
+echo "sanitize.sh: $kind tests took $(( $(date +%s) - start )) s (exit $rc)"
+exit $rc
