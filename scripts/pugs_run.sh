@@ -21,6 +21,8 @@
 #   --method M             propagation: softmax (reference code, default), argmax (paper), knn
 #   --no-region-features   skip masks and region features; propagate by nearest source (knn)
 #   --iterations N         reconstruction iterations (default: pugs_reconstruct's)
+#   --cap-up AXIS          up axis for capping open vessels in the enclosed volume: +z (default,
+#                          the samples and ABO-500), -y, ... or none
 #   --threads N            worker threads per stage (default: all cores)
 #   --force                rerun every stage
 #   -h, --help             this text
@@ -32,7 +34,7 @@ die_usage() { echo "pugs_run.sh: $1 (see --help)" >&2; exit 2; }
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin="$root/build/bin"
-answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" threads="" force=0
+answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" threads="" force=0 cap_up="+z"
 clip_args=()
 positionals=()
 while [ $# -gt 0 ]; do
@@ -49,6 +51,7 @@ while [ $# -gt 0 ]; do
     --method) method="${2:?}"; shift ;;
     --no-region-features) region=0 ;;
     --iterations) iterations="${2:?}"; shift ;;
+    --cap-up) cap_up="${2:?}"; shift ;;
     --threads) threads="${2:?}"; shift ;;
     --force) force=1 ;;
     --*) die_usage "unknown option '$1'" ;;
@@ -147,9 +150,11 @@ run_stage clip "$out/clip/sources.pcd" "$out/sources/sources.pcd" "$materials" "
 run_stage propagate "$out/propagate/gaussians.pcd" "$gaussians" "$out/clip/sources.pcd" "$materials" "$bin/pugs_propagate" -- \
   "$bin/pugs_propagate" "$gaussians" "$out/clip/sources.pcd" "$materials" "$out/propagate" --method "$method" --scene "$scene" "${common[@]}"
 
+volume_args=()
+[ "$cap_up" = none ] || volume_args+=(--cap-up "$cap_up")
 run_stage volume "$out/volume/report.json" "$out/propagate/gaussians.pcd" "$materials" "$bin/pugs_volume" -- \
   "$bin/pugs_volume" "$out/propagate/gaussians.pcd" "$out/volume" --materials "$materials" --scene "$scene" \
-  --material-maps "$out/propagate" "${common[@]}"
+  --material-maps "$out/propagate" "${volume_args[@]}" "${common[@]}"
 
 python3 - "$out/volume/report.json" <<'PY'
 import json, sys

@@ -11,3 +11,4 @@ estimates: [paper, geometric, thickness]
 reconstruct_args: ""        # extra options per stage, e.g. "--iterations 3000"
 masks_args: ""
 clip_args: ""               # e.g. "--image-encoder clip_image.onnx --text-features names.json"
+volume_args: "--cap-up +z"  # the samples and ABO-500 are z-up: cap open vessels at their rim
