@@ -1,13 +1,14 @@
 # All third-party packages, found once. See docs/architecture.md for which module uses what.
-find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search filters sample_consensus)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search filters sample_consensus segmentation)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d dnn ximgproc)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d dnn ximgproc aruco videoio)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(CURL REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(TBB REQUIRED)
 find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)  # gzip-compressed CLIP BPE vocabularies
 # OpenVDB ships only a Find module, in a non-standard folder.
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB QUIET)

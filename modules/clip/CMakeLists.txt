@@ -13,7 +13,6 @@ if(NOT EXISTS ${PROJECT_SOURCE_DIR}/filters/CMakeLists.txt)
   message(STATUS "pugs: skipping pugs_clip: needs filters/")
   return()
 endif()
-find_package(ZLIB REQUIRED)  # the gzip BPE vocabulary
 pugs_add_module(NAME clip
   SRCS src/clip_stage.cpp src/encoders.cpp src/tokenizer.cpp src/material_probabilities.cpp
   PUBLIC_LINK pugs::core pugs::io pugs::vlm pugs::filters opencv_core opencv_dnn
