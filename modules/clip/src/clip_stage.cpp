@@ -15,6 +15,7 @@
 #include "pugs/core/error.h"
 #include "pugs/core/log.h"
 #include "pugs/core/options.h"
+#include "pugs/filters/material_fields.h"
 #include "pugs/io/image.h"
 #include "pugs/vlm/encoding.h"
 
@@ -326,35 +327,11 @@ ClipStageResult RunClipStage(const ClipStageInputs& in, const ClipStageOptions& 
 
 GaussianCloud ApplyClipResult(const GaussianCloud& sources, const ClipStageResult& result,
                               const vlm::MaterialsAnswer& materials) {
+  // One rule for material, probabilities and property ranges, shared with propagation.
   GaussianCloud out = sources;
-  const auto& mats = materials.materials;
-  const std::size_t K = mats.size();
-  auto all_have = [&](auto get) {
-    return std::all_of(mats.begin(), mats.end(), [&](const vlm::Material& m) { return get(m).has_value(); });
-  };
-  const bool young = all_have([](const vlm::Material& m) { return m.youngs_modulus_gpa; });
-  const bool hardness = all_have([](const vlm::Material& m) { return m.hardness_shore; });
-  const bool friction = all_have([](const vlm::Material& m) { return m.friction; });
   for (std::size_t i = 0; i < out.size(); ++i) {
-    auto& pt = out[i];
     const auto& P = result.probabilities[i];
-    std::fill(std::begin(pt.mat_prob), std::end(pt.mat_prob), 0.0f);
-    double d[2] = {0, 0}, y[2] = {0, 0}, h[2] = {0, 0}, f[2] = {0, 0};
-    for (std::size_t k = 0; k < K; ++k) {
-      pt.mat_prob[k] = P[k];
-      d[0] += P[k] * mats[k].density_kg_m3.low;
-      d[1] += P[k] * mats[k].density_kg_m3.high;
-      if (young) y[0] += P[k] * mats[k].youngs_modulus_gpa->low, y[1] += P[k] * mats[k].youngs_modulus_gpa->high;
-      if (hardness) h[0] += P[k] * mats[k].hardness_shore->low, h[1] += P[k] * mats[k].hardness_shore->high;
-      if (friction) f[0] += P[k] * mats[k].friction->low, f[1] += P[k] * mats[k].friction->high;
-    }
-    pt.material = static_cast<std::uint32_t>(std::max_element(P.begin(), P.end()) - P.begin());
-    for (int j = 0; j < 2; ++j) {
-      pt.density[j] = static_cast<float>(d[j]);
-      pt.young[j] = static_cast<float>(y[j]);
-      pt.hardness[j] = static_cast<float>(h[j]);
-      pt.friction[j] = static_cast<float>(f[j]);
-    }
+    filters::SetMaterialProbabilities(out[i], std::vector<double>(P.begin(), P.end()), materials.materials);
   }
   return out;
 }
