@@ -47,6 +47,7 @@ void CheckPcdHeaderPromises(const std::filesystem::path& path, std::uint64_t fil
   std::string line;
   std::uint64_t width = 1, height = 1, points = 0;
   bool have_points = false, have_width = false;
+  std::set<std::string> seen;
   auto count = [&](std::istringstream& words, const std::string& key) {
     std::string word;
     words >> word;
@@ -58,6 +59,10 @@ void CheckPcdHeaderPromises(const std::filesystem::path& path, std::uint64_t fil
     std::istringstream words(line);
     std::string key;
     words >> key;
+    static const std::set<std::string> once = {"VERSION", "FIELDS", "SIZE", "TYPE", "COUNT",
+                                               "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS"};
+    if (once.count(key) && !seen.insert(key).second)
+      throw DataError(path, "not a valid PCD file (" + key + " given twice)");
     if (key == "WIDTH") width = count(words, key), have_width = true;
     else if (key == "HEIGHT") height = count(words, key);
     else if (key == "POINTS") points = count(words, key), have_points = true;
@@ -197,12 +202,24 @@ GaussianCloud LoadGaussianPcd(const std::filesystem::path& path) {
   // and from printing its own error line beside ours (errors are one line naming the file).
   const auto verbosity = pcl::console::getVerbosityLevel();
   pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
-  const int status = reader.read(path.string(), cloud);
+  // PCDReader::read<PointT> in two steps, so that the body PCL read is checked against the
+  // grid before fromPCLPointCloud2 indexes it (fuzz_pcd: repeated header lines left PCL with a
+  // grid its buffer does not hold, and it indexed an empty cloud).
+  pcl::PCLPointCloud2 blob;
+  Eigen::Vector4f origin;
+  Eigen::Quaternionf orientation;
+  int version = 0;
+  const int status = reader.read(path.string(), blob, origin, orientation, version);
   pcl::console::setVerbosityLevel(verbosity);
   if (status < 0) throw DataError(path, "PCL could not read the body (corrupt data)");
-  if (cloud.size() != static_cast<std::size_t>(cloud.width) * cloud.height)
-    throw DataError(path, "PCL read " + std::to_string(cloud.size()) + " points, the header promises " +
-                              std::to_string(static_cast<std::uint64_t>(cloud.width) * cloud.height));
+  const std::uint64_t grid = static_cast<std::uint64_t>(blob.width) * blob.height;
+  if (blob.data.size() != grid * blob.point_step)
+    throw DataError(path, "inconsistent header: PCL read " + std::to_string(blob.data.size()) +
+                              " bytes of body for " + std::to_string(grid) + " points of " +
+                              std::to_string(blob.point_step) + " bytes");
+  pcl::fromPCLPointCloud2(blob, cloud);
+  cloud.sensor_origin_ = origin;
+  cloud.sensor_orientation_ = orientation;
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (!IsFinite(cloud[i]))
       throw DataError(path, "point " + std::to_string(i) +

@@ -176,6 +176,8 @@ TEST(PcdBadInput, HeaderPromisesAndAsciiRowsAreChecked) {
   expect_refused("bad_count.pcd", replaced(binary, "WIDTH 3", "WIDTH -3"), "is not a count");
   // fuzz_pcd: a mangled WIDTH line made PCL index past the end of the cloud (UBSan).
   expect_refused("no_width.pcd", replaced(binary, "WIDTH 3", "WIDWWWTH 3"), "no WIDTH line");
+  // fuzz_pcd again: repeated header lines (another FIELDS line inside the header).
+  expect_refused("twice.pcd", replaced(binary, "VERSION 0.7\n", "VERSION 0.7\nVERSION 0.7\n"), "VERSION given twice");
   expect_refused("grid_mismatch.pcd", replaced(binary, "WIDTH 3", "WIDTH 2"), "WIDTH x HEIGHT = 2 but POINTS 3");
   // The untouched files still load.
   EXPECT_EQ(LoadGaussianPcd(dir / "a.pcd").size(), 3u);
