@@ -117,6 +117,8 @@ run_stage() {
   fi
   printf '%s' "$command_text" > "$cmdfile"
   echo "[$stage_index/$stage_count] $name: done in $((SECONDS - start)) s"
+  # The stage's warnings matter (e.g. no CLIP model): repeat them here, not only in the log.
+  grep '^warning: ' "$log" | sed "s/^/  [$name] /" || true
 }
 
 recon_args=()
