@@ -141,7 +141,13 @@ void ValidatePcd(const std::filesystem::path& path) {
   // PCL reports header problems on stderr itself; the DataError below is the one error line.
   const auto verbosity = pcl::console::getVerbosityLevel();
   pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
-  const int status = reader.readHeader(path.string(), header, origin, orientation, version, data_type, data_idx);
+  int status = -1;
+  try {
+    status = reader.readHeader(path.string(), header, origin, orientation, version, data_type, data_idx);
+  } catch (const std::exception& e) {  // PCL indexes its own vectors with at() (fuzz_pcd)
+    pcl::console::setVerbosityLevel(verbosity);
+    throw DataError(path, std::string("not a valid PCD file (") + e.what() + ")");
+  }
   pcl::console::setVerbosityLevel(verbosity);
   if (status < 0) throw DataError(path, "not a valid PCD file (unreadable or inconsistent header)");
   const std::uint64_t points = static_cast<std::uint64_t>(header.width) * header.height;
@@ -209,7 +215,13 @@ GaussianCloud LoadGaussianPcd(const std::filesystem::path& path) {
   Eigen::Vector4f origin;
   Eigen::Quaternionf orientation;
   int version = 0;
-  const int status = reader.read(path.string(), blob, origin, orientation, version);
+  int status = -1;
+  try {
+    status = reader.read(path.string(), blob, origin, orientation, version);
+  } catch (const std::exception& e) {
+    pcl::console::setVerbosityLevel(verbosity);
+    throw DataError(path, std::string("not a valid PCD file (") + e.what() + ")");
+  }
   pcl::console::setVerbosityLevel(verbosity);
   if (status < 0) throw DataError(path, "PCL could not read the body (corrupt data)");
   const std::uint64_t grid = static_cast<std::uint64_t>(blob.width) * blob.height;

@@ -184,6 +184,24 @@ TEST(PcdBadInput, HeaderPromisesAndAsciiRowsAreChecked) {
   EXPECT_EQ(LoadGaussianPcd(dir / "b.pcd").size(), 3u);
 }
 
+// Every input fuzz_pcd found (fuzz/regressions/pcd_*) is a DataError naming the file: a
+// control character in FIELDS made PCL throw std::out_of_range; a mangled WIDTH line and
+// repeated header lines made it index an empty cloud.
+TEST(PcdBadInput, FuzzerFindingsAreDataErrors) {
+  int seen = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(std::filesystem::path(PUGS_SOURCE_DIR) / "fuzz" / "regressions")) {
+    if (entry.path().filename().string().rfind("pcd_", 0) != 0) continue;
+    ++seen;
+    try {
+      LoadGaussianPcd(entry.path());
+      ADD_FAILURE() << entry.path() << " was accepted";
+    } catch (const DataError& e) {
+      EXPECT_NE(std::string(e.what()).find(entry.path().filename().string()), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_GE(seen, 3);
+}
+
 TEST(PcdBadInput, NaNPositionIsRefused) {
   TempDir dir("pcd_nan");
   WriteCustomPcd(dir / "nan.pcd", 32, true, std::numeric_limits<float>::quiet_NaN());
