@@ -23,8 +23,14 @@ done
 mkdir -p "$out"
 # The machine the numbers come from goes into the table.
 machine="$(nproc) cores, $(awk '/MemTotal/ {printf "%.0f GiB", $2 / 1048576}' /proc/meminfo), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')"
-snakemake -s "$root/workflow/Snakefile" -d "$out" -j "$jobs" --rerun-incomplete \
-  --config dataset="$dataset" out="$out" "${extra[@]}"
+workflow=(-s "$root/workflow/Snakefile" -d "$out" --config dataset="$dataset" out="$out" "${extra[@]}")
+# A run killed hard (SIGKILL, a lost node) leaves Snakemake's lock behind: remove it when no
+# other Snakemake works in this folder, so rerunning the same command resumes.
+if [ -d "$out/.snakemake/locks" ] && [ -n "$(ls -A "$out/.snakemake/locks")" ] && ! pgrep -f "snakemake.* -d $out( |\$)" > /dev/null; then
+  echo "benchmark_samples.sh: removing the stale lock of a killed run in $out"
+  snakemake "${workflow[@]}" --unlock > /dev/null
+fi
+snakemake "${workflow[@]}" -j "$jobs" --rerun-incomplete
 python3 "$root/scripts/benchmark_table.py" "$out" "$dataset" "$machine" > "$out/benchmark.md.tmp"
 mv "$out/benchmark.md.tmp" "$out/benchmark.md"
 cat "$out/benchmark.md"
