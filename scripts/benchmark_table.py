@@ -13,7 +13,8 @@ import json
 import os
 import sys
 
-STAGES = ["reconstruct", "masks", "region_features", "vlm", "sources", "clip", "propagate", "volume"]
+# Snakemake benchmark files per rule (the region_features rule writes features.tsv).
+STAGES = ["reconstruct", "masks", "features", "vlm", "sources", "clip", "propagate", "volume"]
 
 
 def main():
