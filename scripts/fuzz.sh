@@ -53,6 +53,9 @@ fi
 
 results="$build/fuzz-results"
 mkdir -p "$results"
+# Stack traces in the logs; leaks count (LSan is part of ASan here).
+export UBSAN_OPTIONS="print_stacktrace=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
+export ASAN_OPTIONS="detect_leaks=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 fuzz_tmp="$(mktemp -d "${TMPDIR:-/tmp}/pugs_fuzz.XXXXXX")"
 trap 'rm -rf "$fuzz_tmp"' EXIT
 status=0
@@ -80,11 +83,11 @@ for t in "${targets[@]}"; do
   set -e
   wall=$(( $(date +%s) - start ))
   last=$(grep -E '^#[0-9]+' "$out/log.txt" | tail -n 1 || true)
-  execs=$(grep -oE 'stat::number_of_executed_units: [0-9]+' "$out/log.txt" | grep -oE '[0-9]+$' || echo 0)
+  execs=$(grep -oE 'stat::number_of_executed_units: +[0-9]+' "$out/log.txt" | grep -oE '[0-9]+$' || echo 0)
   cov=$(echo "$last" | grep -oE 'cov: [0-9]+' | grep -oE '[0-9]+' || echo 0)
   ft=$(echo "$last" | grep -oE 'ft: [0-9]+' | grep -oE '[0-9]+' || echo 0)
   corp=$(echo "$last" | grep -oE 'corp: [0-9]+' | grep -oE '[0-9]+' || echo 0)
-  rss=$(grep -oE 'stat::peak_rss_mb: [0-9]+' "$out/log.txt" | grep -oE '[0-9]+$' || echo 0)
+  rss=$(grep -oE 'stat::peak_rss_mb: +[0-9]+' "$out/log.txt" | grep -oE '[0-9]+$' || echo 0)
   findings=$(find "$out" -maxdepth 1 \( -name 'crash-*' -o -name 'timeout-*' -o -name 'leak-*' -o -name 'oom-*' \) | wc -l)
   verdict=ok
   if [ "$rc" -ne 0 ] || [ "$findings" -ne 0 ]; then verdict=FINDING; status=1; fi
