@@ -49,7 +49,7 @@ nlohmann::json ParseJsonFile(const std::filesystem::path& file) {
   const std::string text = ReadTextFile(file);
   try {
     return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse errors and numbers out of range
     throw DataError(file, std::string("not valid JSON: ") + e.what());
   }
 }

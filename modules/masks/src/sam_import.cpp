@@ -104,7 +104,7 @@ MaskSet ImportRleJson(const std::filesystem::path& file, const std::string& imag
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(ReadTextFile(file));
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse errors and numbers out of range
     throw DataError(file, std::string("not valid JSON: ") + e.what());
   }
   if (!doc.is_array()) throw DataError(file, "must be a list of SAM annotations");

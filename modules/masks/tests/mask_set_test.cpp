@@ -165,6 +165,10 @@ TEST_F(MaskSetTest, ReaderNamesTheBadFile) {
   WriteTextAtomically(m / "view_01/index.json", "{ nope");
   EXPECT_NE(ErrorOf(m).find("view_01/index.json: not valid JSON"), std::string::npos) << ErrorOf(m);
   Write();
+  // A number beyond double's range (found by fuzz_mask_index): still an error naming the file.
+  WriteTextAtomically(m / "view_01/index.json", "{\"width\": 1e999}");
+  EXPECT_NE(ErrorOf(m).find("view_01/index.json: not valid JSON"), std::string::npos) << ErrorOf(m);
+  Write();
   auto index = nlohmann::json::parse(ReadTextFile(m / "masks.json"));
   index["format"] = "pugs.masks/2";
   WriteTextAtomically(m / "masks.json", index.dump());
