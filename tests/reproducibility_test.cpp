@@ -137,7 +137,7 @@ TEST_F(Reproducibility, VolumeIsIdenticalAcrossRunsAndThreadCounts) {
   const std::string in = (Out("a") / "gaussians.pcd").string();
   for (const auto& [name, threads] : {std::pair{"v1", 1}, {"v1b", 1}, {"v2", 2}}) {
     ASSERT_EQ(RunCommand(App("pugs_volume").string() + " " + in + " " + (*dir_ / name).string() +
-                  " --no-vdb --opacity-threshold 0.3 --threads " + std::to_string(threads)),
+                  " --no-vdb --opacity-threshold 0.3 --occupancy-opacity 0.3 --threads " + std::to_string(threads)),
               0);
   }
   const auto reference = WithoutVolatile(ReadJson(*dir_ / "v1" / "volume.json"));
