@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <string>
 
+#include "pugs/core/format.h"
 #include "pugs/core/app.h"
 #include "pugs/core/error.h"
 #include "pugs/core/log.h"
@@ -46,11 +47,7 @@ struct SourcesAppOptions {
   }
 };
 
-std::string Fmt(double v) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.6g", v);
-  return buffer;
-}
+std::string Fmt(double v) { return pugs::FormatNumber(v, 6); }
 
 }  // namespace
 

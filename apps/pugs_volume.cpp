@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <filesystem>
 
+#include "pugs/core/format.h"
 #include "pugs/core/app.h"
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
@@ -51,11 +52,7 @@ struct VolumeAppOptions {
 // Material maps to embed: OUTDIR/material_map_<view>.png of the propagate stage, sorted.
 constexpr std::size_t kMaxMaterialMaps = 12;
 
-std::string Fmt(double v) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.6g", v);
-  return buffer;
-}
+std::string Fmt(double v) { return pugs::FormatNumber(v, 6); }
 
 }  // namespace
 

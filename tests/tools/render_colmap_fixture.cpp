@@ -11,6 +11,7 @@
 #include <iostream>
 #include <random>
 
+#include "value_noise.h"
 #include "pugs/core/conventions.h"
 
 namespace {
@@ -18,27 +19,7 @@ namespace {
 constexpr int kWidth = 480, kHeight = 360, kViews = 14;
 constexpr double kFocal = 420.0;
 
-double Hash(int x, int y, int z) {
-  std::uint32_t h = static_cast<std::uint32_t>(x * 73856093) ^ static_cast<std::uint32_t>(y * 19349663) ^
-                    static_cast<std::uint32_t>(z * 83492791);
-  h ^= h >> 13;
-  h *= 0x5bd1e995;
-  h ^= h >> 15;
-  return (h & 0xffff) / 65535.0;
-}
-
-double ValueNoise(const Eigen::Vector3d& p) {
-  const Eigen::Vector3d f = p.array().floor();
-  const Eigen::Vector3d t = p - f;
-  const int x = static_cast<int>(f.x()), y = static_cast<int>(f.y()), z = static_cast<int>(f.z());
-  auto lerp = [](double a, double b, double s) { return a + (b - a) * s; };
-  const Eigen::Vector3d s = t.array() * t.array() * (3.0 - 2.0 * t.array());
-  const double c00 = lerp(Hash(x, y, z), Hash(x + 1, y, z), s.x());
-  const double c10 = lerp(Hash(x, y + 1, z), Hash(x + 1, y + 1, z), s.x());
-  const double c01 = lerp(Hash(x, y, z + 1), Hash(x + 1, y, z + 1), s.x());
-  const double c11 = lerp(Hash(x, y + 1, z + 1), Hash(x + 1, y + 1, z + 1), s.x());
-  return lerp(lerp(c00, c10, s.y()), lerp(c01, c11, s.y()), s.z());
-}
+using pugs::testing::ValueNoise;
 
 cv::Vec3b Texture(const Eigen::Vector3d& p, bool ground) {
   double v = 0, amplitude = 0.5, frequency = ground ? 6.0 : 9.0;

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <sstream>
 
+#include "pugs/core/format.h"
 #include "pugs/core/app.h"
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
@@ -40,11 +41,7 @@ namespace {
 
 using nlohmann::json;
 
-std::string Fmt(double v, int digits = 4) {
-  char buffer[40];
-  std::snprintf(buffer, sizeof buffer, "%.*g", digits, v);
-  return buffer;
-}
+std::string Fmt(double v, int digits = 4) { return FormatNumber(v, digits); }
 
 const char* AxisName(int axis) { return axis == 0 ? "x" : axis == 1 ? "y" : "z"; }
 
