@@ -3,7 +3,8 @@
 # for SECONDS, one after the other, at nice 19; writes a JSON and a Markdown summary
 # (executions, cov:/ft: from libFuzzer's final stats, crashes) to BUILD/fuzz-results/.
 #   scripts/fuzz.sh [SECONDS] [TARGET...]    (default 60 s, every target)
-# Env: PUGS_FUZZ_BUILD (default build-fuzz), PUGS_JOBS (default 1), PUGS_FUZZ_NO_BUILD=1 to
+# Env: PUGS_FUZZ_BUILD (default build-fuzz), PUGS_JOBS (default 1), PUGS_FUZZ_NICE (default 19),
+# PUGS_FUZZ_NO_BUILD=1 to
 # reuse a build, PUGS_FUZZ_ARGS extra libFuzzer flags. Exit status 1 if any target found a
 # crash, hang, leak or sanitizer report (its input is kept in fuzz-results/<target>/).
 # The corpus grows in BUILD/corpus/<target> across runs; seeds come from fuzz_make_seeds
@@ -75,7 +76,7 @@ for t in "${targets[@]}"; do
   # bomb is a finding); -close_fd_mask=1 keeps the parsers' stdout out of the log.
   # CPU seconds matter more than wall seconds on a shared machine: bash's `time` records them.
   TIMEFORMAT='%U %S'
-  { time PUGS_FUZZ_TMP="$fuzz_tmp" nice -n 19 "$build/fuzz/fuzz_$t" "$corpus" "$seeds/$t" "${dict[@]}" \
+  { time PUGS_FUZZ_TMP="$fuzz_tmp" nice -n "${PUGS_FUZZ_NICE:-19}" "$build/fuzz/fuzz_$t" "$corpus" "$seeds/$t" "${dict[@]}" \
     -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
     -artifact_prefix="$out/" -close_fd_mask=1 ${PUGS_FUZZ_ARGS:-} > "$out/log.txt" 2>&1 ; } 2> "$out/cpu.txt"
   rc=$?
