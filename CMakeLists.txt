@@ -27,8 +27,18 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
 endif()
 add_compile_options(-Wall -Wextra)
 if(PUGS_SANITIZE)
-  add_compile_options(-fsanitize=${PUGS_SANITIZE} -fno-omit-frame-pointer -g)
+  # Reports need line tables only: -g1 unless the build type already carries full debug info
+  # (scripts/sanitize.sh builds RelWithDebInfo as -O1 -g1 to cut the compile time).
+  add_compile_options(-fsanitize=${PUGS_SANITIZE} -fno-omit-frame-pointer)
+  if(NOT CMAKE_BUILD_TYPE MATCHES "^(Debug|RelWithDebInfo)$")
+    add_compile_options(-g1)
+  endif()
   add_link_options(-fsanitize=${PUGS_SANITIZE})
+  # TSan cannot see the synchronisation inside Debian's uninstrumented libtbb: pugs'
+  # parallel loops (pugs/core/parallel.h) run on std::thread instead.
+  if(PUGS_SANITIZE MATCHES "thread")
+    add_compile_definitions(PUGS_PARALLEL_STD_THREADS=1)
+  endif()
 endif()
 if(PUGS_BUILD_FUZZERS)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

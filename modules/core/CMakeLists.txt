@@ -22,3 +22,10 @@ pugs_add_test(NAME core_test
   SRCS tests/gaussian_point_test.cpp tests/pcl_algorithms_test.cpp tests/conventions_test.cpp
        tests/app_test.cpp
   LINK pugs::core)
+
+# pugs/core/parallel.h is header-only (oneTBB and std::thread): its test does not link the
+# core library (PCL), so the TSan build (scripts/sanitize.sh tsan) can run it cheaply.
+pugs_add_test(NAME core_parallel_test SRCS tests/parallel_test.cpp LINK TBB::tbb Threads::Threads)
+if(TARGET core_parallel_test)
+  target_include_directories(core_parallel_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+endif()

@@ -3,6 +3,11 @@
 pugs_add_module(NAME raster
   SRCS src/types.cpp src/rasterizer.cpp src/image_loss.cpp src/adam.cpp
   PUBLIC_LINK TBB::tbb Threads::Threads)
+if(TARGET pugs_raster)
+  # pugs/core/parallel.h only (header-only: TBB and std::thread); pugs::core itself would
+  # bring PCL, which the rasterizer does not need.
+  target_include_directories(pugs_raster PRIVATE ${PROJECT_SOURCE_DIR}/modules/core/include)
+endif()
 pugs_add_simd_sources(TARGET pugs_raster LEVEL avx2 SRCS src/tile_kernels_avx2.cpp)
 pugs_add_simd_sources(TARGET pugs_raster LEVEL avx512 SRCS src/tile_kernels_avx512.cpp)
 

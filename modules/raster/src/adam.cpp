@@ -1,9 +1,8 @@
 #include "pugs/raster/adam.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <cmath>
+
+#include "pugs/core/parallel.h"
 
 namespace pugs::raster {
 
@@ -21,8 +20,8 @@ void AdamStep(const AdamOptions& o, float lr, const float* grads, size_t n, floa
   float* m = mom->m.data();
   float* v = mom->v.data();
   // Element-wise, so the parallel split cannot change results.
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const auto& r) {
-    for (size_t i = r.begin(); i != r.end(); ++i) {
+  ParallelForRange(size_t(0), n, size_t(16384), [&](size_t begin, size_t end) {
+    for (size_t i = begin; i != end; ++i) {
       const float g = grads[i];
       m[i] = b1 * m[i] + (1.f - b1) * g;
       v[i] = b2 * v[i] + (1.f - b2) * g * g;

@@ -1,12 +1,10 @@
 #include "pugs/raster/image_loss.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cmath>
 #include <type_traits>
 
+#include "pugs/core/parallel.h"
 #include "tile_kernel_args.h"
 
 namespace pugs::raster {
@@ -54,11 +52,9 @@ void BasicImageLoss<T>::Blur(const T* in, T* out, int width, int height) {
       const int K = options_.window;
       const float* k = kernel_.data();
       const int grain = std::max(1, 16384 / std::max(1, width));
-      tbb::parallel_for(tbb::blocked_range<int>(0, height, grain),
-                        [&](const auto& b) { kernels.h(in, tmp_.data(), width, b.begin(), b.end(), k, K); });
-      tbb::parallel_for(tbb::blocked_range<int>(0, height, grain), [&](const auto& b) {
-        kernels.v(tmp_.data(), out, width, height, b.begin(), b.end(), k, K);
-      });
+      ParallelForRange(0, height, grain, [&](int y0, int y1) { kernels.h(in, tmp_.data(), width, y0, y1, k, K); });
+      ParallelForRange(0, height, grain,
+                       [&](int y0, int y1) { kernels.v(tmp_.data(), out, width, height, y0, y1, k, K); });
       return;
     }
   }
@@ -92,8 +88,8 @@ template <typename F>
 double ChunkedSum(size_t n, std::vector<double>& partial, F&& chunk_sum) {
   const size_t chunks = (n + kChunk - 1) / kChunk;
   partial.assign(chunks, 0.0);
-  tbb::parallel_for(size_t(0), chunks,
-                    [&](size_t c) { partial[c] = chunk_sum(c * kChunk, std::min(n, (c + 1) * kChunk)); });
+  ParallelFor(size_t(0), chunks,
+              [&](size_t c) { partial[c] = chunk_sum(c * kChunk, std::min(n, (c + 1) * kChunk)); });
   double total = 0;
   for (double p : partial) total += p;
   return total;
@@ -101,8 +97,8 @@ double ChunkedSum(size_t n, std::vector<double>& partial, F&& chunk_sum) {
 
 template <typename F>
 void ParallelChunks(size_t n, F&& body) {
-  tbb::parallel_for(size_t(0), (n + kChunk - 1) / kChunk,
-                    [&](size_t c) { body(c * kChunk, std::min(n, (c + 1) * kChunk)); });
+  ParallelFor(size_t(0), (n + kChunk - 1) / kChunk,
+              [&](size_t c) { body(c * kChunk, std::min(n, (c + 1) * kChunk)); });
 }
 
 template <typename T>

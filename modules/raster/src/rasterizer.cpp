@@ -6,10 +6,6 @@
 // result does not depend on which thread ran which tile.
 #include "pugs/raster/rasterizer.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -19,6 +15,7 @@
 #include <thread>
 
 #include "preprocess.h"
+#include "pugs/core/parallel.h"
 #include "tile_kernels_scalar.h"
 
 namespace pugs::raster {
@@ -90,7 +87,7 @@ bool CpuHasAvx512() {
 template <typename T>
 struct BasicRasterizer<T>::Impl {
   RasterizerOptions options;
-  tbb::task_arena arena;
+  ParallelArena arena;
   int threads = 1;
   const char* isa_name = "scalar";
   void (*forward_kernel)(TileArgs<T>&) = &internal::ForwardTileScalar<T>;
@@ -131,8 +128,7 @@ struct BasicRasterizer<T>::Impl {
   std::vector<std::vector<T>> thread_scratch;
 
   explicit Impl(const RasterizerOptions& o)
-      : options(o), arena(o.num_threads > 0 ? o.num_threads : tbb::task_arena::automatic) {
-    arena.initialize();
+      : options(o), arena(o.num_threads) {
     threads = arena.max_concurrency();
     if constexpr (std::is_same_v<T, float>) {
       const bool want512 = o.isa == "auto" || o.isa == "avx512";
@@ -153,7 +149,7 @@ struct BasicRasterizer<T>::Impl {
   }
 
   T* Scratch(size_t floats) {
-    int index = tbb::this_task_arena::current_thread_index();
+    int index = ParallelThreadIndex();
     if (index < 0 || index >= int(thread_scratch.size())) index = int(thread_scratch.size()) - 1;
     std::vector<T>& s = thread_scratch[size_t(index)];
     if (s.size() < floats) s.resize(floats);
@@ -247,9 +243,9 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
       act_scales.resize(3 * N);
       act_opacity.resize(N);
       act_tau.resize(N);
-      arena.execute([&] {
+      arena.Execute([&] {
         constexpr size_t kChunk = 4096;  // element-wise: the split cannot change results
-        tbb::parallel_for(size_t(0), (N + kChunk - 1) / kChunk, [&](size_t c) {
+        ParallelFor(size_t(0), (N + kChunk - 1) / kChunk, [&](size_t c) {
           const size_t b = c * kChunk, n = std::min(kChunk, N - b);
           activation_kernel(&g.log_scales[3 * b], &g.opacity_logits[b], int64_t(n), &act_scales[3 * b],
                             &act_opacity[b], &act_tau[b]);
@@ -261,9 +257,9 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
     }
   }
   if (HW > 0) {
-    arena.execute([&] {
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, N, 1024), [&](const auto& range) {
-        for (size_t i = range.begin(); i != range.end(); ++i) {
+    arena.Execute([&] {
+      ParallelForRange(size_t(0), N, size_t(1024), [&](size_t begin, size_t end) {
+        for (size_t i = begin; i != end; ++i) {
           internal::Projected<T>& p = projected[i];
           depth_key[i] = ~0u;
           radius_by_index[i] = 0;
@@ -342,8 +338,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   slot_offset.resize(N + 1);
   tile_mask.resize(N);
   if (HW > 0) {
-    arena.execute([&] {
-      tbb::parallel_for(size_t(0), (N + kBlock - 1) / kBlock, [&](size_t blk) {
+    arena.Execute([&] {
+      ParallelFor(size_t(0), (N + kBlock - 1) / kBlock, [&](size_t blk) {
         for (size_t i = blk * kBlock; i < std::min(N, (blk + 1) * kBlock); ++i) {
           uint32_t n = 0;
           if (depth_key[i] != ~0u) n = count_tiles(i);
@@ -390,8 +386,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   channels.resize(ranks * size_t(C));
   list_rank.resize(pairs);
   list_slot.resize(pairs);
-  arena.execute([&] {
-    tbb::parallel_for(size_t(0), blocks, [&](size_t blk) {
+  arena.Execute([&] {
+    ParallelFor(size_t(0), blocks, [&](size_t blk) {
       uint32_t* hist = &block_hist[blk * size_t(num_tiles)];
       const size_t end = std::min(ranks, (blk + 1) * kBlock);
       for (size_t r = blk * kBlock; r < end; ++r) {
@@ -421,8 +417,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
     }
   }
   tile_start[size_t(num_tiles)] = running;
-  arena.execute([&] {
-    tbb::parallel_for(size_t(0), blocks, [&](size_t blk) {
+  arena.Execute([&] {
+    ParallelFor(size_t(0), blocks, [&](size_t blk) {
       uint32_t* cursor = &block_hist[blk * size_t(num_tiles)];
       const size_t end = std::min(ranks, (blk + 1) * kBlock);
       for (size_t r = blk * kBlock; r < end; ++r) {
@@ -446,9 +442,9 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   tile_evaluations.assign(size_t(num_tiles), 0);
   const size_t scratch_floats = ScratchFloats();
   if (num_tiles > 0) {
-    arena.execute([&] {
-      tbb::parallel_for(tbb::blocked_range<int>(0, num_tiles, 1), [&](const auto& range) {
-        for (int t = range.begin(); t != range.end(); ++t) {
+    arena.Execute([&] {
+      ParallelForRange(0, num_tiles, 1, [&](int begin, int end) {
+        for (int t = begin; t != end; ++t) {
           TileArgs<T> a = MakeTileArgs(t);
           a.scratch = Scratch(scratch_floats);
           // The SIMD kernels keep list indices in float lanes, exact below 2^24.
@@ -595,9 +591,9 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
   const size_t scratch_floats = ScratchFloats();
   auto t0 = PUGS_STAGE_CLOCK::now();
   tile_evaluations.assign(size_t(num_tiles), 0);
-  arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, num_tiles, 1), [&](const auto& range) {
-      for (int t = range.begin(); t != range.end(); ++t) {
+  arena.Execute([&] {
+    ParallelForRange(0, num_tiles, 1, [&](int begin, int end) {
+      for (int t = begin; t != end; ++t) {
         TileArgs<T> a = MakeTileArgs(t);
         a.scratch = Scratch(scratch_floats);
         a.grad_out = grad_planes.data();
@@ -617,10 +613,10 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
   t0 = PUGS_STAGE_CLOCK::now();
 
   // Per Gaussian: sum its slots in slot order, then back through the projection.
-  arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, N, 512), [&](const auto& range) {
+  arena.Execute([&] {
+    ParallelForRange(size_t(0), N, size_t(512), [&](size_t begin, size_t end) {
       T* sum = Scratch(size_t(stride));
-      for (size_t gid = range.begin(); gid != range.end(); ++gid) {
+      for (size_t gid = begin; gid != end; ++gid) {
         auto clear = [gid](std::vector<T>& v, size_t width) {
           if (!v.empty()) std::fill_n(v.begin() + std::ptrdiff_t(gid * width), width, T(0));
         };
