@@ -19,9 +19,12 @@ case "$kind" in
     ;;
   tsan)
     build="${PUGS_SANITIZE_BUILD:-$root/build-tsan}"
-    cmake_args=(-DPUGS_SANITIZE=thread -DPUGS_MODULES=raster -DPUGS_BUILD_BENCHMARKS=OFF
+    # core only for pugs/core/parallel.h's test (header-only: the PCL-bound core library is
+    # not built); the loops run on std::thread (PUGS_PARALLEL_STD_THREADS), which TSan sees.
+    cmake_args=(-DPUGS_SANITIZE=thread "-DPUGS_MODULES=core;raster" -DPUGS_BUILD_BENCHMARKS=OFF
                 -DPUGS_BUILD_APPS=OFF)
-    default_ctest=(-R '^raster_')
+    default_targets="raster_test core_parallel_test"
+    default_ctest=(-R '^(raster_test|core_parallel_test)[.]')
     ;;
   *)
     echo "usage: scripts/sanitize.sh asan|tsan [ctest args...]" >&2
@@ -35,10 +38,12 @@ if [ "${PUGS_SANITIZE_NO_BUILD:-0}" != 1 ]; then
   start=$(date +%s)
   generator=()
   command -v ninja > /dev/null && generator=(-G Ninja)
-  cmake -S "$root" -B "$build" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPUGS_BUILD_TESTS=ON \
-    -DPUGS_ALLOW_INCOMPLETE=OFF "${cmake_args[@]}"
+  # -O1 -g1: line tables are all a report needs; -O1 keeps stack traces exact (as the fuzzers).
+  cmake -S "$root" -B "$build" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" \
+    -DPUGS_BUILD_TESTS=ON -DPUGS_ALLOW_INCOMPLETE=OFF "${cmake_args[@]}"
   targets=()
-  for t in ${PUGS_TARGETS:-}; do targets+=(--target "$t"); done
+  for t in ${PUGS_TARGETS:-${default_targets:-}}; do targets+=(--target "$t"); done
   keep_going=()
   [ "${PUGS_SANITIZE_KEEP_GOING:-0}" = 1 ] && keep_going=(-- -k 0)
   set +e
@@ -53,15 +58,10 @@ fi
 # Suppressions (written into the build folder; each entry says why; docs/reliability.md).
 cat > "$build/lsan.supp" <<'SUPP'
 SUPP
-# TBB's task and partitioner objects (inline code of oneapi/tbb/*.h compiled into our
-# binaries: start_for, auto_partition_type, small_object_allocator) are synchronised inside
-# libtbb.so, which is not instrumented, so TSan cannot see the happens-before and reports
-# their fields and vptrs as racing. race_top suppresses a report only when the top frame of
-# the racing access is TBB's own code; a race in pugs code (our lambdas, our buffers) has our
-# function on top and is still reported.
+# TSan: none. pugs' loops run on std::thread in the TSan build (pugs/core/parallel.h), so no
+# TBB task code runs; libtbb itself (global_control, info) is not instrumented and never
+# reported. Any entry added here must name the third-party frame and the reason.
 cat > "$build/tsan.supp" <<'SUPP'
-race_top:tbb::detail::
-race_top:std::__atomic_base
 SUPP
 
 # Reports go to stderr (ctest --output-on-failure shows them); make every report fatal.

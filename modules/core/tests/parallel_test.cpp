@@ -209,6 +209,27 @@ TEST(ParallelStdThreads, RunsConcurrently) {
   EXPECT_EQ(slots, (std::set<int>{0, 1, 2}));
 }
 
+// Round robin: chunk c on slot c % threads, so neighbouring chunks always run on different
+// threads and TSan sees any race between them, however the threads were scheduled.
+TEST(ParallelStdThreads, NeighbouringChunksOnDifferentThreads) {
+  parallel_std::Arena arena(3);
+  std::vector<int> slot(10, -1);
+  std::vector<std::thread::id> id(10);
+  arena.Execute([&] {
+    parallel_std::ForRange(0, 100, 10, [&](int b, int) {
+      slot[std::size_t(b / 10)] = parallel_std::ThreadIndex();
+      id[std::size_t(b / 10)] = std::this_thread::get_id();
+    });
+  });
+  for (std::size_t c = 0; c < slot.size(); ++c) {
+    EXPECT_EQ(slot[c], int(c % 3)) << c;
+    if (c > 0) {
+      EXPECT_NE(id[c], id[c - 1]) << c;
+    }
+  }
+  EXPECT_EQ(id[0], std::this_thread::get_id());  // the caller is slot 0
+}
+
 // Nested loops run serially inside the body's thread and still cover everything.
 TYPED_TEST(ParallelTest, NestedLoops) {
   typename TypeParam::Arena arena(2);

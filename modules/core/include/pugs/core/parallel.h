@@ -95,9 +95,10 @@ void ForRange(Index first, Index last, Index grain, const F& body) {
 
 }  // namespace parallel_tbb
 
-/// \brief std::thread backend (TSan builds): threads started and joined per loop, chunks
-/// handed out by an atomic counter; every hand-over is a thread start, a join or an atomic,
-/// all of which TSan sees.
+/// \brief std::thread backend (TSan builds): threads started and joined per loop; every
+/// hand-over is a thread start or a join, which TSan sees. Chunk c runs on thread
+/// c % threads (round robin, not load-balanced): neighbouring chunks always run on different
+/// threads, so TSan reports a race between two chunks whatever the timing was.
 namespace parallel_std {
 namespace detail {
 inline thread_local int arena_concurrency = 0;  // 0: not inside Arena::Execute
@@ -135,7 +136,6 @@ void RunChunks(std::size_t chunks, const G& chunk) {
     for (std::size_t c = 0; c < chunks; ++c) chunk(c);
     return;
   }
-  std::atomic<std::size_t> next{0};
   std::atomic<bool> failed{false};
   std::mutex error_mutex;
   std::exception_ptr error;
@@ -144,9 +144,7 @@ void RunChunks(std::size_t chunks, const G& chunk) {
     arena_concurrency = concurrency;
     thread_index = index;
     inside_loop = true;
-    while (!failed.load(std::memory_order_relaxed)) {
-      const std::size_t c = next.fetch_add(1, std::memory_order_relaxed);
-      if (c >= chunks) break;
+    for (std::size_t c = std::size_t(index); c < chunks && !failed.load(std::memory_order_relaxed); c += threads) {
       try {
         chunk(c);
       } catch (...) {
@@ -162,10 +160,11 @@ void RunChunks(std::size_t chunks, const G& chunk) {
     try {
       workers.emplace_back(work, int(t));
     } catch (const std::system_error&) {
-      break;  // no more threads to be had: the ones started (and the caller) do the rest
+      break;  // no more threads to be had: the caller runs the remaining slots' chunks
     }
   }
   work(0);
+  for (std::size_t t = workers.size() + 1; t < threads; ++t) work(int(t));
   for (std::thread& w : workers) w.join();
   if (error) std::rethrow_exception(error);
 }
