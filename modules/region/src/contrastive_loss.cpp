@@ -6,9 +6,8 @@
 #include <random>
 #include <stdexcept>
 
-#include <tbb/parallel_for.h>
-
 #include "pugs/core/options.h"
+#include "pugs/core/parallel.h"
 
 namespace pugs::region {
 
@@ -172,8 +171,8 @@ ContrastiveLossResult<T> SagaLoss(const RowMatrix<T>& features, const SampledMas
     // Labels per scale, and which pairs change label across the scales.
     std::vector<std::vector<std::uint8_t>> labels;
     labels.resize(scales.size());
-    tbb::parallel_for(std::size_t{0}, scales.size(),
-                      [&](std::size_t si) { labels[si] = PairLabels(KeptMasks(masks, scales[si].scale), P, words); });
+    ParallelFor(std::size_t{0}, scales.size(),
+                [&](std::size_t si) { labels[si] = PairLabels(KeptMasks(masks, scales[si].scale), P, words); });
     std::vector<std::uint8_t> inconsistent(static_cast<std::size_t>(P) * P, 0);
     std::size_t num_inconsistent = 0;
     for (int a = 0; a < P; ++a)
@@ -233,7 +232,7 @@ ContrastiveLossResult<T> SagaLoss(const RowMatrix<T>& features, const SampledMas
       Vector<T> d_weight, d_bias;
     };
     std::vector<ScaleResult> per_scale(scales.size());
-    tbb::parallel_for(std::size_t{0}, scales.size(), [&](std::size_t si) {
+    ParallelFor(std::size_t{0}, scales.size(), [&](std::size_t si) {
       ScaleResult& out = per_scale[si];
       const T s = T(scales[si].normalised);
       Vector<T> gate(D);
