@@ -47,7 +47,7 @@ TriangleMesh LoadTriangleMesh(const std::filesystem::path& path) {
       }
       have_faces = true;
     } else {
-      for (std::uint64_t i = 0; i < element.count; ++i) internal::ReadPlyRow(in, element, header.format, nullptr, path);
+      internal::SkipPlyElement(in, element, header.format, path);
     }
   }
   if (!have_vertices || !have_faces) throw DataError(path, "not a mesh: needs vertex and face elements");

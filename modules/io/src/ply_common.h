@@ -178,4 +178,13 @@ inline void ReadPlyRow(std::istream& in, const PlyElement& element, PlyFormat fo
   }
 }
 
+/// \brief Skips the `element.count` rows of an element we do not read. A binary element without
+/// properties has no bytes, so it is skipped at once: looping over its (untrusted, up to 2^64)
+/// rows would read nothing and never end (fuzz_ply, fuzz/regressions/ply_empty_element_rows.ply).
+inline void SkipPlyElement(std::istream& in, const PlyElement& element, PlyFormat format,
+                           const std::filesystem::path& path) {
+  if (format != PlyFormat::kAscii && element.properties.empty()) return;
+  for (std::uint64_t i = 0; i < element.count; ++i) ReadPlyRow(in, element, format, nullptr, path);
+}
+
 }  // namespace pugs::io::internal

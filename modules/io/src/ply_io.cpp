@@ -125,7 +125,7 @@ GaussianCloud LoadGaussianPly(const std::filesystem::path& path, int* sh_degree_
   const bool swap = internal::NeedsSwap(format);
 
   for (auto it = elements.begin(); it != vertex_it; ++it)
-    for (std::uint64_t i = 0; i < it->count; ++i) internal::ReadPlyRow(in, *it, format, nullptr, path);
+    internal::SkipPlyElement(in, *it, format, path);
 
   if (format == PlyFormat::kAscii) {
     for (std::uint64_t i = 0; i < vertex.count; ++i) {

@@ -8,6 +8,7 @@
 #include <set>
 
 #include "pugs/core/error.h"
+#include "pugs/io/gaussian_io.h"
 #include "pugs/io/mesh.h"
 
 namespace pugs::io {
@@ -113,6 +114,25 @@ TEST(NearestTriangleParts, PointsJustOffAShippedMeshGetTheirFacePart) {
 TEST(TriangleMeshIndex, RefusesAnEmptyMesh) {
   TriangleMesh empty;
   EXPECT_THROW(TriangleMeshIndex index(empty), DataError);
+}
+
+// fuzz_ply: an element without properties declaring 4e9 rows ahead of the vertices kept both PLY
+// readers looping over rows of zero bytes. Now it is skipped at once and the missing vertex data
+// is the error.
+TEST(PlyReaders, SkipAnEmptyElementWithHugeRowCountAtOnce) {
+  const auto regression = std::filesystem::path(PUGS_SOURCE_DIR) / "fuzz" / "regressions" / "ply_empty_element_rows.ply";
+  try {
+    LoadGaussianPly(regression);
+    FAIL() << "expected a DataError";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("ply_empty_element_rows.ply"), std::string::npos) << e.what();
+  }
+  try {
+    LoadTriangleMesh(regression);
+    FAIL() << "expected a DataError";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("ply_empty_element_rows.ply"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
