@@ -184,7 +184,9 @@ ScannedText ScanQuantityText(const std::string& s) {
     if (starts_number) {
       const char before = previous_char(i);
       const bool after_caret_minus = before == '-' && i >= 2 && s[i - 2] == '^';
-      if (before == '^' || before == 'm' || after_caret_minus) {  // unit exponent: m^3, cm3, m^-3
+      // Unit exponent: m^3, cm3, m^-3. Only digits: "m.2" is a number after a unit word (the
+      // '.' would otherwise never be consumed: fuzz_answer, fuzz/regressions/answer_timeout.txt).
+      if (IsDigit(c) && (before == '^' || before == 'm' || after_caret_minus)) {
         while (i < n && IsDigit(s[i])) out.unit_text.push_back(s[i++]);
         continue;
       }
