@@ -32,3 +32,8 @@ pugs_add_test(NAME vlm_test
        tests/view_selection_test.cpp tests/chat_client_test.cpp tests/vlm_stage_test.cpp
   LINK pugs::vlm nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_imgproc
        Threads::Threads)
+
+# Inputs fuzz_answer found (fuzz/regressions/answer_*): its own program so that a parser that
+# hangs again fails by the short TIMEOUT (the hang guard; no timing asserts).
+pugs_add_test(NAME vlm_answer_regression_test SRCS tests/answer_regression_test.cpp
+  LINK pugs::vlm TIMEOUT 10)
