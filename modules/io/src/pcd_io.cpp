@@ -7,8 +7,10 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <set>
 #include <sstream>
+#include <vector>
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
@@ -48,12 +50,18 @@ void CheckPcdHeaderPromises(const std::filesystem::path& path, std::uint64_t fil
   std::uint64_t width = 1, height = 1, points = 0;
   bool have_points = false, have_width = false;
   std::set<std::string> seen;
+  std::vector<std::string> fields, sizes, types, counts;
   auto count = [&](std::istringstream& words, const std::string& key) {
     std::string word;
     words >> word;
     if (word.empty() || word.find_first_not_of("0123456789") != std::string::npos || word.size() > 19)
-      throw DataError(path, "not a valid PCD file (" + key + " '" + word + "' is not a count)");
+      throw DataError(path, "not a valid PCD file (" + key + " '" + word.substr(0, 32) + "' is not a count)");
     return std::stoull(word);
+  };
+  auto rest = [](std::istringstream& words) {
+    std::vector<std::string> out;
+    for (std::string word; words >> word;) out.push_back(word);
+    return out;
   };
   while (std::getline(in, line)) {
     std::istringstream words(line);
@@ -66,6 +74,10 @@ void CheckPcdHeaderPromises(const std::filesystem::path& path, std::uint64_t fil
     if (key == "WIDTH") width = count(words, key), have_width = true;
     else if (key == "HEIGHT") height = count(words, key);
     else if (key == "POINTS") points = count(words, key), have_points = true;
+    else if (key == "FIELDS") fields = rest(words);
+    else if (key == "SIZE") sizes = rest(words);
+    else if (key == "TYPE") types = rest(words);
+    else if (key == "COUNT") counts = rest(words);
     else if (key == "DATA") {
       std::string kind;
       words >> kind;
@@ -87,6 +99,71 @@ void CheckPcdHeaderPromises(const std::filesystem::path& path, std::uint64_t fil
       if (have_points && points != width * height)
         throw DataError(path, "not a valid PCD file (WIDTH x HEIGHT = " + std::to_string(width * height) +
                                   " but POINTS " + std::to_string(points) + ")");
+      points = width * height;
+      // PCL's readHeader allocates POINTS x (sum of SIZE x COUNT) bytes before its body is
+      // read (fuzz_pcd: a SIZE of 8e76 made one point 4 GB), so the point size and the body
+      // it implies are checked here, from the header text alone.
+      if (fields.empty()) throw DataError(path, "not a valid PCD file (no FIELDS line)");
+      if (sizes.size() != fields.size() || types.size() != fields.size() ||
+          (!counts.empty() && counts.size() != fields.size()))
+        throw DataError(path, "not a valid PCD file (" + std::to_string(fields.size()) + " FIELDS but " +
+                                  std::to_string(sizes.size()) + " SIZE, " + std::to_string(types.size()) +
+                                  " TYPE and " + std::to_string(counts.size()) + " COUNT entries)");
+      std::uint64_t point_size = 0, values = 0;
+      for (std::size_t i = 0; i < fields.size(); ++i) {
+        const std::string& size = sizes[i];
+        const std::string& type = types[i];
+        if (size != "1" && size != "2" && size != "4" && size != "8")
+          throw DataError(path, "not a valid PCD file (SIZE '" + size.substr(0, 32) + "' of field '" +
+                                    fields[i].substr(0, 32) + "' is not 1, 2, 4 or 8)");
+        if (type != "F" && type != "I" && type != "U")
+          throw DataError(path, "not a valid PCD file (TYPE '" + type.substr(0, 32) + "' of field '" +
+                                    fields[i].substr(0, 32) + "' is not F, I or U)");
+        std::uint64_t n = 1;
+        if (!counts.empty()) {
+          const std::string& c = counts[i];
+          if (c.empty() || c.size() > 9 || c.find_first_not_of("0123456789") != std::string::npos)
+            throw DataError(path, "not a valid PCD file (COUNT '" + c.substr(0, 32) + "' of field '" +
+                                      fields[i].substr(0, 32) + "' is not a count below 10^9)");
+          n = std::stoull(c);
+        }
+        point_size += n * std::stoull(size);
+        values += n;
+      }
+      // PCL keeps the point size in 32 bits.
+      if (point_size == 0 || point_size > (1ull << 31))
+        throw DataError(path, "not a valid PCD file (a point of " + std::to_string(point_size) +
+                                  " bytes: SIZE x COUNT must sum to 1 byte .. 2 GiB)");
+      const std::uint64_t data_idx = static_cast<std::uint64_t>(std::max<std::streamoff>(0, in.tellg()));
+      const std::uint64_t body = file_size - std::min(file_size, data_idx);
+      if (kind == "binary") {
+        if (points > body / point_size)
+          throw DataError(path, "truncated binary body: header promises " + std::to_string(points) +
+                                    " points of " + std::to_string(point_size) + " bytes, file has " +
+                                    std::to_string(body) + " bytes of body");
+      } else if (kind == "ascii") {
+        // Every value is at least one character and a separator.
+        if (points > 0 && values > body / points)
+          throw DataError(path, "truncated ascii body: header promises " + std::to_string(points) +
+                                    " points of " + std::to_string(values) + " values, file has " +
+                                    std::to_string(body) + " bytes of body");
+      } else if (points > 0) {  // binary_compressed: [compressed size][uncompressed size][LZF]
+        std::uint32_t declared[2] = {0, 0};
+        in.read(reinterpret_cast<char*>(declared), sizeof(declared));
+        if (!in) throw DataError(path, "truncated binary_compressed body (no size header)");
+        if (declared[0] > body - 8)
+          throw DataError(path, "truncated binary_compressed body: " + std::to_string(declared[0]) +
+                                    " compressed bytes promised, " + std::to_string(body - 8) + " present");
+        if (points > std::numeric_limits<std::uint64_t>::max() / point_size ||
+            declared[1] != points * point_size)
+          throw DataError(path, "binary_compressed body holds " + std::to_string(declared[1]) +
+                                    " bytes, header promises " + std::to_string(points) + " points of " +
+                                    std::to_string(point_size) + " bytes");
+        if (declared[1] > 128ull * declared[0] + 1024)
+          throw DataError(path, "binary_compressed body: " + std::to_string(declared[0]) +
+                                    " compressed bytes cannot hold " + std::to_string(declared[1]) +
+                                    " bytes (LZF expands at most ~100-fold)");
+      }
       return;
     }
   }

@@ -202,6 +202,69 @@ TEST(PcdBadInput, FuzzerFindingsAreDataErrors) {
   EXPECT_GE(seen, 3);
 }
 
+// The header's point size is checked before PCL's readHeader allocates POINTS x point size
+// (fuzz_pcd: SIZE 8e76 for one field made PCL allocate 4 GB for one point); binary and
+// compressed bodies are checked against the file from the header text alone.
+std::string GaussianPcdHeader(const std::string& size_line, const std::string& count_line, int points,
+                              const std::string& data) {
+  return "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n"
+         "FIELDS x y z normal_x normal_y normal_z f_dc f_rest opacity scale rot feat material mat_prob density young hardness friction\n" +
+         size_line + "\nTYPE F F F F F F F F F F F F U F F F F F\n" + count_line + "\nWIDTH " +
+         std::to_string(points) + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + std::to_string(points) +
+         "\nDATA " + data + "\n";
+}
+const std::string kSizes = "SIZE 4 4 4 4 4 4 4 4 4 4 4 4 4 4 4 4 4 4";
+const std::string kCounts = "COUNT 1 1 1 1 1 1 3 45 1 3 4 32 1 8 2 2 2 2";
+
+std::string PcdError(const std::filesystem::path& path) {
+  try {
+    LoadGaussianPcd(path);
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find(path.filename().string()), std::string::npos) << e.what();
+    return e.what();
+  }
+  ADD_FAILURE() << path << " was accepted";
+  return {};
+}
+
+TEST(PcdBadInput, PointSizeIsCheckedBeforePclAllocates) {
+  const auto regression = std::filesystem::path(PUGS_SOURCE_DIR) / "fuzz" / "regressions" / "pcd_oom_4gb_point.pcd";
+  EXPECT_NE(PcdError(regression).find("SIZE '80000000000000000000000000000000' of field 'y' is not 1, 2, 4 or 8"),
+            std::string::npos);
+  TempDir dir("pcd_point_size");
+  const std::string body(4096, '\0');
+  // A COUNT that makes one point 400 MB (binary), the same in ascii, one beyond 2 GiB.
+  std::ofstream(dir / "count.pcd", std::ios::binary)
+      << GaussianPcdHeader(kSizes, "COUNT 1 1 1 1 1 1 3 99999999 1 3 4 32 1 8 2 2 2 2", 1, "binary") << body;
+  EXPECT_NE(PcdError(dir / "count.pcd").find("truncated binary body: header promises 1 points of 400000260 bytes"),
+            std::string::npos);
+  std::ofstream(dir / "count_ascii.pcd", std::ios::binary)
+      << GaussianPcdHeader(kSizes, "COUNT 1 1 1 1 1 1 3 99999999 1 3 4 32 1 8 2 2 2 2", 1, "ascii") << "0 0 0\n";
+  EXPECT_NE(PcdError(dir / "count_ascii.pcd").find("truncated ascii body"), std::string::npos);
+  std::ofstream(dir / "huge_point.pcd", std::ios::binary)
+      << GaussianPcdHeader("SIZE 4 4 4 4 4 4 4 8 4 4 4 4 4 4 4 4 4 4", "COUNT 1 1 1 1 1 1 3 999999999 1 3 4 32 1 8 2 2 2 2", 0, "binary");
+  EXPECT_NE(PcdError(dir / "huge_point.pcd").find("a point of 8000000256 bytes"), std::string::npos);
+  // SIZE/TYPE/COUNT entries that do not match FIELDS, a bad TYPE, a COUNT that is no count.
+  std::ofstream(dir / "short_size.pcd", std::ios::binary) << GaussianPcdHeader("SIZE 4 4", kCounts, 1, "binary") << body;
+  EXPECT_NE(PcdError(dir / "short_size.pcd").find("18 FIELDS but 2 SIZE"), std::string::npos);
+  std::ofstream(dir / "neg_count.pcd", std::ios::binary)
+      << GaussianPcdHeader(kSizes, "COUNT 1 1 1 1 1 1 3 -45 1 3 4 32 1 8 2 2 2 2", 1, "binary") << body;
+  EXPECT_NE(PcdError(dir / "neg_count.pcd").find("COUNT '-45' of field 'f_rest'"), std::string::npos);
+  // binary_compressed: the declared sizes against the file and the header.
+  auto compressed = [&](const std::string& name, std::uint32_t packed, std::uint32_t unpacked, std::size_t present) {
+    std::ofstream out(dir / name, std::ios::binary);
+    out << GaussianPcdHeader(kSizes, kCounts, 2, "binary_compressed");
+    out.write(reinterpret_cast<const char*>(&packed), 4);
+    out.write(reinterpret_cast<const char*>(&unpacked), 4);
+    out << std::string(present, '\0');
+    return dir / name;
+  };
+  EXPECT_NE(PcdError(compressed("lz_short.pcd", 500, 888, 100)).find("500 compressed bytes promised, 100 present"),
+            std::string::npos);
+  EXPECT_NE(PcdError(compressed("lz_size.pcd", 50, 4000000000u, 50)).find("holds 4000000000 bytes, header promises 2 points of 444 bytes"),
+            std::string::npos);
+}
+
 TEST(PcdBadInput, NaNPositionIsRefused) {
   TempDir dir("pcd_nan");
   WriteCustomPcd(dir / "nan.pcd", 32, true, std::numeric_limits<float>::quiet_NaN());
