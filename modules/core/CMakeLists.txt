@@ -29,3 +29,6 @@ pugs_add_test(NAME core_parallel_test SRCS tests/parallel_test.cpp LINK TBB::tbb
 if(TARGET core_parallel_test)
   target_include_directories(core_parallel_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 endif()
+
+# Stale temporaries of killed writers and whole-folder outputs (atomic_file.h, issue 12).
+pugs_add_test(NAME core_atomic_file_test SRCS tests/atomic_file_test.cpp LINK pugs::core TIMEOUT 60)
