@@ -80,10 +80,19 @@ int main(int argc, char** argv) {
       csv_per_run[label] = pugs::eval::PerObjectCsv(results);
       runs.push_back({label, path.string(), pugs::eval::Summarise(results), skipped});
     }
-    for (const auto& [label, csv] : csv_per_run) pugs::WriteTextAtomically(out / ("per_object_" + label + ".csv"), csv);
+    // The folder as a whole: after a kill it holds the previous evaluation or this one, never
+    // files of both. Files pugs_eval does not write (the workflow's predictions_*.json) stay.
     const std::string markdown = pugs::eval::SummaryMarkdown(runs);
-    pugs::WriteTextAtomically(out / "summary.md", markdown);
-    pugs::WriteTextAtomically(out / "summary.json", pugs::eval::SummaryJson(runs));
+    pugs::WriteFolderAtomically(out, [&](const std::filesystem::path& staging) {
+      for (const auto& [label, csv] : csv_per_run)
+        pugs::WriteTextAtomically(staging / ("per_object_" + label + ".csv"), csv);
+      pugs::WriteTextAtomically(staging / "summary.md", markdown);
+      pugs::WriteTextAtomically(staging / "summary.json", pugs::eval::SummaryJson(runs));
+    }, [](const std::string& name) {
+      const bool csv = name.rfind("per_object_", 0) == 0 && name.size() > 15 &&
+                       name.compare(name.size() - 4, 4, ".csv") == 0;
+      return csv || name == "summary.md" || name == "summary.json";
+    });
     std::cout << markdown;
   });
 }

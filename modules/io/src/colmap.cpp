@@ -282,15 +282,38 @@ ColmapModel ReadColmapModel(const std::filesystem::path& folder) {
   throw DataError(folder, "no COLMAP model here (needs cameras and images as .bin or .txt)");
 }
 
+namespace {
+
+// The files of a model folder; the folder is written as a whole (WriteFolderAtomically), so
+// after a kill it holds the previous model or the new one, never files of both. A model of the
+// other encoding is replaced too (the reader prefers .bin: a leftover would shadow the new one);
+// other files in the folder are carried over.
+bool IsColmapModelFile(const std::string& name) {
+  for (const char* stem : {"cameras", "images", "points3D"})
+    for (const char* ext : {".bin", ".txt"})
+      if (name == std::string(stem) + ext) return true;
+  return false;
+}
+
+// Writes `folder / name`'s content into the staging folder; errors name the final path.
+void WriteModelFile(const std::filesystem::path& staging, const std::filesystem::path& folder,
+                    const char* name, const std::function<void(std::ostream&)>& body) {
+  const std::filesystem::path path = folder / name;
+  std::ofstream out(staging / name, std::ios::binary);
+  if (!out) throw DataError(path, "cannot write");
+  body(out);
+  out.flush();
+  if (!out) throw DataError(path, "write failed (disk full?)");
+}
+
+}  // namespace
+
 void WriteColmapModelBinary(const ColmapModel& model, const std::filesystem::path& folder) {
+  WriteFolderAtomically(folder, [&](const std::filesystem::path& staging) {
   auto write = [&](const char* name, const std::function<void(BinaryWriter&)>& body) {
-    const auto path = folder / name;
-    WriteFileAtomically(path, [&](const std::filesystem::path& tmp) {
-      std::ofstream out(tmp, std::ios::binary);
+    WriteModelFile(staging, folder, name, [&](std::ostream& out) {
       BinaryWriter writer(out);
       body(writer);
-      out.flush();
-      if (!out) throw DataError(path, "write failed (disk full?)");
     });
   };
   write("cameras.bin", [&](BinaryWriter& w) {
@@ -335,6 +358,7 @@ void WriteColmapModelBinary(const ColmapModel& model, const std::filesystem::pat
       }
     }
   });
+  }, IsColmapModelFile);
 }
 
 void WriteColmapModelText(const ColmapModel& model, const std::filesystem::path& folder) {
@@ -383,9 +407,11 @@ void WriteColmapModelText(const ColmapModel& model, const std::filesystem::path&
     for (const auto& e : point.track) points << " " << e.image_id << " " << e.point2D_idx;
     points << "\n";
   }
-  WriteTextAtomically(folder / "cameras.txt", cameras.str());
-  WriteTextAtomically(folder / "images.txt", images.str());
-  WriteTextAtomically(folder / "points3D.txt", points.str());
+  WriteFolderAtomically(folder, [&](const std::filesystem::path& staging) {
+    WriteModelFile(staging, folder, "cameras.txt", [&](std::ostream& out) { out << cameras.str(); });
+    WriteModelFile(staging, folder, "images.txt", [&](std::ostream& out) { out << images.str(); });
+    WriteModelFile(staging, folder, "points3D.txt", [&](std::ostream& out) { out << points.str(); });
+  }, IsColmapModelFile);
 }
 
 std::filesystem::path FindColmapModelFolder(const std::filesystem::path& dir) {

@@ -60,7 +60,10 @@ ColmapModel ReadColmapModel(const std::filesystem::path& folder);
 ColmapModel ReadColmapModelBinary(const std::filesystem::path& folder);
 ColmapModel ReadColmapModelText(const std::filesystem::path& folder);
 
-/// \brief Writes the three files atomically (each one), creating the folder.
+/// \brief Writes the three files, the folder as a whole (core's WriteFolderAtomically): after a
+/// kill `folder` holds the previous model or the new one, never files of both. A model of the
+/// other encoding in `folder` is replaced with it; other files there are kept; a subfolder
+/// there is refused (DataError).
 void WriteColmapModelBinary(const ColmapModel& model, const std::filesystem::path& folder);
 void WriteColmapModelText(const ColmapModel& model, const std::filesystem::path& folder);
 
