@@ -574,6 +574,20 @@ bool CheckPureVolume(const json* value, const ParseOptions& options, ParseResult
   return true;
 }
 
+// The optional object size (materials.h, ObjectSizeFromJson): a bad one is a warning, never a
+// rejection, since older prompts do not ask for it.
+void AddObjectSize(const json& root, ParseResult* result) {
+  const json* value = FindMember(root, {"objectsizem", "objectsize", "sizem", "size", "dimensionsm", "dimensions"});
+  if (!value) return;
+  std::string reason;
+  ObjectSize size = ObjectSizeFromJson(*value, &reason, &result->warnings);
+  if (size.Empty()) {
+    result->warnings.push_back(reason + "; no object size");
+    return;
+  }
+  result->answer.object_size = size;
+}
+
 // Interprets a parsed JSON value as an answer. Returns false with result->reason set.
 bool AnswerFromJson(const json& root, const ParseOptions& options, ParseResult* result) {
   std::vector<MaterialOutcome> outcomes;
@@ -626,6 +640,7 @@ bool AnswerFromJson(const json& root, const ParseOptions& options, ParseResult* 
     return false;
   }
   if (!AddMaterials(std::move(outcomes), options, result)) return false;
+  AddObjectSize(root, result);
   return CheckPureVolume(FindMember(root, {"purevolume", "purevolumem3", "volume", "volumem3"}, {"volume"}),
                          options, result);
 }

@@ -3,9 +3,12 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cctype>
+#include <cstring>
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
+#include "pugs/vlm/answer_parser.h"
 
 namespace pugs::vlm {
 namespace {
@@ -56,7 +59,81 @@ void WriteCompact(const ordered_json& value, int indent, std::string* out) {
   }
 }
 
+// One edge of an object size: a number or [low, high] in `unit` (metres unless the key said
+// otherwise), or a string with a unit of length.
+std::optional<Range> SizeEdge(const ordered_json& value, const std::string& name, const std::string& unit,
+                              std::string* reason) {
+  const double factor = unit == "mm" ? 1e-3 : unit == "cm" ? 1e-2 : 1.0;
+  auto checked = [&](Range r) -> std::optional<Range> {
+    if (r.low > r.high) std::swap(r.low, r.high);
+    if (!(r.low >= kObjectSizeBoundsM.low && r.high <= kObjectSizeBoundsM.high)) {
+      *reason = "object size " + name + " " + std::to_string(r.low) + "-" + std::to_string(r.high) +
+                " m is outside 0.001-20 m";
+      return std::nullopt;
+    }
+    return r;
+  };
+  if (value.is_number()) return checked({factor * value.get<double>(), factor * value.get<double>()});
+  if (value.is_array() && value.size() == 2 && value[0].is_number() && value[1].is_number())
+    return checked({factor * value[0].get<double>(), factor * value[1].get<double>()});
+  if (value.is_string()) {
+    PhysicalBounds bounds;
+    bounds.thickness_m = Range{-1e300, 1e300};  // checked below, with the size's own bounds
+    const std::string text = value.get<std::string>() + (unit.empty() ? "" : " " + unit);
+    const QuantityResult length = ParseQuantity(text, Quantity::kThickness, bounds);
+    if (!length.range) {
+      *reason = "object size " + name + ": " + length.reason;
+      return std::nullopt;
+    }
+    for (const std::string& w : length.warnings)
+      if (w.find("no unit") != std::string::npos) {  // a size string must say its unit
+        *reason = "object size " + name + " \"" + value.get<std::string>().substr(0, 40) + "\" has no unit of length";
+        return std::nullopt;
+      }
+    return checked(*length.range);
+  }
+  *reason = "object size " + name + " is a " + std::string(value.type_name()) + ", not metres or [low, high]";
+  return std::nullopt;
+}
+
 }  // namespace
+
+ObjectSize ObjectSizeFromJson(const nlohmann::ordered_json& value, std::string* reason, std::vector<std::string>* warnings) {
+  ObjectSize size;
+  reason->clear();
+  if (value.is_null()) {
+    *reason = "object_size_m is null";
+    return size;
+  }
+  if (!value.is_object()) {  // one value: the largest dimension, metres
+    size.largest_m = SizeEdge(value, "largest", "", reason);
+    return size;
+  }
+  for (auto it = value.begin(); it != value.end(); ++it) {
+    // "height", "height_m", "Height (cm)" -> stem "height", unit "m" / "cm".
+    std::string key;
+    for (char c : it.key())
+      if (std::isalpha(static_cast<unsigned char>(c))) key.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(c))));
+    std::string unit;
+    for (const char* stem : {"height", "width", "length", "depth", "largest"})
+      if (key.starts_with(stem)) {
+        const std::string rest = key.substr(std::strlen(stem));
+        if (rest == "m" || rest == "cm" || rest == "mm") unit = rest;
+        if (rest.empty() || !unit.empty()) key = stem;
+      }
+    std::optional<Range>* slot = key == "height"                     ? &size.height_m
+                                 : key == "width" || key == "length" ? &size.width_m
+                                 : key == "depth"                    ? &size.depth_m
+                                 : key == "largest"                  ? &size.largest_m
+                                                                     : nullptr;
+    if (!slot || it.value().is_null()) continue;
+    std::string edge_reason;
+    *slot = SizeEdge(it.value(), key, unit, &edge_reason);
+    if (!*slot) warnings->push_back(edge_reason + "; ignored");
+  }
+  if (size.Empty()) *reason = "object_size_m has no usable height, width, depth or largest";
+  return size;
+}
 
 std::string MaterialsDocumentToJson(const MaterialsDocument& document) {
   const MaterialsAnswer& answer = document.answer;
@@ -77,6 +154,15 @@ std::string MaterialsDocumentToJson(const MaterialsDocument& document) {
   }
   root["materials"] = std::move(materials);
   root["pure_volume_m3"] = OptionalJson(answer.pure_volume_m3);
+  if (answer.object_size) {  // only when the answer gave one: older files stay byte-identical
+    ordered_json size;
+    const ObjectSize& s = *answer.object_size;
+    size["height"] = s.height_m ? RangeJson(*s.height_m) : ordered_json(nullptr);
+    size["width"] = s.width_m ? RangeJson(*s.width_m) : ordered_json(nullptr);
+    size["depth"] = s.depth_m ? RangeJson(*s.depth_m) : ordered_json(nullptr);
+    size["largest"] = s.largest_m ? RangeJson(*s.largest_m) : ordered_json(nullptr);
+    root["object_size_m"] = std::move(size);
+  }
   ordered_json prov;
   prov["source"] = provenance.source;
   prov["endpoint"] = provenance.endpoint;
@@ -123,6 +209,18 @@ MaterialsDocument ReadMaterialsDocument(const std::filesystem::path& path) {
     }
     if (root.contains("pure_volume_m3") && root["pure_volume_m3"].is_number())
       document.answer.pure_volume_m3 = root["pure_volume_m3"].get<double>();
+    if (root.contains("object_size_m") && root["object_size_m"].is_object()) {
+      ObjectSize size;
+      const ordered_json& s = root["object_size_m"];
+      auto edge = [&](const char* key, std::optional<Range>* slot) {
+        if (s.contains(key) && !s[key].is_null()) *slot = RangeFromJson(s[key], std::string("object_size_m.") + key);
+      };
+      edge("height", &size.height_m);
+      edge("width", &size.width_m);
+      edge("depth", &size.depth_m);
+      edge("largest", &size.largest_m);
+      if (!size.Empty()) document.answer.object_size = size;
+    }
     const ordered_json& prov = root.at("provenance");
     Provenance& p = document.provenance;
     p.source = prov.value("source", "");

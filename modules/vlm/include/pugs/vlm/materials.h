@@ -4,6 +4,8 @@
 /// ("pugs.materials/1") file that carries them (fields documented in docs/vlm.md).
 #pragma once
 
+#include <nlohmann/json_fwd.hpp>
+
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -33,11 +35,35 @@ struct Material {
   std::optional<Range> thickness_m;
 };
 
+/// \brief The model's estimate of the object's size (`object_size_m`), metres: the edges of
+/// its bounding box as it stands, each optional. Captures use it as the last metric-scale
+/// fallback (docs/capture.md).
+struct ObjectSize {
+  std::optional<Range> height_m;   ///< Vertical extent, from what it stands on to its top.
+  std::optional<Range> width_m;    ///< Longest horizontal extent.
+  std::optional<Range> depth_m;    ///< Horizontal extent across the width.
+  std::optional<Range> largest_m;  ///< Largest of the three (when only that is given).
+  bool Empty() const { return !height_m && !width_m && !depth_m && !largest_m; }
+  bool operator==(const ObjectSize&) const = default;
+};
+
+/// \brief Physical limits of an object size edge, metres: a bead to a house.
+inline constexpr Range kObjectSizeBoundsM{1e-3, 20.0};
+
+/// \brief Reads an answer's `object_size_m` value: an object {"height": .., "width": ..,
+/// "depth": .., "largest": ..} whose members are metres as a number or [low, high], or strings
+/// with a length unit ("16 cm", "0.15-0.17 m"); a bare number or [low, high] is the largest
+/// dimension. Unknown members are ignored; null members are absent. Returns an empty size and
+/// sets `reason` when nothing usable is there (a value out of kObjectSizeBoundsM, no unit in a
+/// string, a wrong type); `warnings` gets what was dropped.
+ObjectSize ObjectSizeFromJson(const nlohmann::ordered_json& value, std::string* reason, std::vector<std::string>* warnings);
+
 /// \brief A parsed, validated answer: what a model (or a stored answer, or the table) says.
 struct MaterialsAnswer {
   std::string description;
   std::vector<Material> materials;
   std::optional<double> pure_volume_m3;  ///< Summed solid volume in m^3; absent = unknown.
+  std::optional<ObjectSize> object_size;  ///< `object_size_m`; absent in older answers.
 };
 
 /// \brief Where an answer came from. Never holds the API key.
