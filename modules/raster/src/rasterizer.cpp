@@ -485,8 +485,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   }
   if (ro.plane_depth) {
     images->plane_depth.resize(HW);
-    const T* n = &out_planes[size_t(layout.normal) * HW];
-    const T* d = &out_planes[size_t(layout.plane) * HW];
+    const T* n = out_planes.data() + size_t(layout.normal) * HW;  // HW may be 0: no operator[]
+    const T* d = out_planes.data() + size_t(layout.plane) * HW;
     for (int y = 0; y < H; ++y)
       for (int x = 0; x < W; ++x) {
         const size_t p = size_t(y) * W + x;
@@ -565,8 +565,8 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
   add_planes(grads.plane_distance, layout.plane, 1);
   add_planes(grads.features, layout.features, layout.feature_dim);
   if (!grads.plane_depth.empty()) {
-    const T* n = &out_planes[size_t(layout.normal) * HW];
-    const T* d = &out_planes[size_t(layout.plane) * HW];
+    const T* n = out_planes.data() + size_t(layout.normal) * HW;  // HW may be 0: no operator[]
+    const T* d = out_planes.data() + size_t(layout.plane) * HW;
     T* dn = &grad_planes[size_t(layout.normal) * HW];
     T* dd = &grad_planes[size_t(layout.plane) * HW];
     for (int y = 0; y < H; ++y)
