@@ -33,7 +33,22 @@ bool OccupancyOptions::Check() const {
   PUGS_CHECK_OPTION_LE(min_semi_axis_voxels, 2.0);
   PUGS_CHECK_OPTION(std::isfinite(voxel_size) && std::isfinite(closing_distance), "sizes must be finite");
   PUGS_CHECK_OPTION(cap_up_axis >= -1 && cap_up_axis <= 2, "cap_up_axis must be -1 (none), 0, 1 or 2");
+  PUGS_CHECK_OPTION_GT(density_threshold, 0.0);
+  PUGS_CHECK_OPTION(std::isfinite(density_threshold), "density_threshold must be finite");
+  PUGS_CHECK_OPTION_GE(density_truncation_k, 1.0);
+  PUGS_CHECK_OPTION_LE(density_truncation_k, 6.0);
   return true;
+}
+
+bool ParseOccupancyMode(const std::string& text, OccupancyMode* mode) {
+  if (text == "ellipsoid") *mode = OccupancyMode::kEllipsoid;
+  else if (text == "density") *mode = OccupancyMode::kDensity;
+  else return false;
+  return true;
+}
+
+const char* OccupancyModeName(OccupancyMode mode) {
+  return mode == OccupancyMode::kDensity ? "density" : "ellipsoid";
 }
 
 bool ParseCapDirection(const std::string& text, OccupancyOptions* options) {
@@ -94,6 +109,34 @@ VoxelEllipsoid MakeEllipsoid(const GaussianPoint& p, double sigma_k, double voxe
   return e;
 }
 
+/// One Gaussian of the summed density (density mode): alpha exp(-|M (x - c)|^2 / 2) within
+/// the truncation, every sigma at least min_sigma (peak kept).
+struct DensityGaussian {
+  Eigen::Vector3d centre;
+  Eigen::Matrix3d sigma_from_world;  // diag(1/sigma) R^T: Mahalanobis distance = |M (x - c)|
+  Eigen::Vector3d half_extent;       // world box half size of the truncation ellipsoid
+  double alpha = 0.0;
+  double truncation_sq = 0.0;
+  bool too_small = false;            // largest sigma widened (a voxel-sized blob)
+  bool thin = false;                 // some, not all, axes widened
+};
+
+DensityGaussian MakeDensityGaussian(const GaussianPoint& p, double truncation_k, double min_sigma) {
+  DensityGaussian g;
+  g.centre = Eigen::Vector3d(p.x, p.y, p.z);
+  const Eigen::Matrix3d rotation = UnitRotation(p).toRotationMatrix().cast<double>();
+  Eigen::Vector3d sigma = ActivatedScales(p).cast<double>();
+  g.too_small = sigma.maxCoeff() < min_sigma;
+  g.thin = !g.too_small && sigma.minCoeff() < min_sigma;
+  sigma = sigma.cwiseMax(std::max(min_sigma, 1e-12));
+  g.sigma_from_world = sigma.cwiseInverse().asDiagonal() * rotation.transpose();
+  for (int j = 0; j < 3; ++j)
+    g.half_extent[j] = truncation_k * (rotation.row(j).transpose().cwiseProduct(sigma)).norm();
+  g.alpha = ActivatedOpacity(p);
+  g.truncation_sq = truncation_k * truncation_k;
+  return g;
+}
+
 struct IndexBox {
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
 };
@@ -108,18 +151,34 @@ IndexBox WorldBounds(const GaussianCloud& cloud, double sigma_k, double voxel_si
   return box;
 }
 
-// Dense flood-fill grid: 1 byte state + 4 byte stack entry per voxel at worst, plus three
-// sparse VDB grids (bounded by about 1 bit per voxel each, with node overhead).
-constexpr double kBytesPerVoxel = 6.0;
+IndexBox WorldBounds(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size) {
+  if (options.mode == OccupancyMode::kEllipsoid)
+    return WorldBounds(cloud, options.sigma_k, voxel_size, options.min_semi_axis_voxels);
+  IndexBox box;
+  for (const auto& p : cloud) {
+    const DensityGaussian g =
+        MakeDensityGaussian(p, options.density_truncation_k, options.min_semi_axis_voxels * voxel_size);
+    box.lo = box.lo.cwiseMin(g.centre - g.half_extent);
+    box.hi = box.hi.cwiseMax(g.centre + g.half_extent);
+  }
+  return box;
+}
 
-double MemoryMb(const IndexBox& box, double voxel_size, int closing_iterations, int dims[3]) {
+// Dense flood-fill grid: 1 byte state + 4 byte stack entry per voxel at worst, plus three
+// sparse VDB grids (bounded by about 1 bit per voxel each, with node overhead); density
+// mode adds the float field (4 bytes per voxel at worst).
+constexpr double kBytesPerVoxel = 6.0;
+constexpr double kDensityBytesPerVoxel = 4.0;
+
+double MemoryMb(const IndexBox& box, double voxel_size, int closing_iterations, int dims[3],
+                double bytes_per_voxel = kBytesPerVoxel) {
   double voxels = 1.0;
   for (int j = 0; j < 3; ++j) {
     const double n = std::ceil((box.hi[j] - box.lo[j]) / voxel_size) + 1 + 2.0 * (closing_iterations + 2);
     if (dims) dims[j] = n > 2e9 ? 2000000000 : static_cast<int>(n);
     voxels *= n;
   }
-  return voxels * kBytesPerVoxel / (1024.0 * 1024.0);
+  return voxels * bytes_per_voxel / (1024.0 * 1024.0);
 }
 
 int ClosingIterations(double closing_distance, double voxel_size) {
@@ -128,14 +187,15 @@ int ClosingIterations(double closing_distance, double voxel_size) {
 
 void CheckMemory(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
                  double closing_distance, double* memory_mb, int dims[3]) {
-  const IndexBox box = WorldBounds(cloud, options.sigma_k, voxel_size);
-  *memory_mb = MemoryMb(box, voxel_size, ClosingIterations(closing_distance, voxel_size), dims);
+  const double bytes = kBytesPerVoxel + (options.mode == OccupancyMode::kDensity ? kDensityBytesPerVoxel : 0.0);
+  const IndexBox box = WorldBounds(cloud, options, voxel_size);
+  *memory_mb = MemoryMb(box, voxel_size, ClosingIterations(closing_distance, voxel_size), dims, bytes);
   if (*memory_mb <= options.max_memory_mb) return;
   // Smallest voxel size that fits: grow by 2% steps from the cube-root estimate.
   double fit = voxel_size * std::cbrt(*memory_mb / options.max_memory_mb);
   for (int i = 0; i < 200; ++i, fit *= 1.02) {
-    const IndexBox b = WorldBounds(cloud, options.sigma_k, fit);
-    if (MemoryMb(b, fit, ClosingIterations(closing_distance, fit), nullptr) <= options.max_memory_mb) break;
+    const IndexBox b = WorldBounds(cloud, options, fit);
+    if (MemoryMb(b, fit, ClosingIterations(closing_distance, fit), nullptr, bytes) <= options.max_memory_mb) break;
   }
   std::ostringstream msg;
   msg << "voxel size " << voxel_size << " m needs about " << std::lround(*memory_mb) << " MiB (" << dims[0] << " x "
@@ -148,7 +208,39 @@ using Coord = openvdb::Coord;
 
 struct LevelGrids {
   openvdb::BoolGrid::Ptr occupied, closed, enclosed, capped;
+  openvdb::FloatGrid::Ptr density;  // density mode only
 };
+
+// Density mode: sum_i alpha_i exp(-d_i^2 / 2) at the voxel centres within each Gaussian's
+// truncation ellipsoid (float accumulation; voxel (i, j, k) at (i, j, k) h).
+openvdb::FloatGrid::Ptr RasteriseDensity(const GaussianCloud& cloud, const OccupancyOptions& options,
+                                         double voxel_size, std::size_t* too_small, std::size_t* thin) {
+  auto density = openvdb::FloatGrid::create(0.0f);
+  density->setTransform(openvdb::math::Transform::createLinearTransform(voxel_size));
+  auto accessor = density->getAccessor();
+  for (const auto& p : cloud) {
+    const DensityGaussian g =
+        MakeDensityGaussian(p, options.density_truncation_k, options.min_semi_axis_voxels * voxel_size);
+    if (too_small && g.too_small) ++*too_small;
+    if (thin && g.thin) ++*thin;
+    if (!(g.alpha > 0.0)) continue;
+    Eigen::Vector3i lo, hi;
+    for (int j = 0; j < 3; ++j) {
+      lo[j] = static_cast<int>(std::ceil((g.centre[j] - g.half_extent[j]) / voxel_size));
+      hi[j] = static_cast<int>(std::floor((g.centre[j] + g.half_extent[j]) / voxel_size));
+    }
+    for (int i = lo[0]; i <= hi[0]; ++i)
+      for (int j = lo[1]; j <= hi[1]; ++j)
+        for (int k = lo[2]; k <= hi[2]; ++k) {
+          const Eigen::Vector3d offset = Eigen::Vector3d(i, j, k) * voxel_size - g.centre;
+          const double d2 = (g.sigma_from_world * offset).squaredNorm();
+          if (d2 > g.truncation_sq) continue;
+          const Coord ijk(i, j, k);
+          accessor.setValue(ijk, accessor.getValue(ijk) + static_cast<float>(g.alpha * std::exp(-0.5 * d2)));
+        }
+  }
+  return density;
+}
 
 enum : std::uint8_t { kFree = 0, kShell = 1, kExterior = 2, kCavity = 3, kSliceEnclosed = 4 };
 
@@ -221,7 +313,14 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
   const auto transform = openvdb::math::Transform::createLinearTransform(voxel_size);
   auto occupied = openvdb::BoolGrid::create(false);
   occupied->setTransform(transform);
-  {
+  openvdb::FloatGrid::Ptr density;
+  if (options.mode == OccupancyMode::kDensity) {
+    density = RasteriseDensity(cloud, options, voxel_size, &level.too_small_count, &level.thin_count);
+    auto accessor = occupied->getAccessor();
+    const float threshold = static_cast<float>(options.density_threshold);
+    for (auto it = density->cbeginValueOn(); it; ++it)
+      if (it.isVoxelValue() && *it >= threshold) accessor.setValueOn(it.getCoord(), true);
+  } else {
     auto accessor = occupied->getAccessor();
     for (const auto& p : cloud) {
       const VoxelEllipsoid e = MakeEllipsoid(p, options.sigma_k, voxel_size, options.min_semi_axis_voxels * voxel_size);
@@ -350,6 +449,7 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
     grids->closed = closed;
     grids->enclosed = enclosed;
     grids->capped = capped;
+    grids->density = density;
   }
   level.seconds = timer.TocMs() / 1000.0;
   return level;
@@ -442,6 +542,11 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
   openvdb::initialize();
   OccupancyResult result;
   result.gaussian_count = cloud.size();
+  result.mode = options.mode;
+  if (options.mode == OccupancyMode::kDensity) {
+    result.density_threshold = options.density_threshold;
+    result.density_truncation_k = options.density_truncation_k;
+  }
   result.sigma_k = options.sigma_k;
   result.voxel_size_automatic = options.voxel_size == 0.0;
   result.voxel_size = result.voxel_size_automatic ? AutoVoxelSize(cloud, options.sigma_k) : options.voxel_size;
@@ -487,6 +592,14 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
       grid->insertMeta("pugs_units", openvdb::StringMetadata("metres"));
       to_write.push_back(grid);
     }
+    if (grids.density) {
+      grids.density->setName("density");
+      grids.density->setGridClass(openvdb::GRID_FOG_VOLUME);
+      grids.density->insertMeta("pugs_density_threshold", openvdb::DoubleMetadata(options.density_threshold));
+      grids.density->insertMeta("pugs_density_truncation_k", openvdb::DoubleMetadata(options.density_truncation_k));
+      grids.density->insertMeta("pugs_units", openvdb::StringMetadata("metres"));
+      to_write.push_back(grids.density);
+    }
     WriteFileAtomically(vdb_path, [&](const std::filesystem::path& tmp) {
       openvdb::io::File file(tmp.string());
       file.write(to_write);
@@ -494,6 +607,55 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
     });
   }
   return result;
+}
+
+std::vector<double> SummedDensityAt(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
+                                    const std::vector<Eigen::Vector3i>& voxels) {
+  CheckOptions(options);
+  if (!(voxel_size > 0.0)) throw OptionError("SummedDensityAt: the voxel size must be positive");
+  openvdb::initialize();
+  const auto density = RasteriseDensity(cloud, options, voxel_size, nullptr, nullptr);
+  const auto accessor = density->getConstAccessor();
+  std::vector<double> values;
+  values.reserve(voxels.size());
+  for (const auto& v : voxels) values.push_back(accessor.getValue(Coord(v[0], v[1], v[2])));
+  return values;
+}
+
+namespace {
+
+openvdb::BoolGrid::Ptr ReadBoolGrid(const std::filesystem::path& path, const std::string& grid_name) {
+  openvdb::initialize();
+  try {
+    openvdb::io::File file(path.string());
+    file.open();
+    if (!file.hasGrid(grid_name)) throw DataError(path, "no grid named \"" + grid_name + "\"");
+    auto grid = openvdb::gridPtrCast<openvdb::BoolGrid>(file.readGrid(grid_name));
+    file.close();
+    if (!grid) throw DataError(path, "grid \"" + grid_name + "\" is not a BoolGrid");
+    return grid;
+  } catch (const openvdb::Exception& e) {
+    throw DataError(path, std::string("cannot read: ") + e.what());
+  }
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector3d> ReadVdbGridVoxelCentres(const std::filesystem::path& path, const std::string& grid_name,
+                                                     int stride) {
+  if (stride < 1) throw OptionError("ReadVdbGridVoxelCentres: stride must be at least 1");
+  const auto grid = ReadBoolGrid(path, grid_name);
+  const double h = grid->voxelSize()[0];
+  auto multiple = [stride](int v) { return ((v % stride) + stride) % stride == 0; };
+  std::vector<Eigen::Vector3d> centres;
+  for (auto it = grid->cbeginValueOn(); it; ++it) {
+    const openvdb::CoordBBox b = it.getBoundingBox();
+    for (int x = b.min().x(); x <= b.max().x(); ++x)
+      for (int y = b.min().y(); y <= b.max().y(); ++y)
+        for (int z = b.min().z(); z <= b.max().z(); ++z)
+          if (multiple(x) && multiple(y) && multiple(z)) centres.emplace_back(h * x, h * y, h * z);
+  }
+  return centres;
 }
 
 VdbGridSummary ReadVdbGridSummary(const std::filesystem::path& path, const std::string& grid_name) {

@@ -68,16 +68,24 @@ std::string VolumeReportToJson(const VolumeReport& report) {
   if (report.occupancy && !report.occupancy->levels.empty()) {
     const OccupancyResult& o = *report.occupancy;
     const OccupancyLevel& finest = o.levels.back();
-    const json parameters = {{"opacity_threshold", report.occupancy_opacity},
-                             {"sigma_k", o.sigma_k},
-                             {"voxel_size_m", o.voxel_size},
-                             {"voxel_size_automatic", o.voxel_size_automatic},
-                             {"closing_distance_m", o.closing_distance},
-                             {"closing_automatic", o.closing_automatic},
-                             {"closing_iterations", finest.closing_iterations},
-                             {"max_memory_mb", report.occupancy_options.max_memory_mb}};
+    json parameters = {{"mode", OccupancyModeName(o.mode)},
+                       {"opacity_threshold", report.occupancy_opacity},
+                       {"sigma_k", o.sigma_k},
+                       {"voxel_size_m", o.voxel_size},
+                       {"voxel_size_automatic", o.voxel_size_automatic},
+                       {"closing_distance_m", o.closing_distance},
+                       {"closing_automatic", o.closing_automatic},
+                       {"closing_iterations", finest.closing_iterations},
+                       {"max_memory_mb", report.occupancy_options.max_memory_mb}};
+    if (o.mode == OccupancyMode::kDensity) {
+      parameters["density_threshold"] = o.density_threshold;
+      parameters["density_truncation_k"] = o.density_truncation_k;
+    }
     volumes.push_back({{"name", "occupied_shell"},
-                       {"method", "OpenVDB: active voxels of the k-sigma ellipsoids x voxel volume"},
+                       {"method", o.mode == OccupancyMode::kDensity
+                                      ? "OpenVDB: voxels whose summed opacity-weighted Gaussian density "
+                                        "reaches the threshold x voxel volume"
+                                      : "OpenVDB: active voxels of the k-sigma ellipsoids x voxel volume"},
                        {"volume_m3", finest.occupied_volume_m3},
                        {"parameters", parameters}});
     volumes.push_back({{"name", "closed_shell"},

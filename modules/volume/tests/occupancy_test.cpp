@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <random>
 
 #include "pugs/core/error.h"
 #include "pugs/volume/hull.h"
@@ -253,6 +255,189 @@ TEST(Occupancy, CappingFillsAnOpenCupToItsRim) {
   EXPECT_LT(RelativeError(ComputeOccupancy(down, options).levels.back().capped_volume_m3, capped_truth), 0.02);
   EXPECT_FALSE(ParseCapDirection("up", &options));
   EXPECT_FALSE(ParseCapDirection("+w", &options));
+}
+
+}  // namespace
+}  // namespace pugs::volume
+
+// Density mode of the occupancy (OccupancyMode::kDensity): analytic clouds whose summed
+// density is 1 inside and crosses 1/2 on the shape's surface, and the summed field against a
+// slow reference on a tiny grid.
+namespace pugs::volume {
+namespace {
+
+double RelErr(double value, double truth) { return std::abs(value - truth) / truth; }
+
+OccupancyOptions DensityOptions(double voxel_size, int levels) {
+  OccupancyOptions options;
+  options.mode = OccupancyMode::kDensity;
+  options.voxel_size = voxel_size;
+  options.convergence_levels = levels;
+  options.particle_level_set = false;
+  return options;
+}
+
+void PrintDensity(const char* name, std::size_t n, const OccupancyResult& r, double shell, double enclosed) {
+  std::printf("density mode, %s, %zu Gaussians (shell truth %.6g, enclosed truth %.6g)\n", name, n, shell, enclosed);
+  for (const auto& l : r.levels)
+    std::printf("  h %.5f  occupied %.6g (%+.2f%%)  enclosed %.6g (%+.2f%%)  %.2f s\n", l.voxel_size,
+                l.occupied_volume_m3, 100 * (l.occupied_volume_m3 / shell - 1), l.enclosed_volume_m3,
+                100 * (l.enclosed_volume_m3 / enclosed - 1), l.seconds);
+}
+
+// Finest level within 2%, and converging: each halving of the voxel changes the volumes less
+// than the one before. (The converged value sits below the nominal truth by the curvature,
+// about 3 sigma^2 / R^2, and the 3-sigma truncation, which lowers the inside sum to 0.97 and
+// moves the 0.5 level 0.04 sigma inwards; a coarse level can land closer by chance.)
+void ExpectDensityConverges(const OccupancyResult& r, double shell, double enclosed) {
+  ASSERT_EQ(r.levels.size(), 3u);
+  const auto& fine = r.levels.back();
+  EXPECT_EQ(r.mode, OccupancyMode::kDensity);
+  EXPECT_LT(RelErr(fine.occupied_volume_m3, shell), 0.02);
+  EXPECT_LT(RelErr(fine.enclosed_volume_m3, enclosed), 0.02);
+  auto step = [&](std::size_t i, bool occupied) {
+    const auto value = [&](std::size_t l) {
+      return occupied ? r.levels[l].occupied_volume_m3 : r.levels[l].enclosed_volume_m3;
+    };
+    return std::abs(value(i) - value(i - 1));
+  };
+  EXPECT_LE(step(2, true), step(1, true));
+  EXPECT_LE(step(2, false), step(1, false));
+  EXPECT_EQ(fine.too_small_count, 0u);
+}
+
+TEST(DensityOccupancy, SolidSphere) {
+  const double radius = 0.1, s = 0.005;
+  const GaussianCloud cloud =
+      test::DensityLattice([&](const Eigen::Vector3d& c) { return c.norm() < radius; }, Eigen::Vector3d::Constant(radius), s);
+  const OccupancyResult r = ComputeOccupancy(cloud, DensityOptions(s / 2, 3));
+  const double truth = test::BallVolume(radius);
+  PrintDensity("solid sphere R 0.1", cloud.size(), r, truth, truth);
+  ExpectDensityConverges(r, truth, truth);
+}
+
+TEST(DensityOccupancy, SolidBox) {
+  const Eigen::Vector3d edges(0.2, 0.1, 0.06);
+  const double s = 0.004;
+  GaussianCloud cloud = test::DensityLattice([](const Eigen::Vector3d&) { return true; }, edges / 2, s);
+  ASSERT_EQ(cloud.size(), 50u * 25u * 15u);
+  // Off the voxel lattice: faces through voxel centres would sit exactly at the threshold.
+  for (auto& p : cloud) p.x += 0.00037f, p.y += 0.00071f, p.z += 0.00053f;
+  const OccupancyResult r = ComputeOccupancy(cloud, DensityOptions(s / 2, 3));
+  const double truth = edges.prod();
+  PrintDensity("box 0.2 x 0.1 x 0.06", cloud.size(), r, truth, truth);
+  ExpectDensityConverges(r, truth, truth);
+}
+
+TEST(DensityOccupancy, HollowShellEnclosesItsCavity) {
+  const double r_in = 0.07, r_out = 0.1, s = 0.004;
+  const GaussianCloud cloud = test::DensityLattice(
+      [&](const Eigen::Vector3d& c) { return c.norm() < r_out && c.norm() >= r_in; }, Eigen::Vector3d::Constant(r_out), s);
+  const OccupancyResult r = ComputeOccupancy(cloud, DensityOptions(s / 2, 3));
+  const double shell = test::BallVolume(r_out) - test::BallVolume(r_in), enclosed = test::BallVolume(r_out);
+  PrintDensity("hollow shell 0.07-0.1", cloud.size(), r, shell, enclosed);
+  ExpectDensityConverges(r, shell, enclosed);
+}
+
+// The summed field sum_i alpha_i exp(-d_i^2 / 2) (each sigma widened to half a voxel, each
+// term cut at the truncation) at every voxel centre of a tiny grid, by brute force over all
+// Gaussians, against SummedDensityAt and against the occupied voxel count.
+TEST(DensityOccupancy, SummedFieldMatchesASlowReference) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), u01(0.0, 1.0);
+  GaussianCloud cloud;
+  std::vector<Eigen::Quaterniond> rotations;
+  std::vector<Eigen::Vector3d> sigmas;
+  const double h = 0.004;
+  for (int i = 0; i < 30; ++i) {
+    Eigen::Quaterniond q(u(rng), u(rng), u(rng), u(rng));
+    q.normalize();
+    Eigen::Vector3d sigma(std::exp(std::log(0.002) + u01(rng) * std::log(6.0)), std::exp(std::log(0.002) + u01(rng) * std::log(6.0)),
+                          i % 3 == 0 ? 1e-4 : 0.004);  // a third flat (widened), some thin-ish
+    GaussianPoint p = test::Isotropic(0.03 * Eigen::Vector3d(u(rng), u(rng), u(rng)), 0.01, 0.1 + 0.9 * u01(rng));
+    SetActivated(p, ActivatedOpacity(p), sigma.cast<float>(), q.cast<float>());
+    // What the cloud holds after the float round trip is the reference's input.
+    rotations.push_back(UnitRotation(p).cast<double>());
+    sigmas.push_back(ActivatedScales(p).cast<double>());
+    cloud.push_back(p);
+  }
+  OccupancyOptions options = DensityOptions(h, 1);
+  std::vector<Eigen::Vector3i> voxels;
+  std::vector<double> reference;
+  const int n = 18;  // voxels -n..n per axis: +-0.072 m, beyond every truncation box
+  for (int i = -n; i <= n; ++i)
+    for (int j = -n; j <= n; ++j)
+      for (int k = -n; k <= n; ++k) {
+        voxels.emplace_back(i, j, k);
+        const Eigen::Vector3d x = h * Eigen::Vector3d(i, j, k);
+        double sum = 0.0;
+        for (std::size_t g = 0; g < cloud.size(); ++g) {
+          const Eigen::Vector3d sigma = sigmas[g].cwiseMax(0.5 * h);
+          const Eigen::Vector3d local = rotations[g].toRotationMatrix().transpose() *
+                                        (x - Eigen::Vector3d(cloud[g].x, cloud[g].y, cloud[g].z));
+          const double d2 = local.cwiseQuotient(sigma).squaredNorm();
+          if (d2 <= options.density_truncation_k * options.density_truncation_k)
+            sum += ActivatedOpacity(cloud[g]) * std::exp(-0.5 * d2);
+        }
+        reference.push_back(sum);
+      }
+  const std::vector<double> field = SummedDensityAt(cloud, options, h, voxels);
+  ASSERT_EQ(field.size(), reference.size());
+  double max_error = 0.0, max_value = 0.0;
+  std::size_t above = 0, near_threshold = 0;
+  for (std::size_t v = 0; v < field.size(); ++v) {
+    max_error = std::max(max_error, std::abs(field[v] - reference[v]));
+    max_value = std::max(max_value, reference[v]);
+    if (reference[v] >= options.density_threshold) ++above;
+    if (std::abs(reference[v] - options.density_threshold) < 1e-5) ++near_threshold;
+  }
+  std::printf("summed field: %zu voxels, max %.4g, max |field - reference| %.3g, %zu at or above 0.5\n", field.size(),
+              max_value, max_error, above);
+  EXPECT_GT(max_value, 1.0);  // Gaussians overlap
+  EXPECT_GT(above, 50u);
+  EXPECT_LT(max_error, 1e-5);
+  const OccupancyResult r = ComputeOccupancy(cloud, options);
+  EXPECT_NEAR(static_cast<double>(r.levels.back().occupied_voxels), static_cast<double>(above),
+              static_cast<double>(near_threshold));
+  EXPECT_EQ(r.levels.back().thin_count, 10u);  // the flat third, widened to half a voxel
+}
+
+// Semi-transparent Gaussians that only together are opaque: a sheet of overlapping
+// opacity-0.3 Gaussians is occupied in density mode, a lone one is not.
+TEST(DensityOccupancy, SumsSemiTransparentLayersAndDropsLoneFloaters) {
+  GaussianCloud sheet;
+  for (int i = -20; i <= 20; ++i)
+    for (int j = -20; j <= 20; ++j) sheet.push_back(test::Isotropic({0.002 * i, 0.002 * j, 0.0}, 0.002, 0.3));
+  const std::size_t sheet_size = sheet.size();
+  sheet.push_back(test::Isotropic({0.2, 0.2, 0.2}, 0.002, 0.3));  // a lone floater
+  OccupancyOptions options = DensityOptions(0.001, 1);
+  const OccupancyResult r = ComputeOccupancy(sheet, options);
+  // The sheet sums to 0.3 x 2 pi (sigma / spacing)^2 = 1.9 on its plane; its 0.5 level is a slab
+  // 2 sigma sqrt(2 ln(1.9 / 0.5)) = 6.5 mm thick over 0.082 m x 0.082 m.
+  const double slab = 0.082 * 0.082 * 2 * 0.002 * std::sqrt(2 * std::log(0.3 * 2 * std::numbers::pi / 0.5));
+  std::printf("semi-transparent sheet of %zu: occupied %.4g (slab %.4g)\n", sheet_size,
+              r.levels.back().occupied_volume_m3, slab);
+  EXPECT_LT(RelErr(r.levels.back().occupied_volume_m3, slab), 0.1);
+  const std::vector<double> floater = SummedDensityAt(sheet, options, 0.001, {Eigen::Vector3i(200, 200, 200)});
+  EXPECT_NEAR(floater[0], 0.3, 1e-6);  // below the threshold: not occupied
+}
+
+TEST(DensityOccupancy, OptionsAndNames) {
+  OccupancyMode mode = OccupancyMode::kEllipsoid;
+  EXPECT_TRUE(ParseOccupancyMode("density", &mode));
+  EXPECT_EQ(mode, OccupancyMode::kDensity);
+  EXPECT_STREQ(OccupancyModeName(mode), "density");
+  EXPECT_TRUE(ParseOccupancyMode("ellipsoid", &mode));
+  EXPECT_EQ(mode, OccupancyMode::kEllipsoid);
+  EXPECT_FALSE(ParseOccupancyMode("sum", &mode));
+  OccupancyOptions options = DensityOptions(0.01, 1);
+  options.density_threshold = 0.0;
+  EXPECT_FALSE(options.Check());
+  options.density_threshold = 0.5;
+  options.density_truncation_k = 0.5;
+  EXPECT_FALSE(options.Check());
+  options.density_truncation_k = 3.0;
+  EXPECT_TRUE(options.Check());
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include "pugs/core/atomic_file.h"
 #include "pugs/io/gaussian_io.h"
 #include "pugs/io/mesh.h"
+#include "pugs/volume/occupancy.h"
 #include "pugs/volume/volume_report.h"
 
 namespace pugs::volume {
@@ -177,6 +178,41 @@ TEST(Samples, ReportOnReconstructedGaussians) {
                   e["paper"]["low_kg"].get<double>(), e["paper"]["high_kg"].get<double>(),
                   e["geometric"]["mid_kg"].get<double>(), e["thickness"]["mid_kg"].get<double>(),
                   gt["total_mass_kg"].get<double>());
+      if (std::string(labels) == "gt-parts" && std::filesystem::exists(dir / "out/occupancy.vdb")) {
+        // Issue 9 point 3: the paper's pure volume x a mean density weighted by the material
+        // fractions of voxels instead of the opaque Gaussians' volumes. Each voxel (every
+        // second per axis) is labelled by its nearest mesh triangle's part, i.e. what a
+        // gt-parts Gaussian at that voxel carries (the ideal labelling). Measured, not shipped.
+        for (const char* grid : {"enclosed", "enclosed_capped", "occupied"}) {
+          const auto voxels = ReadVdbGridVoxelCentres(dir / "out/occupancy.vdb", grid, 2);
+          const std::vector<Eigen::Vector3d, Eigen::aligned_allocator<Eigen::Vector3d>> points(voxels.begin(),
+                                                                                             voxels.end());
+          const std::vector<int> voxel_parts = io::NearestTriangleParts(mesh, points);
+          std::vector<double> fraction(answer.names.size(), 0.0);
+          for (const int part : voxel_parts)
+            for (const auto& gt_part : gt["parts"])
+              if (gt_part["part_id"].get<int>() == part)
+                for (std::size_t k = 0; k < answer.names.size(); ++k)
+                  if (gt_part["material"] == answer.names[k]) fraction[k] += 1.0 / voxel_parts.size();
+          Interval mean;
+          std::string fractions;
+          for (std::size_t k = 0; k < answer.names.size(); ++k) {
+            mean.low += fraction[k] * answer.density_kg_m3[k].low;
+            mean.high += fraction[k] * answer.density_kg_m3[k].high;
+            fractions += " " + answer.names[k] + " " + std::to_string(fraction[k]);
+          }
+          const Interval mass = mean.Scaled(*answer.pure_volume_m3);
+          std::printf("    voxel weights (%s, %zu voxels):%s; mean density %.0f; paper volume x it: %.3f [%.3f, %.3f] "
+                      "(gt %.3f, %+.1f%%)\n",
+                      grid, voxels.size(), fractions.c_str(), mean.Mid(), mass.Mid(), mass.low, mass.high,
+                      gt["total_mass_kg"].get<double>(), 100 * (mass.Mid() / gt["total_mass_kg"].get<double>() - 1));
+        }
+        std::printf("    Gaussian-volume weights (paper):");
+        const auto v = nlohmann::json::parse(ReadTextFile(dir / "out/volume.json"));
+        for (const auto& [name, f] : v["density"]["material_volume_fraction"].items())
+          std::printf(" %s %.4f", name.c_str(), f.get<double>());
+        std::printf("\n");
+      }
       std::printf("    written to %s; warnings:", (dir / "out").c_str());
       for (const auto& w : r["warnings"]) std::printf(" [%s]", w.get<std::string>().c_str());
       std::printf("\n");

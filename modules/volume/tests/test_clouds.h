@@ -84,3 +84,27 @@ inline double RoundedBoxVolume(const Eigen::Vector3d& edges, double r) {
 inline double BallVolume(double r) { return 4.0 / 3.0 * std::numbers::pi * r * r * r; }
 
 }  // namespace pugs::volume::test
+
+namespace pugs::volume::test {
+
+/// Density-mode clouds: isotropic Gaussians of sigma = s on the cubic lattice of spacing s
+/// (cell centres (i + 1/2) s) inside a shape, each of opacity 1 / (2 pi)^(3/2), so the summed
+/// density sum_i alpha_i exp(-d_i^2 / 2) is 1 deep inside (the lattice sum equals the integral
+/// to 1e-8 at sigma = s) and 1/2 on a flat boundary of the cells: the 0.5 level set is the
+/// shape (less about sigma^2 / R of curvature, well under 1% here).
+template <typename Inside>
+GaussianCloud DensityLattice(Inside inside, const Eigen::Vector3d& half_extent, double spacing) {
+  GaussianCloud cloud;
+  const double alpha = 1.0 / std::pow(2.0 * std::numbers::pi, 1.5);
+  Eigen::Vector3i n;
+  for (int j = 0; j < 3; ++j) n[j] = static_cast<int>(std::lround(2 * half_extent[j] / spacing));
+  for (int i = 0; i < n[0]; ++i)
+    for (int j = 0; j < n[1]; ++j)
+      for (int k = 0; k < n[2]; ++k) {
+        const Eigen::Vector3d c = -half_extent + spacing * Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5);
+        if (inside(c)) cloud.push_back(Isotropic(c, spacing, alpha));
+      }
+  return cloud;
+}
+
+}  // namespace pugs::volume::test

@@ -48,15 +48,36 @@ class GaussianParticleList {
   double sigma_k_;
 };
 
+/// \brief How a Gaussian cloud becomes occupied voxels.
+enum class OccupancyMode {
+  kEllipsoid,  ///< A voxel is occupied if its centre lies in some Gaussian's k-sigma ellipsoid.
+  kDensity,    ///< A voxel is occupied if the summed opacity-weighted density at its centre,
+               ///< sum_i alpha_i exp(-d_i^2 / 2) (d_i the Mahalanobis distance, each term
+               ///< truncated at density_truncation_k), reaches density_threshold.
+};
+
+/// \brief "ellipsoid" / "density" (false if neither) and back.
+bool ParseOccupancyMode(const std::string& text, OccupancyMode* mode);
+const char* OccupancyModeName(OccupancyMode mode);
+
 struct OccupancyOptions {
-  double sigma_k = 2.0;           ///< Rasterise each Gaussian as its k-sigma ellipsoid.
+  OccupancyMode mode = OccupancyMode::kEllipsoid;
+  double sigma_k = 2.0;           ///< Rasterise each Gaussian as its k-sigma ellipsoid (ellipsoid
+                                  ///< mode); the automatic voxel size and closing use it in both modes.
+  /// Density mode: a voxel is occupied where sum_i alpha_i G_i(centre) >= this (1 = the peak
+  /// of one fully opaque Gaussian).
+  double density_threshold = 0.5;
+  /// Density mode: each Gaussian adds to the voxels within this many sigma (Mahalanobis).
+  double density_truncation_k = 3.0;
   double voxel_size = 0.0;        ///< Finest voxel edge, metres; 0 = automatic (AutoVoxelSize).
   double closing_distance = 0.0;  ///< Gap the closing bridges (dilate/erode radius), metres;
                                   ///< 0 = automatic: the median k-sigma radius.
   int convergence_levels = 4;     ///< Table rows: voxel sizes 2^(L-1) h, ..., 2h, h.
   double max_memory_mb = 4096.0;  ///< Refuse a level whose grids would need more than this.
   /// Thin axes are widened to this many voxels (semi-axis), so flat Gaussians leave a
-  /// continuous layer of voxel centres; the closing bridges what remains.
+  /// continuous layer of voxel centres; the closing bridges what remains. Ellipsoid mode:
+  /// the k-sigma semi-axis; density mode: sigma itself (the peak alpha is kept, so one opaque
+  /// flat Gaussian still reaches the threshold at its voxel layer).
   double min_semi_axis_voxels = 0.5;
   /// Also OpenVDB's ParticlesToLevelSet volume of the union of k-sigma balls (largest axis)
   /// at the finest voxel size, through GaussianParticleList.
@@ -88,7 +109,8 @@ struct OccupancyLevel {
   double enclosed_volume_m3 = 0.0;
   double capped_volume_m3 = 0.0;        ///< Only with capping.
   std::size_t too_small_count = 0;      ///< Gaussians whose k-sigma radius < half a voxel
-                                        ///< (rasterised as the voxel holding their centre).
+                                        ///< (rasterised as the voxel holding their centre);
+                                        ///< density mode: whose largest sigma is widened.
   std::size_t thin_count = 0;           ///< Gaussians with some axis widened to half a voxel.
   int dims[3] = {0, 0, 0};              ///< Dense flood-fill grid, voxels per axis.
   double memory_mb = 0.0;               ///< Estimated peak memory of this level.
@@ -118,6 +140,9 @@ struct OccupancySlice {
 
 struct OccupancyResult {
   std::size_t gaussian_count = 0;  ///< Gaussians rasterised.
+  OccupancyMode mode = OccupancyMode::kEllipsoid;
+  double density_threshold = 0.0;     ///< Density mode only.
+  double density_truncation_k = 0.0;  ///< Density mode only.
   double sigma_k = 0.0;
   double voxel_size = 0.0;        ///< Finest level's voxel size.
   bool voxel_size_automatic = false;
@@ -144,11 +169,18 @@ double EstimateOccupancyMemoryMb(const GaussianCloud& cloud, double sigma_k, dou
 
 /// \brief Rasterises `cloud` (pass only the opaque Gaussians) at every level. If `vdb_path`
 /// is not empty, the finest level's grids ("occupied", "closed", "enclosed", BoolGrids with
-/// the voxel size as transform; "enclosed_capped" too with capping) are written there atomically. Throws OptionError when a
+/// the voxel size as transform; "enclosed_capped" too with capping; in density mode also the
+/// FloatGrid "density" of the summed field) are written there atomically. Throws OptionError when a
 /// level would need more than max_memory_mb (naming the need and the smallest voxel size
 /// that fits), DataError on an empty cloud or a non-finite Gaussian.
 OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOptions& options,
                                  const std::filesystem::path& vdb_path = {});
+
+/// \brief Density mode's summed field sum_i alpha_i exp(-d_i^2 / 2) at the centres (i, j, k) h
+/// of `voxels`, exactly as ComputeOccupancy rasterises it at voxel size h (same widening and
+/// truncation; float accumulation); for tests and tools.
+std::vector<double> SummedDensityAt(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
+                                    const std::vector<Eigen::Vector3i>& voxels);
 
 /// \brief Active voxel count and voxel size of a named BoolGrid in a .vdb (for tests and
 /// checks). Throws DataError if the file or grid is missing.
@@ -157,5 +189,11 @@ struct VdbGridSummary {
   double voxel_size = 0.0;
 };
 VdbGridSummary ReadVdbGridSummary(const std::filesystem::path& path, const std::string& grid_name);
+
+/// \brief Centres (metres) of the active voxels of a named BoolGrid in a .vdb, keeping the
+/// voxels whose index coordinates are all multiples of `stride` (1 = every voxel), for
+/// measurements that label voxels. Throws DataError as ReadVdbGridSummary.
+std::vector<Eigen::Vector3d> ReadVdbGridVoxelCentres(const std::filesystem::path& path, const std::string& grid_name,
+                                                     int stride = 1);
 
 }  // namespace pugs::volume
