@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every dependency, builds pugs with its tests and runs the whole suite.
-# This is the README's test command and what CI (.ci/run) calls.
+# This is the README's test command and what CI (.ci/run) calls; with PUGS_CI_SANITIZE=1 it
+# then runs the TSan rasterizer tests and the ASan+UBSan unit suite.
 #   scripts/test.sh [ctest args...]     e.g. scripts/test.sh -L unit   or   -LE slow
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -9,5 +10,12 @@ bash "$root/scripts/setup.sh" --batch
 build_dir="${PUGS_BUILD_DIR:-$root/build}"
 # Strict: a module listing a missing source file fails here instead of being skipped.
 bash "$root/scripts/build.sh" "$build_dir" -DPUGS_BUILD_TESTS=ON -DPUGS_ALLOW_INCOMPLETE=OFF -DPUGS_MODULES=
-cd "$build_dir"
-ctest --output-on-failure -j "${PUGS_JOBS:-$(nproc)}" --timeout 900 "$@"
+(cd "$build_dir" && ctest --output-on-failure -j "${PUGS_JOBS:-$(nproc)}" --timeout 900 "$@")
+# Sanitizer suites (issue 12, docs/reliability.md), after the suite above passed:
+# PUGS_CI_SANITIZE=1 (what CI sets) runs the TSan rasterizer tests and the ASan+UBSan unit
+# suite in their own build folders (build-tsan, build-asan); unset or 0 skips them (local
+# runs). Any sanitizer report fails the run.
+if [ "${PUGS_CI_SANITIZE:-0}" = 1 ]; then
+  PUGS_JOBS="${PUGS_JOBS:-$(nproc)}" bash "$root/scripts/sanitize.sh" tsan
+  PUGS_JOBS="${PUGS_JOBS:-$(nproc)}" bash "$root/scripts/sanitize.sh" asan -L unit
+fi
