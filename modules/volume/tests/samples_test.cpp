@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <numbers>
+#include <unordered_set>
 
 #include <sys/wait.h>
 
@@ -205,6 +206,49 @@ TEST(Samples, ReportOnReconstructedGaussians) {
           std::printf("    voxel weights (%s, %zu voxels):%s; mean density %.0f; paper volume x it: %.3f [%.3f, %.3f] "
                       "(gt %.3f, %+.1f%%)\n",
                       grid, voxels.size(), fractions.c_str(), mean.Mid(), mass.Mid(), mass.low, mass.high,
+                      gt["total_mass_kg"].get<double>(), 100 * (mass.Mid() / gt["total_mass_kg"].get<double>() - 1));
+        }
+        // A plate model for the weights only: the boundary voxels of the grid (a face neighbour
+        // outside), labelled as above, each material's share of them x its thickness midpoint
+        // (the answer's thickness_m): f_k ~ A_k t_k, the solid volume of plates of that area.
+        // The voxel-area factor (about 1.5 for oblique surfaces) is common and cancels.
+        const auto vjson = nlohmann::json::parse(ReadTextFile(dir / "out/volume.json"));
+        double h = 0.0;
+        for (const auto& vol : vjson["volumes"])
+          if (vol["name"] == "enclosed") h = vol["parameters"]["voxel_size_m"].get<double>();
+        for (const char* grid : {"enclosed", "enclosed_capped"}) {
+          if (!answer.HasAllThicknesses() || h <= 0.0) break;
+          const auto voxels = ReadVdbGridVoxelCentres(dir / "out/occupancy.vdb", grid, 1);
+          auto key = [](long x, long y, long z) { return (x + (1 << 20)) * (1LL << 42) + (y + (1 << 20)) * (1LL << 21) + (z + (1 << 20)); };
+          std::unordered_set<long long> set;
+          std::vector<Eigen::Vector3d, Eigen::aligned_allocator<Eigen::Vector3d>> boundary;
+          for (const auto& c : voxels) set.insert(key(std::lround(c.x() / h), std::lround(c.y() / h), std::lround(c.z() / h)));
+          for (const auto& c : voxels) {
+            const long x = std::lround(c.x() / h), y = std::lround(c.y() / h), z = std::lround(c.z() / h);
+            if (!set.count(key(x + 1, y, z)) || !set.count(key(x - 1, y, z)) || !set.count(key(x, y + 1, z)) ||
+                !set.count(key(x, y - 1, z)) || !set.count(key(x, y, z + 1)) || !set.count(key(x, y, z - 1)))
+              boundary.push_back(c);
+          }
+          const std::vector<int> boundary_parts = io::NearestTriangleParts(mesh, boundary);
+          std::vector<double> weight(answer.names.size(), 0.0);
+          for (const int part : boundary_parts)
+            for (const auto& gt_part : gt["parts"])
+              if (gt_part["part_id"].get<int>() == part)
+                for (std::size_t k = 0; k < answer.names.size(); ++k)
+                  if (gt_part["material"] == answer.names[k]) weight[k] += answer.thickness_m[k]->Mid();
+          double total = 0.0;
+          for (const double w : weight) total += w;
+          Interval mean;
+          std::string fractions;
+          for (std::size_t k = 0; k < answer.names.size(); ++k) {
+            mean.low += weight[k] / total * answer.density_kg_m3[k].low;
+            mean.high += weight[k] / total * answer.density_kg_m3[k].high;
+            fractions += " " + answer.names[k] + " " + std::to_string(weight[k] / total);
+          }
+          const Interval mass = mean.Scaled(*answer.pure_volume_m3);
+          std::printf("    area x thickness weights (%s boundary, %zu voxels):%s; mean density %.0f; paper volume x it: "
+                      "%.3f [%.3f, %.3f] (gt %.3f, %+.1f%%)\n",
+                      grid, boundary.size(), fractions.c_str(), mean.Mid(), mass.Mid(), mass.low, mass.high,
                       gt["total_mass_kg"].get<double>(), 100 * (mass.Mid() / gt["total_mass_kg"].get<double>() - 1));
         }
         std::printf("    Gaussian-volume weights (paper):");
