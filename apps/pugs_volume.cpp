@@ -32,6 +32,7 @@ struct VolumeAppOptions {
   std::string id;               ///< Scene id in report.json; "" = scene folder or input folder name.
   std::string cap_up = "none";  ///< Capping of open vessels: the up axis (+z, -y, ...).
   std::string metric = "auto";  ///< Is the cloud in metres: auto, yes, no.
+  std::string occupancy_mode = "ellipsoid";  ///< ellipsoid | density.
   double occupancy_opacity = 0.5;  ///< Gaussians above this opacity make the geometry.
   bool no_report = false;
   pugs::volume::CarvingOptions carving;
@@ -75,7 +76,21 @@ int main(int argc, char** argv) {
                  "Gaussians above this opacity make the occupancy, hulls and carving box (the mass integration "
                  "keeps --opacity-threshold)")
       ->capture_default_str();
-  cli.add_option("--sigma-k", options.occupancy.sigma_k, "Rasterise each Gaussian as its k-sigma ellipsoid")
+  cli.add_option("--occupancy-mode", options.occupancy_mode,
+                 "How Gaussians occupy voxels: ellipsoid (a voxel centre inside some Gaussian's k-sigma ellipsoid, "
+                 "Gaussians above --occupancy-opacity) or density (the summed opacity-weighted density of all "
+                 "Gaussians at the voxel centre reaches --density-threshold)")
+      ->capture_default_str();
+  cli.add_option("--density-threshold", options.occupancy.density_threshold,
+                 "Density mode: occupied where sum_i opacity_i exp(-d_i^2/2) reaches this (1 = one opaque "
+                 "Gaussian's peak)")
+      ->capture_default_str();
+  cli.add_option("--density-truncation", options.occupancy.density_truncation_k,
+                 "Density mode: each Gaussian adds within this many sigma")
+      ->capture_default_str();
+  cli.add_option("--sigma-k", options.occupancy.sigma_k,
+                 "Rasterise each Gaussian as its k-sigma ellipsoid (ellipsoid mode; the automatic voxel size and "
+                 "closing use it in both modes)")
       ->capture_default_str();
   cli.add_option("--voxel-size", options.occupancy.voxel_size,
                  "Finest voxel edge in metres (0 = half the median k-sigma radius)")
@@ -121,6 +136,8 @@ int main(int argc, char** argv) {
 
   return app.Run(argc, argv, [&] {
     pugs::CheckOptions(options);
+    if (!pugs::volume::ParseOccupancyMode(options.occupancy_mode, &options.occupancy.mode))
+      throw pugs::OptionError("--occupancy-mode must be ellipsoid or density, not \"" + options.occupancy_mode + "\"");
     if (!pugs::volume::ParseCapDirection(options.cap_up, &options.occupancy))
       throw pugs::OptionError("--cap-up must be none or an axis such as +z, -y, x (got \"" + options.cap_up + "\")");
     if (!options.material_maps.empty() && !std::filesystem::is_directory(options.material_maps))
@@ -187,7 +204,10 @@ int main(int argc, char** argv) {
         vdb_staged = vdb_tmp_dir / "occupancy.vdb";
       }
       try {
-        report.occupancy = pugs::volume::ComputeOccupancy(solid, options.occupancy, vdb_staged);
+        // Density mode sums every Gaussian: a per-Gaussian opacity cut would remove exactly the
+        // semi-transparent layers whose sum is opaque.
+        const bool density = options.occupancy.mode == pugs::volume::OccupancyMode::kDensity;
+        report.occupancy = pugs::volume::ComputeOccupancy(density ? cloud : solid, options.occupancy, vdb_staged);
       } catch (...) {
         clean_up();
         throw;

@@ -250,6 +250,9 @@ std::string MassReportToJson(const MassReport& report) {
                         {"cap_up", v.occupancy->capped ? json(std::string(v.occupancy->cap_up_negative ? "-" : "+") +
                                                               AxisName(v.occupancy->cap_up_axis))
                                                        : json(nullptr)}};
+    doc["occupancy"]["mode"] = OccupancyModeName(v.occupancy->mode);
+    doc["occupancy"]["density_threshold"] =
+        v.occupancy->mode == OccupancyMode::kDensity ? json(v.occupancy->density_threshold) : json(nullptr);
   }
   doc["scale"] = {{"metric", report.metric_scale}, {"basis", report.scale}};
   doc["disagreement_factor"] = report.options.disagreement_factor;

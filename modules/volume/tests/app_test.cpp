@@ -10,8 +10,10 @@
 #include <unistd.h>
 
 #include "pugs/core/atomic_file.h"
+#include "pugs/core/error.h"
 #include "pugs/io/gaussian_io.h"
 #include "pugs/io/image.h"
+#include "pugs/volume/occupancy.h"
 #include "test_clouds.h"
 
 namespace pugs::volume {
@@ -92,6 +94,27 @@ TEST_F(VolumeApp, WritesVolumeJsonAndGrids) {
   ASSERT_EQ(RunVolume(Path("sphere_probs.pcd") + " " + Path("out3") + " --levels 1 --no-report"), 0);
   EXPECT_TRUE(std::filesystem::exists(dir_ / "out3/volume.json"));
   EXPECT_FALSE(std::filesystem::exists(dir_ / "out3/report.json"));
+}
+
+TEST_F(VolumeApp, DensityOccupancyMode) {
+  ASSERT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("d") + " --levels 1 --no-hull --no-report --occupancy-mode density"),
+            0);
+  const auto v = nlohmann::json::parse(ReadTextFile(dir_ / "d/volume.json"));
+  bool found = false;
+  for (const auto& volume : v["volumes"])
+    if (volume["name"] == "occupied_shell") {
+      found = true;
+      EXPECT_EQ(volume["parameters"]["mode"], "density");
+      EXPECT_NEAR(volume["parameters"]["density_threshold"].get<double>(), 0.5, 1e-12);
+      EXPECT_GT(volume["volume_m3"].get<double>(), 0.0);
+    }
+  EXPECT_TRUE(found);
+  // The density field is in the .vdb beside the BoolGrids (a FloatGrid: not a BoolGrid).
+  EXPECT_GT(ReadVdbGridSummary(dir_ / "d/occupancy.vdb", "occupied").active_voxels, 0u);
+  EXPECT_THROW(ReadVdbGridSummary(dir_ / "d/occupancy.vdb", "density"), DataError);
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("e") + " --occupancy-mode sum"), 2);
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("e") + " --occupancy-mode density --density-threshold 0"), 2);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "e"));
 }
 
 TEST_F(VolumeApp, RefusesWithoutLeavingOutputs) {
