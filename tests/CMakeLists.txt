@@ -32,7 +32,8 @@ endif()
 
 # Hardening (issue 12, docs/reliability.md): the bad-input corpus (tests/bad_inputs/cases.json)
 # run against the apps, and bit-identical reruns of the stage apps.
-set(pugs_hardening_apps pugs_info pugs_convert pugs_vlm_app pugs_volume_app pugs_eval_app pugs_reconstruct_app)
+set(pugs_hardening_apps pugs_info pugs_convert pugs_vlm_app pugs_volume_app pugs_eval_app pugs_reconstruct_app
+  pugs_masks_app pugs_region_features pugs_segment pugs_sources pugs_clip_app pugs_propagate)
 pugs_add_test(NAME bad_inputs_test SRCS bad_inputs_test.cpp LINK pugs::io nlohmann_json::nlohmann_json)
 pugs_add_test(NAME reproducibility_test SRCS reproducibility_test.cpp LINK pugs::io nlohmann_json::nlohmann_json)
 foreach(test bad_inputs_test reproducibility_test)
