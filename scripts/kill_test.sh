@@ -149,14 +149,18 @@ for name in sorted(set(R) | set(P) | set(r)):
     if name not in R and name in P and name in r and same(r[name], P[name]):
         continue  # a previous run's file this command does not write (another label): stale, intact
     if name not in r: kinds.add("absent"); continue
+    # A file both outputs have alike (the same cameras.bin of two scenes) says nothing.
+    if name in R and name in P and same(R[name], P[name]) and same(r[name], R[name]): continue
     if name in R and same(r[name], R[name]): kinds.add("new"); continue
     if name in P and same(r[name], P[name]): kinds.add("previous"); continue
     corrupt.append(name)
 if corrupt: verdict = "corrupt:" + ",".join(corrupt)
+elif not kinds and r: verdict = "previous"  # only files the two outputs share: intact either way
 elif kinds <= {"absent"}: verdict = "none"
 elif kinds == {"new"}: verdict = "new"
 elif kinds == {"previous"}: verdict = "previous"
 elif kinds == {"previous", "absent"} and not set(P) - set(r) - set(R): verdict = "previous"
+elif kinds == {"new", "absent"} and not set(R) - set(r): verdict = "new"  # the previous run's extra files went with it
 else: verdict = "mixed:" + "+".join(sorted(kinds))
 print(verdict, len(tmp))
 PY
