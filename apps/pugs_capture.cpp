@@ -1,7 +1,8 @@
 // pugs_capture: the C++ steps of a real capture (scripts/capture_to_scene.sh runs them around
 // colmap). `frames` picks sharp frames from a video or a photo folder; `scene` turns an
 // undistorted COLMAP reconstruction into a pugs scene with object masks as alpha, metric scale
-// from an ArUco marker or a known object height, and capture.json.
+// from an ArUco marker, a known object height or the language model's size estimate, and
+// capture.json.
 #include <filesystem>
 
 #include "pugs/capture/capture_scene.h"
@@ -50,6 +51,13 @@ int main(int argc, char** argv) {
   cli.add_option("--object-height", scene.object_height_m,
                  "Known height of the object above the table in metres: the scale when there is no marker, a "
                  "cross-check when there is (0 = unknown)")
+      ->capture_default_str()->group(m);
+  cli.add_option("--scale-from-answer", scene.scale_answer,
+                 "Language-model answer (pugs_vlm's materials.json or a raw answer) whose object_size_m gives the "
+                 "scale when there is no marker and no --object-height (with either it is only compared)")
+      ->group(m);
+  cli.add_option("--size-min-uncertainty", scene.size_scale.min_uncertainty,
+                 "Floor of the relative uncertainty of each size the answer gives")
       ->capture_default_str()->group(m);
   cli.add_option("--frames", scene.frames_folder, "The frames given to COLMAP, to check how many registered")->group(r);
   cli.add_option("--min-registered-fraction", scene.min_registered_fraction,

@@ -5,8 +5,9 @@
 #
 #   scripts/capture_to_scene.sh VIDEO_OR_FOLDER OUT [options]
 #
-# OUT receives images/ (RGBA, alpha = object mask), transforms.json (metres; only when a marker
-# or --object-height gave the scale), colmap/sparse/0/ and capture.json. Intermediate files and
+# OUT receives images/ (RGBA, alpha = object mask), transforms.json (metres; only when a marker,
+# --object-height or the language model's size estimate gave the scale), colmap/sparse/0/ and
+# capture.json (its scale.source says which: aruco, known_dimension, language_model or none). Intermediate files and
 # one log per COLMAP step go to the work folder (default OUT.work), kept for inspection.
 #
 # Options:
@@ -14,6 +15,12 @@
 #   --marker-dict D       ArUco dictionary (default DICT_4X4_50)
 #   --marker-id I         marker id to use (default: the one seen in most frames)
 #   --object-height M     known object height above the table, metres (scale without a marker)
+#   --scale-from-answer F a language-model answer (pugs_vlm's materials.json, a raw model answer
+#                         or a reference answer) whose object_size_m gives the scale when there is
+#                         neither a marker nor --object-height (with either it is only compared)
+#   --vlm                 ask the configured model (PUGS_VLM_URL, ...; docs/vlm.md) about the
+#                         middle kept frame with --prompt materials_full_v2 and use its answer as
+#                         --scale-from-answer (WORK/vlm/materials.json)
 #   --every N             keep the sharpest of every N frames (default 5 for a video, 1 for photos)
 #   --max-size PX         downscale frames to this longer side (default 1600)
 #   --max-frames N        keep at most N frames, evenly spread (default 150)
@@ -35,14 +42,16 @@ die() { echo "capture_to_scene.sh: $1" >&2; exit 1; }
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin="$root/build/bin"
 every="" max_size=1600 max_frames=150 blur_ratio=0.4 camera_model=SIMPLE_RADIAL matcher=auto max_features=4096
-threads="$(nproc)" work=""
+threads="$(nproc)" work="" use_vlm=0
 scene_args=()
 positionals=()
 while [ $# -gt 0 ]; do
   case "$1" in
     -h|--help) usage; exit 0 ;;
-    --marker-length|--marker-dict|--marker-id|--object-height) [ $# -ge 2 ] || die_usage "$1 needs a value"
+    --marker-length|--marker-dict|--marker-id|--object-height|--scale-from-answer)
+      [ $# -ge 2 ] || die_usage "$1 needs a value"
       scene_args+=("$1" "$2"); shift ;;
+    --vlm) use_vlm=1 ;;
     --every) every="${2:?}"; shift ;;
     --max-size) max_size="${2:?}"; shift ;;
     --max-frames) max_frames="${2:?}"; shift ;;
@@ -66,6 +75,13 @@ case "$matcher" in auto|exhaustive|sequential) ;; *) die_usage "--matcher must b
 [[ "$threads" =~ ^[0-9]+$ ]] && [ "$threads" -ge 1 ] || die_usage "--threads must be a positive integer"
 [ -e "$input" ] || die "$input: no such video file or image folder"
 [ -x "$bin/pugs_capture" ] || die "$bin/pugs_capture not found (build it, or give --bin)"
+[ $use_vlm = 0 ] || [ -x "$bin/pugs_vlm" ] || die "$bin/pugs_vlm not found (build it, or give --bin)"
+for ((i = 0; i < ${#scene_args[@]}; i += 2)); do
+  if [ "${scene_args[i]}" = --scale-from-answer ]; then
+    [ $use_vlm = 0 ] || die_usage "give --scale-from-answer or --vlm, not both"
+    [ -f "${scene_args[i + 1]}" ] || die "${scene_args[i + 1]}: no such answer file"
+  fi
+done
 command -v colmap > /dev/null || die "colmap is not installed (scripts/setup.sh installs it)"
 if [ -z "$every" ]; then
   if [ -d "$input" ]; then every=1; else every=5; fi
@@ -124,6 +140,17 @@ echo "== registered $best_count of $frames frames ($best)" >&2
 run undistortion colmap image_undistorter --image_path "$work/frames" --input_path "$best" \
   --output_path "$work/undistorted" --output_type COLMAP ||
   die "colmap image_undistorter failed (see $work/logs/undistortion.log)"
+
+if [ $use_vlm = 1 ]; then
+  # The language model sees one frame from the middle of the capture (the object is in every
+  # frame); its object_size_m is the scale's last fallback.
+  middle=$(find "$work/frames" -maxdepth 1 -name '*.png' | sort | sed -n "$(((frames + 1) / 2))p")
+  mkdir -p "$work/vlm"
+  echo "== language model ($middle)" >&2
+  "$bin/pugs_vlm" "$middle" "$work/vlm/materials.json" --prompt materials_full_v2 > "$work/logs/vlm.log" 2>&1 ||
+    die "pugs_vlm failed on $middle (see $work/logs/vlm.log)"
+  scene_args+=(--scale-from-answer "$work/vlm/materials.json")
+fi
 
 "$bin/pugs_capture" scene "$work/undistorted" "$out" --frames "$work/frames" "${scene_args[@]}" || exit 1
 echo "capture_to_scene.sh: scene in $out (capture.json says how it was made); next: scripts/pugs_run.sh $out OUT" >&2

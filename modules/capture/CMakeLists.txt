@@ -1,9 +1,9 @@
 # pugs::capture: real captures (issue 11): frames from a video or photos, object masks without a
 # learned segmenter (optical axes, PCL RANSAC table plane, GrabCut, visual hull), metric scale
-# from an ArUco marker; the grasp suggestion rule (grasp.h). PCL templates only in plane.cpp.
+# from an ArUco marker, a known height or the language model's size estimate. PCL templates only in plane.cpp.
 pugs_add_module(NAME capture
-  SRCS src/plane.cpp src/object.cpp src/capture_scene.cpp src/marker.cpp src/frames.cpp src/grasp.cpp
-  PUBLIC_LINK pugs::io opencv_core
+  SRCS src/plane.cpp src/object.cpp src/capture_scene.cpp src/marker.cpp src/frames.cpp src/size_scale.cpp
+  PUBLIC_LINK pugs::io pugs::vlm opencv_core
   PRIVATE_LINK pugs_pcl pcl_segmentation opencv_aruco opencv_imgproc opencv_imgcodecs opencv_videoio
                nlohmann_json::nlohmann_json)
 
@@ -17,7 +17,7 @@ if(TARGET pugs_capture AND PUGS_BUILD_TESTS)
 endif()
 
 pugs_add_test(NAME capture_test
-  SRCS tests/frames_test.cpp tests/marker_test.cpp tests/object_test.cpp tests/grasp_test.cpp
+  SRCS tests/frames_test.cpp tests/marker_test.cpp tests/object_test.cpp tests/size_scale_test.cpp
   LINK pugs::capture pugs_capture_testdata opencv_aruco opencv_imgcodecs opencv_imgproc opencv_videoio
        nlohmann_json::nlohmann_json)
 # bin/pugs_capture and scripts/capture_to_scene.sh: exit codes, messages, no partial output.

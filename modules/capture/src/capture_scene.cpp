@@ -85,6 +85,13 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
   for (const auto& [id, p] : model.points3D) points[id] = p.xyz;
   timer.LogDone(views.size(), "views");
 
+  // The answer is read first: a missing file or size refuses before the slow steps.
+  std::optional<vlm::ObjectSize> answer_size;
+  if (!options.scale_answer.empty()) {
+    answer_size = ReadAnswerObjectSize(options.scale_answer);
+    if (!answer_size && options.marker.length_m <= 0 && options.object_height_m <= 0)
+      ScaleFromObjectSize(answer_size, {}, options.scale_answer, options.size_scale);  // throws: no size
+  }
   // Scale from the marker first: it is cheap and may refuse.
   json scale_doc;
   std::optional<MarkerScale> marker;
@@ -103,24 +110,49 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
     if (marker->side_spread > 0.05 || std::abs(marker->diagonal_ratio - std::sqrt(2.0)) > 0.05)
       LogWarn("the marker's triangulated sides differ by " + std::to_string(100 * marker->side_spread) +
               " % (diagonal/side " + std::to_string(marker->diagonal_ratio) + "): the scale may be off");
-    summary.scale_source = "marker";
+    summary.scale_source = "aruco";
     summary.metres_per_unit = marker->scale;
+    summary.relative_uncertainty = 0.5 * marker->side_spread;
   }
   timer.Tic();
   LogHighlight("Extracting the object ");
   const ObjectExtraction object = ExtractObject(views, points, options.object, undistorted.string());
   timer.LogDone(object.hull_voxels, "hull voxels");
 
+  const MeasuredExtent extent{object.hull_height, object.hull_width, object.hull_depth};
+  std::optional<SizeScale> size_scale;
+  if (answer_size) {
+    try {
+      size_scale = ScaleFromObjectSize(answer_size, extent, options.scale_answer, options.size_scale);
+    } catch (const DataError& e) {
+      if (!marker && options.object_height_m <= 0) throw;
+      LogWarn(std::string("the answer's object size is not compared: ") + e.what());
+    }
+  }
+  std::string detail;
   if (marker) {
-    // The marker gave the scale.
+    detail = "ArUco " + options.marker.dictionary + " id " + std::to_string(marker->id) + " (" +
+             std::to_string(options.marker.length_m) + " m) triangulated in " + std::to_string(marker->views) +
+             " views; uncertainty = half the spread of its four sides";
   } else if (options.object_height_m > 0) {
-    summary.scale_source = "object_height";
+    summary.scale_source = "known_dimension";
     summary.metres_per_unit = options.object_height_m / object.hull_height;
+    summary.relative_uncertainty = object.voxel_size / object.hull_height;
+    detail = "known object height " + std::to_string(options.object_height_m) +
+             " m against the visual hull's top; uncertainty = one hull voxel";
+  } else if (size_scale) {
+    summary.scale_source = "language_model";
+    summary.metres_per_unit = size_scale->metres_per_unit;
+    summary.relative_uncertainty = size_scale->relative_uncertainty;
+    detail = size_scale->detail;
+    LogWarn("the metric scale comes from the language model's size estimate (about " +
+            std::to_string(static_cast<int>(std::lround(100 * size_scale->relative_uncertainty))) +
+            " % uncertain): a marker or a measured height is far better");
   } else {
     summary.scale_source = "none";
     summary.metres_per_unit = 1.0;
-    LogWarn("no --marker-length or --object-height: the scene keeps COLMAP's arbitrary units (written as a COLMAP "
-            "model only, so later stages know it is not metric)");
+    LogWarn("no --marker-length, --object-height or --scale-from-answer: the scene keeps COLMAP's arbitrary units "
+            "(written as a COLMAP model only, so later stages know it is not metric)");
   }
   const double s = summary.metres_per_unit;
   const bool metric = summary.scale_source != "none";
@@ -182,6 +214,8 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
     scale_doc["source"] = summary.scale_source;
     scale_doc["metres_per_unit"] = metric ? json(s) : json(nullptr);
     scale_doc["metric"] = metric;
+    scale_doc["relative_uncertainty"] = summary.relative_uncertainty ? json(*summary.relative_uncertainty) : json(nullptr);
+    scale_doc["detail"] = detail;
     if (marker) {
       scale_doc["marker"] = {{"dictionary", options.marker.dictionary}, {"id", marker->id}, {"views", marker->views},
                              {"length_m", options.marker.length_m}, {"side_model", marker->side_model},
@@ -193,6 +227,21 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
       scale_doc["object_height"] = {{"given_m", options.object_height_m}, {"hull_height_model", object.hull_height},
                                     {"metres_per_unit", options.object_height_m / object.hull_height}};
       if (marker) scale_doc["object_height"]["hull_height_m_by_marker"] = object.hull_height * marker->scale;
+    }
+    if (size_scale) {
+      json terms = json::array();
+      for (const SizeScaleTerm& t : size_scale->terms)
+        terms.push_back({{"edge", t.edge}, {"answer_m", {t.answer_m.low, t.answer_m.high}},
+                         {"hull_model", t.measured}, {"metres_per_unit", t.metres_per_unit},
+                         {"uncertainty", t.uncertainty}});
+      scale_doc["language_model"] = {{"answer", options.scale_answer}, {"metres_per_unit", size_scale->metres_per_unit},
+                                     {"relative_uncertainty", size_scale->relative_uncertainty},
+                                     {"min_uncertainty", options.size_scale.min_uncertainty}, {"terms", terms},
+                                     {"used", summary.scale_source == "language_model"},
+                                     {"ratio_to_used", size_scale->metres_per_unit / s}};
+    } else if (!options.scale_answer.empty()) {
+      scale_doc["language_model"] = {{"answer", options.scale_answer}, {"used", false},
+                                     {"note", "the answer gives no object size"}};
     }
     if (!metric)
       scale_doc["note"] = "no marker and no known dimension: rescale with a size estimate (for example the language "
@@ -210,6 +259,7 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
                      {"sparse_points", object.object_points}, {"cylinder_radius", object.radius * s},
                      {"cylinder_height", object.height * s}, {"hull_voxels", object.hull_voxels},
                      {"voxel_size", object.voxel_size * s}, {"hull_height", summary.hull_height_m},
+                     {"hull_width", object.hull_width * s}, {"hull_depth", object.hull_depth * s},
                      {"units", metric ? "m" : "colmap"}};
     doc["masks"] = masks;
     doc["mean_mask_fraction"] = summary.mean_mask_fraction;

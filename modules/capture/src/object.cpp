@@ -262,6 +262,29 @@ ObjectExtraction ExtractObject(const std::vector<CaptureView, Eigen::aligned_all
       }
   result.hull_voxels = kept_count;
   result.hull_height = top < 0 ? 0.0 : z0 + (top + 1) * voxel;
+  {
+    // Footprint extents: the kept voxels' (x, y) along the principal axes of their covariance.
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();
+    std::vector<Eigen::Vector2d, Eigen::aligned_allocator<Eigen::Vector2d>> xy;
+    for (int k = 0; k < nz; ++k)
+      for (int j = 0; j < nx; ++j)
+        for (int i = 0; i < nx; ++i)
+          if (kept[index(i, j, k)]) xy.emplace_back(-result.radius + (i + 0.5) * voxel, -result.radius + (j + 0.5) * voxel);
+    for (const auto& p : xy) mean += p / static_cast<double>(std::max<std::size_t>(1, xy.size()));
+    for (const auto& p : xy) covariance += (p - mean) * (p - mean).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> solver(covariance);
+    const Eigen::Vector2d major = solver.eigenvectors().col(1), minor = solver.eigenvectors().col(0);
+    double lo[2] = {1e300, 1e300}, hi[2] = {-1e300, -1e300};
+    for (const auto& p : xy) {
+      const double a = major.dot(p), b = minor.dot(p);
+      lo[0] = std::min(lo[0], a), hi[0] = std::max(hi[0], a), lo[1] = std::min(lo[1], b), hi[1] = std::max(hi[1], b);
+    }
+    if (!xy.empty()) {
+      result.hull_width = hi[0] - lo[0] + voxel;
+      result.hull_depth = hi[1] - lo[1] + voxel;
+    }
+  }
   if (kept_count == 0)
     throw DataError(what, "the views' object masks do not agree on any voxel (the visual hull is empty): the "
                           "reconstruction or the segmentation failed; check the frames show one object on a table");

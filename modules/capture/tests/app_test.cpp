@@ -65,7 +65,7 @@ TEST_F(CaptureApp, BuildsAMetricSceneWithMasksFromTheMarker) {
   EXPECT_EQ(doc["format"], "pugs.capture/1");
   EXPECT_EQ(doc["registration"]["registered"], 12);
   EXPECT_EQ(doc["registration"]["frames"], 12);
-  EXPECT_EQ(doc["scale"]["source"], "marker");
+  EXPECT_EQ(doc["scale"]["source"], "aruco");
   EXPECT_EQ(doc["scale"]["marker"]["id"], 7);
   const double scale = doc["scale"]["metres_per_unit"];
   EXPECT_NEAR(scale, 1 / 2.5, 0.03 / 2.5) << "marker scale off by " << 100 * std::abs(scale * 2.5 - 1) << " %";
@@ -108,8 +108,46 @@ TEST_F(CaptureApp, WithoutScaleWritesOnlyAColmapModel) {
   // --object-height alone gives the scale.
   ASSERT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("scene_height") + " --object-height 0.16"), 0) << err_;
   const auto by_height = nlohmann::json::parse(ReadTextFile(*dir_ / "scene_height/capture.json"));
-  EXPECT_EQ(by_height["scale"]["source"], "object_height");
+  EXPECT_EQ(by_height["scale"]["source"], "known_dimension");
   EXPECT_NEAR(by_height["scale"]["metres_per_unit"].get<double>(), 1 / 2.5, 0.05 / 2.5);
+}
+
+TEST_F(CaptureApp, ScaleFromTheLanguageModelsSizeEstimate) {
+  // The fixture answer (a model's raw answer: materials and object_size_m, the rendered object
+  // is 0.16 m tall and 0.09 m wide) gives the scale without marker or height.
+  const std::string answer = (std::filesystem::path(PUGS_SOURCE_DIR) / "modules/capture/tests/data/capture_answer.json").string();
+  ASSERT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("scene_lm") + " --scale-from-answer " + answer), 0)
+      << err_;
+  const auto doc = nlohmann::json::parse(ReadTextFile(*dir_ / "scene_lm/capture.json"));
+  EXPECT_EQ(doc["scale"]["source"], "language_model");
+  EXPECT_TRUE(doc["scale"]["metric"].get<bool>());
+  const double scale = doc["scale"]["metres_per_unit"];
+  // Truth 1/2.5; the answer's ranges are the truth +-6 %, the hull's extent a few % over.
+  EXPECT_NEAR(scale * 2.5, 1.0, 0.06) << "language-model scale off by " << 100 * (scale * 2.5 - 1) << " %";
+  const double u = doc["scale"]["relative_uncertainty"];
+  EXPECT_GE(u, 0.05);
+  EXPECT_LE(u, 0.15);
+  EXPECT_EQ(doc["scale"]["language_model"]["terms"].size(), 3u);
+  EXPECT_NE(doc["scale"]["detail"].get<std::string>().find("language model"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(*dir_ / "scene_lm/transforms.json"));
+  EXPECT_NEAR(doc["object"]["hull_width"].get<double>(), 0.09, 0.1 * 0.09);
+  // With the marker the answer is only compared.
+  ASSERT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("scene_lm2") + " --marker-length 0.06 --scale-from-answer " +
+                answer), 0) << err_;
+  const auto both = nlohmann::json::parse(ReadTextFile(*dir_ / "scene_lm2/capture.json"));
+  EXPECT_EQ(both["scale"]["source"], "aruco");
+  EXPECT_FALSE(both["scale"]["language_model"]["used"].get<bool>());
+  EXPECT_NEAR(both["scale"]["language_model"]["ratio_to_used"].get<double>(), 1.0, 0.08);
+  // An answer without object_size_m: a clear error when it is the scale, no output.
+  WriteTextAtomically(*dir_ / "no_size.json",
+                      R"({"description": "a cup", "materials": [{"name": "ceramic", "density_kg_m3": [2000, 2400]}],
+                          "pure_volume_m3": 0.0002})");
+  EXPECT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("out_lm") + " --scale-from-answer " + P("no_size.json")), 1);
+  EXPECT_NE(err_.find("no_size.json: the answer gives no object size (object_size_m)"), std::string::npos) << err_;
+  EXPECT_FALSE(std::filesystem::exists(*dir_ / "out_lm"));
+  EXPECT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("out_lm") + " --scale-from-answer " + P("absent.json")), 1);
+  EXPECT_NE(err_.find("absent.json"), std::string::npos) << err_;
+  EXPECT_FALSE(std::filesystem::exists(*dir_ / "out_lm"));
 }
 
 TEST_F(CaptureApp, RefusesMissingMarkerTooFewRegisteredAndBadInput) {

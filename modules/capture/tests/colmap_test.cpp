@@ -36,7 +36,7 @@ TEST(CaptureColmap, RenderedCaptureGivesMasksAndMetricScale) {
   ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << ReadTextFile(dir / "log.txt");
 
   const auto doc = nlohmann::json::parse(ReadTextFile(dir / "scene/capture.json"));
-  EXPECT_EQ(doc["scale"]["source"], "marker");
+  EXPECT_EQ(doc["scale"]["source"], "aruco");
   const io::Scene scene = io::LoadScene(dir / "scene");
   EXPECT_EQ(scene.source_format, "transforms-nerfstudio");
   EXPECT_GE(scene.views.size(), 25u) << "registered " << scene.views.size() << " of 30";  // 27 measured

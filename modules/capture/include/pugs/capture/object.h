@@ -108,6 +108,8 @@ struct ObjectExtraction {
   double voxel_size = 0.0;
   int hull_voxels = 0;
   double hull_height = 0.0;       ///< Top of the visual hull above the table, model units.
+  double hull_width = 0.0;        ///< Hull footprint along its major horizontal axis, model units.
+  double hull_depth = 0.0;        ///< ... along the minor axis.
   std::vector<cv::Mat> masks;     ///< Per view, 8-bit 0/255, the view's size.
   std::vector<ViewMaskStats> stats;
   EIGEN_MAKE_ALIGNED_OPERATOR_NEW
