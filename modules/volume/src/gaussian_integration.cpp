@@ -1,6 +1,7 @@
 #include "pugs/volume/gaussian_integration.h"
 
 #include <nlohmann/json.hpp>
+#include <pcl/kdtree/kdtree_flann.h>
 
 #include <algorithm>
 #include <cmath>
@@ -144,6 +145,44 @@ GaussianIntegral IntegrateGaussians(const GaussianCloud& cloud, const GaussianIn
   if (out.density_source != DensitySource::kNone) {
     out.mean_density_kg_m3 = out.weighted_mass_kg.Scaled(1.0 / out.volume_sum_m3);
     for (double& f : out.material_volume_fraction) f /= out.volume_sum_m3;
+  }
+  return out;
+}
+
+std::optional<SurfaceThicknessDensity> SurfaceThicknessWeightedDensity(
+    const std::vector<Eigen::Vector3f>& surface_voxels, const GaussianCloud& cloud, const MaterialCandidates& materials) {
+  if (surface_voxels.empty() || !materials.HasAllThicknesses() || materials.names.empty()) return std::nullopt;
+  const std::size_t k_count = materials.names.size();
+  auto labelled = std::make_shared<GaussianCloud>();
+  for (const auto& p : cloud) {
+    float sum = 0.0f;
+    for (std::size_t k = 0; k < k_count; ++k) sum += p.mat_prob[k];
+    if (sum > 0.0f) labelled->push_back(p);
+  }
+  if (labelled->empty()) return std::nullopt;
+  pcl::KdTreeFLANN<GaussianPoint> tree;
+  tree.setInputCloud(labelled);
+  std::vector<double> weight(k_count, 0.0);
+  pcl::Indices index(1);
+  std::vector<float> distance(1);
+  GaussianPoint query;
+  for (const auto& v : surface_voxels) {
+    query.x = v.x(), query.y = v.y(), query.z = v.z();
+    if (tree.nearestKSearch(query, 1, index, distance) < 1) continue;
+    const GaussianPoint& p = (*labelled)[index[0]];
+    float sum = 0.0f;
+    for (std::size_t k = 0; k < k_count; ++k) sum += p.mat_prob[k];
+    for (std::size_t k = 0; k < k_count; ++k) weight[k] += p.mat_prob[k] / sum * materials.thickness_m[k]->Mid();
+  }
+  double total = 0.0;
+  for (const double w : weight) total += w;
+  if (!(total > 0.0)) return std::nullopt;
+  SurfaceThicknessDensity out;
+  out.surface_voxels = surface_voxels.size();
+  for (std::size_t k = 0; k < k_count; ++k) {
+    out.fraction.push_back(weight[k] / total);
+    out.mean_density_kg_m3.low += weight[k] / total * materials.density_kg_m3[k].low;
+    out.mean_density_kg_m3.high += weight[k] / total * materials.density_kg_m3[k].high;
   }
   return out;
 }

@@ -578,6 +578,21 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
   if (options.particle_level_set)
     result.particle_level_set = ParticleLevelSet(cloud, options.sigma_k, result.voxel_size);
   if (grids.occupied) result.slices = MakeSlices(grids, result.voxel_size);
+  if (grids.enclosed) {
+    openvdb::BoolGrid::Ptr inner = grids.enclosed->deepCopy();
+    openvdb::tools::erodeActiveValues(inner->tree(), 1, openvdb::tools::NN_FACE, openvdb::tools::IGNORE_TILES);
+    const auto inside = inner->getConstAccessor();
+    for (auto it = grids.enclosed->cbeginValueOn(); it; ++it) {
+      const openvdb::CoordBBox b = it.getBoundingBox();
+      for (auto c = b.begin(); c; ++c) {
+        const Coord ijk = *c;
+        if (!inside.isValueOn(ijk))
+          result.surface_voxels.emplace_back(static_cast<float>(ijk.x() * result.voxel_size),
+                                             static_cast<float>(ijk.y() * result.voxel_size),
+                                             static_cast<float>(ijk.z() * result.voxel_size));
+      }
+    }
+  }
   if (!vdb_path.empty()) {
     openvdb::GridPtrVec to_write;
     const std::pair<const char*, openvdb::BoolGrid::Ptr> named[] = {{"occupied", grids.occupied},

@@ -41,6 +41,12 @@ std::vector<MassEstimate> MassEstimates(const VolumeReport& report) {
     add("closed_shell", "occupancy closed shell volume (finest voxel size) x mean density",
         finest.closed_volume_m3);
   }
+  if (report.surface_thickness && report.materials && report.materials->pure_volume_m3)
+    out.push_back({"paper_surface_thickness",
+                   "pure volume (materials.json) x plate-weighted mean density (occupancy surface voxels, each with "
+                   "its nearest Gaussian's probabilities, x the material's thickness)",
+                   *report.materials->pure_volume_m3,
+                   report.surface_thickness->mean_density_kg_m3.Scaled(*report.materials->pure_volume_m3)});
   if (report.thickness)
     out.push_back({"thickness",
                    "NeRF2Physics thickness baseline: sum P rho c^2 t over surface cells, capped by the carved "
@@ -173,6 +179,14 @@ std::string VolumeReportToJson(const VolumeReport& report) {
       for (std::size_t k = 0; k < g.material_volume_fraction.size(); ++k)
         fractions[report.materials->names[k]] = g.material_volume_fraction[k];
       density["material_volume_fraction"] = fractions;
+      if (report.surface_thickness) {
+        json plate = json::object();
+        for (std::size_t k = 0; k < report.surface_thickness->fraction.size(); ++k)
+          plate[report.materials->names[k]] = report.surface_thickness->fraction[k];
+        density["surface_thickness_fraction"] = plate;
+        density["surface_thickness_mean_kg_m3"] = RangeJson(report.surface_thickness->mean_density_kg_m3);
+        density["surface_voxels"] = report.surface_thickness->surface_voxels;
+      }
     }
   }
   doc["density"] = density;

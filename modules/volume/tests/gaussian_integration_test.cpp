@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <numbers>
 
 #include "pugs/core/atomic_file.h"
@@ -133,6 +134,41 @@ TEST(MaterialCandidates, RejectsMalformedFiles) {
   WriteTextAtomically(bad, R"({"materials": [{"name": "wood", "density_kg_m3": [600, 800]}], "pure_volume_m3": null})");
   EXPECT_FALSE(LoadMaterialCandidates(bad).pure_volume_m3.has_value());
   std::filesystem::remove_all(dir);
+}
+
+// Plate-model weights: each surface voxel takes its nearest Gaussian's probabilities, material
+// k weighs (its voxels) x (its thickness midpoint). Hand-computed.
+TEST(SurfaceThickness, WeightsSurfaceVoxelsByTheNearestGaussianAndTheThickness) {
+  GaussianCloud cloud;
+  cloud.push_back(test::Isotropic({0, 0, 0}, 0.01));
+  cloud.push_back(test::Isotropic({1, 0, 0}, 0.01));
+  cloud.push_back(test::Isotropic({0.5, 0, 0}, 0.01));  // no probabilities: skipped
+  cloud[0].mat_prob[0] = 1.0f;
+  cloud[1].mat_prob[0] = 0.5f, cloud[1].mat_prob[1] = 0.5f;
+  MaterialCandidates materials;
+  materials.names = {"wood", "steel"};
+  materials.density_kg_m3 = {{600, 800}, {7500, 8100}};
+  materials.thickness_m = {Interval{0.02, 0.04}, Interval{0.001, 0.003}};
+  // Three voxels next to the wood Gaussian, two next to the half-and-half one (0.45 is nearer to
+  // the first than to the third: the unlabelled one does not count).
+  const std::vector<Eigen::Vector3f> voxels = {{0.0f, 0.01f, 0}, {0.01f, 0, 0}, {0.45f, 0, 0}, {0.99f, 0, 0}, {1.0f, 0.02f, 0}};
+  const auto plate = SurfaceThicknessWeightedDensity(voxels, cloud, materials);
+  ASSERT_TRUE(plate.has_value());
+  const double wood = 3 * 0.03 + 2 * 0.5 * 0.03, steel = 2 * 0.5 * 0.002;
+  EXPECT_EQ(plate->surface_voxels, 5u);
+  ASSERT_EQ(plate->fraction.size(), 2u);
+  EXPECT_NEAR(plate->fraction[0], wood / (wood + steel), 1e-6);
+  EXPECT_NEAR(plate->fraction[1], steel / (wood + steel), 1e-6);
+  EXPECT_NEAR(plate->mean_density_kg_m3.low, (wood * 600 + steel * 7500) / (wood + steel), 1e-3);
+  EXPECT_NEAR(plate->mean_density_kg_m3.high, (wood * 800 + steel * 8100) / (wood + steel), 1e-3);
+  // No thickness for some material, no voxels, no probabilities: none.
+  MaterialCandidates no_thickness = materials;
+  no_thickness.thickness_m[1].reset();
+  EXPECT_FALSE(SurfaceThicknessWeightedDensity(voxels, cloud, no_thickness).has_value());
+  EXPECT_FALSE(SurfaceThicknessWeightedDensity({}, cloud, materials).has_value());
+  GaussianCloud unlabelled = cloud;
+  for (auto& p : unlabelled) std::fill(std::begin(p.mat_prob), std::end(p.mat_prob), 0.0f);
+  EXPECT_FALSE(SurfaceThicknessWeightedDensity(voxels, unlabelled, materials).has_value());
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 #include <random>
 
 #include "pugs/core/error.h"
@@ -52,6 +53,16 @@ TEST(Occupancy, SolidSphere) {
   PrintTable("solid sphere R 0.1", cloud.size(), result, truth, truth);
   ExpectConverges(result, truth, truth);
   EXPECT_EQ(result.levels.back().too_small_count, 0u);
+  // The surface voxels: the enclosed voxels with a face neighbour outside, all near the sphere;
+  // per unit area a surface of normal n has max_i |n_i| / h^2 of them, 0.81 on average over a
+  // sphere (measured 16 342 against area / h^2 = 20 106).
+  const double h = result.voxel_size, area_voxels = 4 * std::numbers::pi * 0.01 / (h * h);
+  EXPECT_GT(result.surface_voxels.size(), 0.7 * area_voxels);
+  EXPECT_LT(result.surface_voxels.size(), 0.9 * area_voxels);
+  for (const auto& v : result.surface_voxels) {
+    EXPECT_GT(v.cast<double>().norm(), 0.1 - 3 * h);
+    EXPECT_LT(v.cast<double>().norm(), 0.1 + 2 * h);
+  }
   // Isotropic Gaussians: the union of balls is the same shape.
   ASSERT_TRUE(result.particle_level_set.has_value());
   std::printf("  particle level set %.6g (%+.2f%%), below min radius %zu\n", result.particle_level_set->volume_m3,

@@ -86,6 +86,24 @@ GaussianIntegral IntegrateGaussians(const GaussianCloud& cloud, const GaussianIn
                                     const MaterialCandidates* materials = nullptr,
                                     const std::filesystem::path& cloud_name = "cloud");
 
+/// \brief A plate model for the weights of the mean density, beside the paper's Gaussian-volume
+/// weights: every surface voxel of the occupancy (OccupancyResult::surface_voxels) takes the
+/// material probabilities of its nearest Gaussian in `cloud`; material k weighs
+/// sum over voxels of p_k x its thickness midpoint (the solid of plates of that area and
+/// thickness; the voxel-area factor is common and cancels); mean density = sum_k f_k [low_k,
+/// high_k]. Over surface Gaussians the paper's "volume" weights are area x Gaussian-thickness
+/// weights, which overweight thin-walled parts (docs/volume.md).
+struct SurfaceThicknessDensity {
+  std::size_t surface_voxels = 0;
+  std::vector<double> fraction;       ///< f_k per material (sums to 1).
+  Interval mean_density_kg_m3;
+};
+
+/// \brief nullopt when some material has no thickness, there are no surface voxels, or no
+/// Gaussian of `cloud` carries probabilities (all-zero mat_prob are skipped).
+std::optional<SurfaceThicknessDensity> SurfaceThicknessWeightedDensity(
+    const std::vector<Eigen::Vector3f>& surface_voxels, const GaussianCloud& cloud, const MaterialCandidates& materials);
+
 /// \brief The opaque Gaussians (opacity above the threshold), in input order.
 GaussianCloud OpaqueGaussians(const GaussianCloud& cloud, double opacity_threshold);
 

@@ -154,6 +154,9 @@ struct OccupancyResult {
   int cap_up_axis = -1;
   bool cap_up_negative = false;
   std::vector<OccupancySlice> slices;  ///< Finest level: normal to x, y and z.
+  /// Finest level: centres (metres) of the enclosed (uncapped) voxels with a face neighbour
+  /// outside it, i.e. the solid's surface layer (for surface-weighted estimates).
+  std::vector<Eigen::Vector3f> surface_voxels;
 };
 
 /// \brief Automatic voxel size: half the median k-sigma radius (largest axis) of the

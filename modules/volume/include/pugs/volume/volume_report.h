@@ -38,6 +38,9 @@ struct VolumeReport {
   std::optional<CarvingResult> carving;  ///< Visual hull from the scene's alpha masks.
   ThicknessOptions thickness_options;
   std::optional<ThicknessEstimate> thickness;  ///< Needs mat_prob and every material's thickness.
+  /// Plate-weighted mean density (SurfaceThicknessWeightedDensity), with occupancy, materials
+  /// and every material's thickness.
+  std::optional<SurfaceThicknessDensity> surface_thickness;
 };
 
 /// \brief One mass estimate: a volume times the volume-weighted mean density.
