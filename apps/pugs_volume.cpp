@@ -252,6 +252,11 @@ int main(int argc, char** argv) {
         if (report.carving) cap = report.carving->volume_m3;
         report.thickness = pugs::volume::ThicknessBaseline(opaque, *report.materials, options.thickness, cap, input);
       }
+      // Plate-weighted densities beside the paper's (docs/volume.md): the occupancy's surface
+      // voxels labelled by their nearest Gaussian above the occupancy opacity.
+      if (report.materials && report.occupancy)
+        report.surface_thickness =
+            pugs::volume::SurfaceThicknessWeightedDensity(report.occupancy->surface_voxels, solid, *report.materials);
     } catch (...) {
       clean_up();
       throw;
