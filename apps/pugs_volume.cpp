@@ -38,9 +38,12 @@ struct VolumeAppOptions {
   pugs::volume::CarvingOptions carving;
   pugs::volume::ThicknessOptions thickness;
   pugs::volume::ReportOptions report;
+  pugs::volume::GraspOptions grasp;  ///< The report's grasp section (gripper).
+  bool no_grasp = false;
 
   bool Check() const {
-    if (!integration.Check() || !occupancy.Check() || !carving.Check() || !thickness.Check() || !report.Check())
+    if (!integration.Check() || !occupancy.Check() || !carving.Check() || !thickness.Check() || !report.Check() ||
+        !grasp.Check())
       return false;
     PUGS_CHECK_OPTION_GE(alpha_radius, 0.0);
     PUGS_CHECK_OPTION_GE(occupancy_opacity, 0.0);
@@ -133,6 +136,19 @@ int main(int argc, char** argv) {
                  "Is the cloud in metres: auto (a transforms.json scene yes, a COLMAP model or no scene no), yes, no")
       ->capture_default_str();
   cli.add_flag("--no-report", options.no_report, "Write only volume.json and occupancy.vdb");
+  const std::string grasp_group = "Grasp (report section; docs/capture.md)";
+  cli.add_option("--gripper-width", options.grasp.stroke_m, "Parallel gripper's maximum opening (stroke), metres")
+      ->capture_default_str()->group(grasp_group);
+  cli.add_option("--gripper-max-force", options.grasp.max_force_n, "Gripper's maximum force per jaw, N")
+      ->capture_default_str()->group(grasp_group);
+  cli.add_option("--grasp-clearance", options.grasp.clearance_m, "Opening added on each side of the object, metres")
+      ->capture_default_str()->group(grasp_group);
+  cli.add_option("--grasp-safety", options.grasp.safety_factor, "Safety factor s on the weight in F_min = s m g / (2 mu)")
+      ->capture_default_str()->group(grasp_group);
+  cli.add_option("--grasp-friction", options.grasp.default_friction,
+                 "Friction coefficient used when the Gaussians carry none")
+      ->capture_default_str()->group(grasp_group);
+  cli.add_flag("--no-grasp", options.no_grasp, "No grasp section in the report")->group(grasp_group);
 
   return app.Run(argc, argv, [&] {
     pugs::CheckOptions(options);
@@ -322,6 +338,21 @@ int main(int argc, char** argv) {
             mass.material_maps.push_back({path.filename().string(), pugs::ReadTextFile(path)});
             mass.inputs.push_back({"material map", path.string(), pugs::volume::FileSha256(path)});
           }
+        }
+        if (scene) {
+          if (auto source = pugs::volume::ReadCaptureScaleSource(scene->root)) mass.scale_source = *source;
+        }
+        if (mass.scale_source.file.empty())  // not a capture: say how the scale was judged
+          mass.scale_source.source = !mass.metric_scale ? "none" : options.metric == "yes" ? "user" : "scene";
+        if (!options.no_grasp) {
+          pugs::volume::ReportGrasp grasp;
+          grasp.options = options.grasp;
+          try {
+            grasp.properties = pugs::volume::GraspPropertiesFromCloud(solid, input, options.occupancy.sigma_k);
+          } catch (const pugs::DataError&) {
+            // Too few Gaussians: the section says so (properties.gaussians stays 0).
+          }
+          mass.grasp = grasp;
         }
         pugs::volume::FinishMassReport(mass);
         for (const auto& w : mass.warnings) pugs::LogWarn(w);

@@ -14,6 +14,10 @@
 #   --answer FILE          language-model answer to use instead of asking a model
 #                          (default: SCENE/reference_answer.json when no model is configured)
 #   --vlm                  ask the configured model (PUGS_VLM_URL / PUGS_VLM_MODEL / key; docs/vlm.md)
+#   --prompt P             pugs_vlm's prompt (default: pugs_vlm's); materials_full_v2 also asks
+#                          for Young's modulus and friction (the report's grasp section) and size
+#   --gripper-width M      the report's grasp section: parallel gripper's stroke, metres (0.085)
+#   --gripper-max-force N  ... and its maximum force per jaw (100 N)
 #   --clip-image-encoder F --clip-text-encoder F --clip-vocab F --clip-text-features F
 #                          CLIP model files (docs/clip.md); without them pugs_clip falls back to
 #                          uniform probabilities over the candidates and says so
@@ -36,6 +40,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin="$root/build/bin"
 answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" threads="" force=0 cap_up="+z"
 clip_args=()
+prompt_args=() grasp_args=()
 positionals=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -43,6 +48,8 @@ while [ $# -gt 0 ]; do
     --bin) bin="${2:?}"; shift ;;
     --answer) answer="${2:?}"; shift ;;
     --vlm) use_vlm=1 ;;
+    --prompt) prompt_args+=(--prompt "${2:?}"); shift ;;
+    --gripper-width|--gripper-max-force) grasp_args+=("$1" "${2:?}"); shift ;;
     --clip-image-encoder) clip_args+=(--image-encoder "${2:?}"); shift ;;
     --clip-text-encoder) clip_args+=(--text-encoder "${2:?}"); shift ;;
     --clip-vocab) clip_args+=(--vocab "${2:?}"); shift ;;
@@ -139,7 +146,7 @@ vlm_args=()
 if [ -n "$answer" ]; then vlm_args+=(--response "$answer"); fi
 mkdir -p "$out/vlm"
 run_stage vlm "$out/vlm/materials.json" "$scene" ${answer:+"$answer"} "$bin/pugs_vlm" -- \
-  "$bin/pugs_vlm" "$scene" "$out/vlm/materials.json" "${vlm_args[@]}"
+  "$bin/pugs_vlm" "$scene" "$out/vlm/materials.json" "${vlm_args[@]}" "${prompt_args[@]}"
 materials="$out/vlm/materials.json"
 
 run_stage sources "$out/sources/sources.pcd" "$gaussians" "$bin/pugs_sources" -- \
@@ -156,7 +163,7 @@ volume_args=()
 [ "$cap_up" = none ] || volume_args+=(--cap-up "$cap_up")
 run_stage volume "$out/volume/report.json" "$out/propagate/gaussians.pcd" "$materials" "$bin/pugs_volume" -- \
   "$bin/pugs_volume" "$out/propagate/gaussians.pcd" "$out/volume" --materials "$materials" --scene "$scene" \
-  --material-maps "$out/propagate" "${volume_args[@]}" "${common[@]}"
+  --material-maps "$out/propagate" "${volume_args[@]}" "${grasp_args[@]}" "${common[@]}"
 
 python3 - "$out/volume/report.json" <<'PY'
 import json, sys
@@ -165,4 +172,11 @@ report = json.load(open(path))
 low, high = report["mass_kg"]
 print(f"pugs_run.sh: {report.get('id', '?')}: mass {low:.3f} - {high:.3f} kg "
       f"(midpoint {0.5 * (low + high):.3f} kg); report: {path[:-len('report.json')]}report.html")
+scale = report.get("scale", {})
+if scale.get("source") in ("aruco", "known_dimension", "language_model"):
+    print(f"pugs_run.sh: metric scale from {scale['source']}")
+grasp = report.get("grasp")
+if grasp and grasp.get("available"):
+    print(f"pugs_run.sh: grasp: {grasp['stiffness_class']}, opening {1000 * grasp['opening_m']:.0f} mm, "
+          f"{grasp['force_min_n']:.1f}-{grasp['force_max_n']:.0f} N per jaw" + ("" if grasp["safe"] else f" (unsafe: {grasp['note']})"))
 PY

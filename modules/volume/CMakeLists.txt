@@ -8,14 +8,14 @@ if(NOT TARGET OpenVDB::openvdb OR NOT TARGET CGAL::CGAL OR NOT TARGET pugs::vlm)
 endif()
 pugs_add_module(NAME volume
   SRCS src/occupancy.cpp src/hull.cpp src/mass_report.cpp src/gaussian_integration.cpp src/volume_report.cpp
-       src/carving.cpp src/thickness.cpp
+       src/carving.cpp src/thickness.cpp src/grasp.cpp
   PUBLIC_LINK pugs::io
   PRIVATE_LINK OpenVDB::openvdb CGAL::CGAL nlohmann_json::nlohmann_json TBB::tbb pugs::vlm opencv_imgcodecs
                opencv_imgproc)
 
 pugs_add_test(NAME volume_test
   SRCS tests/gaussian_integration_test.cpp tests/occupancy_test.cpp tests/report_test.cpp
-       tests/thickness_test.cpp tests/mass_report_test.cpp
+       tests/thickness_test.cpp tests/mass_report_test.cpp tests/grasp_test.cpp
   LINK pugs::volume nlohmann_json::nlohmann_json opencv_imgcodecs)
 # Runs bin/pugs_volume (skips if the app is not built).
 pugs_add_test(NAME volume_app_test SRCS tests/app_test.cpp

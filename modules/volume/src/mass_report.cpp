@@ -37,6 +37,34 @@ const ReportEstimate* MassReport::Primary() const {
 
 std::string FileSha256(const std::filesystem::path& path) { return vlm::Sha256Hex(ReadTextFile(path)); }
 
+std::optional<ReportScaleSource> ReadCaptureScaleSource(const std::filesystem::path& scene_root) {
+  const std::filesystem::path path =
+      std::filesystem::is_regular_file(scene_root) ? scene_root.parent_path() / "capture.json" : scene_root / "capture.json";
+  if (!std::filesystem::is_regular_file(path)) return std::nullopt;
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(ReadTextFile(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw DataError(path, std::string("not valid JSON: ") + e.what());
+  }
+  if (!doc.is_object() || !doc.contains("scale") || !doc["scale"].is_object() || !doc["scale"].contains("source") ||
+      !doc["scale"]["source"].is_string())
+    throw DataError(path, "no scale.source (expected pugs.capture/1, see docs/capture.md)");
+  const nlohmann::json& scale = doc["scale"];
+  ReportScaleSource out;
+  out.file = path.string();
+  out.source = scale["source"].get<std::string>();
+  // capture.json before the language-model fallback named the first two differently.
+  if (out.source == "marker") out.source = "aruco";
+  if (out.source == "object_height") out.source = "known_dimension";
+  if (out.source != "aruco" && out.source != "known_dimension" && out.source != "language_model" && out.source != "none")
+    throw DataError(path, "scale.source \"" + out.source + "\" is not aruco, known_dimension, language_model or none");
+  if (scale.contains("relative_uncertainty") && scale["relative_uncertainty"].is_number())
+    out.relative_uncertainty = scale["relative_uncertainty"].get<double>();
+  if (scale.contains("detail") && scale["detail"].is_string()) out.detail = scale["detail"].get<std::string>();
+  return out;
+}
+
 namespace {
 
 using nlohmann::json;
@@ -47,6 +75,28 @@ const char* AxisName(int axis) { return axis == 0 ? "x" : axis == 1 ? "y" : "z";
 
 std::optional<Interval> ThicknessOf(const MaterialCandidates& m, std::size_t k) {
   return k < m.thickness_m.size() ? m.thickness_m[k] : std::nullopt;
+}
+
+// The grasp rule with the primary mass estimate (grasp.h); sets `unavailable` when it cannot.
+void ApplyGraspRule(MassReport& report) {
+  ReportGrasp& grasp = *report.grasp;
+  grasp.suggestion.reset();
+  grasp.unavailable.clear();
+  const ReportEstimate* primary = report.Primary();
+  const GraspProperties& p = grasp.properties;
+  if (p.gaussians < 4)
+    grasp.unavailable = "fewer than 4 Gaussians above the occupancy opacity";
+  else if (!p.young_gpa)
+    grasp.unavailable = "the Gaussians carry no Young's modulus (the materials give none, or the cloud is not "
+                        "propagated)";
+  else if (!primary)
+    grasp.unavailable = "no mass estimate";
+  else if (!report.metric_scale)
+    grasp.unavailable = "the scene has no metric scale, so the object's width (and the opening) is unknown";
+  if (!grasp.unavailable.empty()) return;
+  grasp.mass_kg = primary->mass_kg;
+  grasp.suggestion = SuggestGrasp({*p.young_gpa, p.friction, {primary->mass_kg.low, primary->mass_kg.high}, p.width_m},
+                                  grasp.options);
 }
 
 }  // namespace
@@ -102,6 +152,13 @@ void FinishMassReport(MassReport& report) {
     warnings.push_back("the scene has no known metric scale (" + report.scale +
                        "): the geometric and thickness estimates assume the cloud is in metres; the paper estimate "
                        "does not depend on it");
+  if (report.scale_source.source == "language_model")
+    warnings.push_back("the scale to metres comes from the language model's size estimate" +
+                       (report.scale_source.relative_uncertainty
+                            ? " (about " + Fmt(100 * *report.scale_source.relative_uncertainty, 2) + " % uncertain)"
+                            : std::string()) +
+                       ": volumes scale with its cube; a marker or a measured dimension is better");
+  if (report.grasp) ApplyGraspRule(report);
   // Disagreement between estimates.
   for (std::size_t i = 0; i < report.estimates.size(); ++i)
     for (std::size_t j = i + 1; j < report.estimates.size(); ++j) {
@@ -172,6 +229,42 @@ json VolumesJson(const VolumeReport& v) {
   if (v.alpha_shape) out["alpha_shape"] = v.alpha_shape->volume_m3;
   if (v.carving) out["carved_visual_hull"] = v.carving->volume_m3;
   if (v.materials && v.materials->pure_volume_m3) out["pure_volume"] = *v.materials->pure_volume_m3;
+  return out;
+}
+
+json Pair(const std::optional<std::pair<double, double>>& v) {
+  return v ? json::array({v->first, v->second}) : json(nullptr);
+}
+
+json GraspJson(const ReportGrasp& g) {
+  const GraspProperties& p = g.properties;
+  const GraspOptions& o = g.options;
+  json out;
+  out["available"] = g.suggestion.has_value();
+  out["unavailable"] = g.unavailable.empty() ? json(nullptr) : json(g.unavailable);
+  out["rule"] = GraspRuleText(o);
+  out["gripper"] = {{"width_m", o.stroke_m}, {"max_force_n", o.max_force_n}, {"clearance_m", o.clearance_m},
+                    {"safety_factor", o.safety_factor}, {"default_friction", o.default_friction}};
+  out["young_gpa"] = Pair(p.young_gpa);
+  out["young_known_fraction"] = p.young_known_fraction;
+  out["friction"] = Pair(p.friction);
+  out["friction_known_fraction"] = p.friction_known_fraction;
+  out["object_width_m"] = p.width_m;
+  out["grasp_axis"] = json::array({p.grasp_axis.x(), p.grasp_axis.y(), p.grasp_axis.z()});
+  out["gaussians"] = p.gaussians;
+  if (g.suggestion) {
+    const GraspSuggestion& s = *g.suggestion;
+    out["mass_kg"] = json::array({g.mass_kg.low, g.mass_kg.high});
+    out["young_midpoint_gpa"] = std::sqrt(p.young_gpa->first * p.young_gpa->second);
+    out["stiffness_class"] = s.stiffness_class;
+    out["opening_m"] = s.opening_m;
+    out["fits"] = s.fits;
+    out["friction_used"] = s.friction_used;
+    out["force_min_n"] = s.force_min_n;
+    out["force_max_n"] = s.force_max_n;
+    out["safe"] = s.safe;
+    out["note"] = s.note;
+  }
   return out;
 }
 
@@ -255,6 +348,12 @@ std::string MassReportToJson(const MassReport& report) {
         v.occupancy->mode == OccupancyMode::kDensity ? json(v.occupancy->density_threshold) : json(nullptr);
   }
   doc["scale"] = {{"metric", report.metric_scale}, {"basis", report.scale}};
+  doc["scale"]["source"] = report.scale_source.source;
+  doc["scale"]["relative_uncertainty"] =
+      report.scale_source.relative_uncertainty ? json(*report.scale_source.relative_uncertainty) : json(nullptr);
+  doc["scale"]["detail"] = report.scale_source.detail;
+  doc["scale"]["file"] = report.scale_source.file.empty() ? json(nullptr) : json(report.scale_source.file);
+  if (report.grasp) doc["grasp"] = GraspJson(*report.grasp);
   doc["disagreement_factor"] = report.options.disagreement_factor;
   doc["warnings"] = report.warnings;
   json inputs = json::array();
@@ -358,6 +457,42 @@ figure img { image-rendering: pixelated; border: 1px solid #ccc; max-width: 340p
 code { font-size: 12px; word-break: break-all; }
 )css";
 
+std::string GraspHtml(const ReportGrasp& g) {
+  const GraspProperties& p = g.properties;
+  std::ostringstream h;
+  h << "<h2>Grasp (parallel gripper)</h2>\n";
+  if (!g.suggestion) {
+    h << "<p class=\"warn\">No grasp suggestion: " << Escape(g.unavailable) << ".</p>\n";
+  } else {
+    const GraspSuggestion& s = *g.suggestion;
+    h << "<p" << (s.safe ? "" : " class=\"warn\"") << "><b>Stiffness class: <span data-grasp=\"stiffness_class\">"
+      << Escape(s.stiffness_class) << "</span></b>; open the jaws to " << Num("/grasp/opening_m", s.opening_m)
+      << " m and grip with " << Num("/grasp/force_min_n", s.force_min_n) << " to "
+      << Num("/grasp/force_max_n", s.force_max_n) << " N per jaw" << (s.safe ? "." : ": not safe.");
+    if (!s.note.empty()) h << " " << Escape(s.note) << ".";
+    h << "</p>\n<table>\n<tr><th>input</th><th>value</th></tr>\n"
+      << "<tr><td>Young's modulus (GPa), volume-weighted over the Gaussians</td><td class=\"n\">"
+      << Num("/grasp/young_gpa/0", p.young_gpa->first) << " - " << Num("/grasp/young_gpa/1", p.young_gpa->second)
+      << " (geometric midpoint " << Num("/grasp/young_midpoint_gpa", std::sqrt(p.young_gpa->first * p.young_gpa->second))
+      << "; known on a volume fraction " << Num("/grasp/young_known_fraction", p.young_known_fraction)
+      << " of the Gaussians)</td></tr>\n<tr><td>friction coefficient</td><td class=\"n\">";
+    if (p.friction)
+      h << Num("/grasp/friction/0", p.friction->first) << " - " << Num("/grasp/friction/1", p.friction->second);
+    else
+      h << "not predicted";
+    h << "; used " << Num("/grasp/friction_used", s.friction_used) << "</td></tr>\n"
+      << "<tr><td>mass (kg), the primary estimate</td><td class=\"n\">" << Num("/grasp/mass_kg/0", g.mass_kg.low)
+      << " - " << Num("/grasp/mass_kg/1", g.mass_kg.high) << "</td></tr>\n"
+      << "<tr><td>object width across the grasp (m)</td><td class=\"n\">" << Num("/grasp/object_width_m", p.width_m)
+      << "</td></tr>\n<tr><td>gripper width (stroke, m) / maximum force per jaw (N)</td><td class=\"n\">"
+      << Num("/grasp/gripper/width_m", g.options.stroke_m) << " / " << Num("/grasp/gripper/max_force_n", g.options.max_force_n)
+      << "</td></tr>\n</table>\n";
+  }
+  h << "<p>Rule: " << Escape(GraspRuleText(g.options)) << " The jaws close along the Gaussians' smallest principal "
+       "axis; the width is the centres' 1st-99th percentile extent along it plus a k-sigma radius on each side.</p>\n";
+  return h.str();
+}
+
 }  // namespace
 
 std::string MassReportToHtml(const MassReport& report) {
@@ -371,6 +506,12 @@ std::string MassReportToHtml(const MassReport& report) {
     h << "<p><b>Mass, " << Escape(primary->title) << " estimate: " << Num("/mass_mid_kg", primary->mass_kg.Mid()) << " kg</b>, range "
       << Num("/mass_kg/0", primary->mass_kg.low) << " to " << Num("/mass_kg/1", primary->mass_kg.high) << " kg</p>\n";
 
+  h << "<p>Metric scale: <b data-scale-source=\"" << Escape(report.scale_source.source) << "\">"
+    << Escape(report.scale_source.source) << "</b>";
+  if (report.scale_source.relative_uncertainty)
+    h << " (relative uncertainty " << Num("/scale/relative_uncertainty", *report.scale_source.relative_uncertainty)
+      << ")";
+  h << ". " << Escape(report.scale_source.detail.empty() ? report.scale : report.scale_source.detail) << "</p>\n";
   h << "<h2>Warnings</h2>\n";
   if (report.warnings.empty()) h << "<p class=\"ok\">None: the estimates agree within a factor "
                                  << Num("/disagreement_factor", report.options.disagreement_factor) << ".</p>\n";
@@ -423,6 +564,8 @@ std::string MassReportToHtml(const MassReport& report) {
       h << "</table>\n";
     }
   }
+
+  if (report.grasp) h << GraspHtml(*report.grasp);
 
   h << "<h2>Volumes</h2>\n<table>\n<tr><th>volume</th><th>m&sup3;</th></tr>\n";
   const json volumes = VolumesJson(v);

@@ -96,6 +96,39 @@ TEST_F(VolumeApp, WritesVolumeJsonAndGrids) {
   EXPECT_FALSE(std::filesystem::exists(dir_ / "out3/report.json"));
 }
 
+TEST_F(VolumeApp, GraspSectionFollowsTheGripperOptions) {
+  GaussianCloud cloud = test::SolidSphere(0.05, 0.005);
+  for (auto& p : cloud) {
+    p.mat_prob[0] = 1.0f;
+    p.young[0] = 8.0f, p.young[1] = 12.0f;
+  }
+  io::SaveGaussianPcd(dir_ / "sphere_young.pcd", cloud);
+  ASSERT_EQ(RunVolume(Path("sphere_young.pcd") + " " + Path("g") + " --materials " + Path("materials.json") +
+                " --levels 1 --no-hull --metric yes --gripper-width 0.14 --gripper-max-force 40 --grasp-friction 0.5"),
+            0);
+  const auto report = nlohmann::json::parse(ReadTextFile(dir_ / "g/report.json"));
+  EXPECT_EQ(report["scale"]["source"], "user");
+  const auto& g = report["grasp"];
+  ASSERT_TRUE(g["available"].get<bool>()) << g.dump(2);
+  EXPECT_EQ(g["stiffness_class"], "stiff");
+  EXPECT_NEAR(g["gripper"]["width_m"].get<double>(), 0.14, 1e-12);
+  EXPECT_NEAR(g["force_max_n"].get<double>(), 40.0, 1e-12);  // stiff 60 N, capped by the gripper
+  EXPECT_NEAR(g["force_min_n"].get<double>(), 2 * 0.4 * 9.81 / (2 * 0.5), 1e-9);
+  EXPECT_TRUE(g["friction"].is_null());
+  EXPECT_NE(ReadTextFile(dir_ / "g/report.html").find("Grasp (parallel gripper)"), std::string::npos);
+  // The default 85 mm gripper: the 0.1 m ball does not fit; --no-grasp leaves the section out.
+  ASSERT_EQ(RunVolume(Path("sphere_young.pcd") + " " + Path("h") + " --materials " + Path("materials.json") +
+                " --levels 1 --no-hull --metric yes"),
+            0);
+  const auto h = nlohmann::json::parse(ReadTextFile(dir_ / "h/report.json"));
+  EXPECT_FALSE(h["grasp"]["fits"].get<bool>());
+  EXPECT_FALSE(h["grasp"]["safe"].get<bool>());
+  ASSERT_EQ(RunVolume(Path("sphere_young.pcd") + " " + Path("i") + " --levels 1 --no-hull --no-grasp"), 0);
+  EXPECT_FALSE(nlohmann::json::parse(ReadTextFile(dir_ / "i/report.json")).contains("grasp"));
+  EXPECT_EQ(RunVolume(Path("sphere_young.pcd") + " " + Path("j") + " --gripper-width 0"), 2);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "j"));
+}
+
 TEST_F(VolumeApp, DensityOccupancyMode) {
   ASSERT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("d") + " --levels 1 --no-hull --no-report --occupancy-mode density"),
             0);

@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "pugs/core/atomic_file.h"
+#include "pugs/core/error.h"
 #include "test_clouds.h"
 
 namespace pugs::volume {
@@ -24,13 +25,24 @@ namespace {
 // all three estimates.
 MassReport SphereReport(double pure_volume, double disagreement_factor = 2.0) {
   GaussianCloud cloud = test::SolidSphere(0.05, 0.005);
-  for (auto& p : cloud) p.mat_prob[0] = 1.0f;
+  for (auto& p : cloud) {
+    p.mat_prob[0] = 1.0f;
+    p.young[0] = 8.0f, p.young[1] = 12.0f;      // wood
+    p.friction[0] = 0.3f, p.friction[1] = 0.5f;
+  }
   MassReport report;
   report.id = "sphere_0001";
   report.description = "a <wooden> ball";
   report.options.disagreement_factor = disagreement_factor;
   report.metric_scale = true;
   report.scale = "metres (test)";
+  report.scale_source.source = "language_model";
+  report.scale_source.relative_uncertainty = 0.125;
+  report.scale_source.detail = "height 0.1 m (test)";
+  ReportGrasp grasp;
+  grasp.options.stroke_m = 0.14;  // the 0.1 m ball does not fit a 2F-85
+  grasp.properties = GraspPropertiesFromCloud(cloud, "sphere", 2.0);
+  report.grasp = grasp;
   VolumeReport& v = report.volume;
   MaterialCandidates materials;
   materials.names = {"wood"};
@@ -72,6 +84,70 @@ TEST(MassReport, EstimatesSideBySideInReportJson) {
   EXPECT_EQ(doc["convergence"].size(), 2u);
   EXPECT_EQ(doc["inputs"][0]["sha256"], std::string(64, 'a'));
   EXPECT_TRUE(doc["scale"]["metric"].get<bool>());
+}
+
+TEST(MassReport, GraspSectionAndScaleSource) {
+  const MassReport report = SphereReport(5e-4);
+  const auto doc = nlohmann::json::parse(MassReportToJson(report));
+  EXPECT_EQ(doc["scale"]["source"], "language_model");
+  EXPECT_NEAR(doc["scale"]["relative_uncertainty"].get<double>(), 0.125, 1e-15);
+  ASSERT_TRUE(doc.contains("grasp"));
+  const auto& g = doc["grasp"];
+  ASSERT_TRUE(g["available"].get<bool>()) << g.dump(2);
+  // Wood 8-12 GPa: midpoint 9.8 GPa, stiff. Width 0.1 m (within 3 %), opening
+  // + 2 x 10 mm; F_min = 2 x 0.4 kg x 9.81 / (2 x 0.3) with the paper mass's high end.
+  EXPECT_EQ(g["stiffness_class"], "stiff");
+  EXPECT_NEAR(g["object_width_m"].get<double>(), 0.1, 0.003);  // the centres' 1-99 % extent: a little inside
+  EXPECT_NEAR(g["opening_m"].get<double>(), g["object_width_m"].get<double>() + 0.02, 1e-12);
+  EXPECT_NEAR(g["force_min_n"].get<double>(), 2 * 5e-4 * 800 * 9.81 / (2 * 0.3), 1e-3);
+  EXPECT_NEAR(g["force_max_n"].get<double>(), 60.0, 1e-12);
+  EXPECT_TRUE(g["safe"].get<bool>());
+  EXPECT_NE(g["rule"].get<std::string>().find("F = s m g / (2 mu)"), std::string::npos);
+  const std::string html = MassReportToHtml(report);
+  EXPECT_NE(html.find("<h2>Grasp (parallel gripper)</h2>"), std::string::npos);
+  EXPECT_NE(html.find("data-grasp=\"stiffness_class\">stiff<"), std::string::npos);
+  EXPECT_NE(html.find("data-scale-source=\"language_model\""), std::string::npos);
+  bool warned = false;
+  for (const auto& w : report.warnings) warned |= w.find("language model's size estimate") != std::string::npos;
+  EXPECT_TRUE(warned);
+  // Without a metric scale or a modulus there is no suggestion, and the page says why.
+  MassReport no_scale = SphereReport(5e-4);
+  no_scale.metric_scale = false;
+  no_scale.warnings.clear();
+  FinishMassReport(no_scale);
+  ASSERT_TRUE(no_scale.grasp);
+  EXPECT_FALSE(no_scale.grasp->suggestion);
+  EXPECT_NE(no_scale.grasp->unavailable.find("no metric scale"), std::string::npos);
+  EXPECT_FALSE(nlohmann::json::parse(MassReportToJson(no_scale))["grasp"]["available"].get<bool>());
+  EXPECT_NE(MassReportToHtml(no_scale).find("No grasp suggestion: the scene has no metric scale"), std::string::npos);
+  MassReport no_young = SphereReport(5e-4);
+  no_young.grasp->properties.young_gpa.reset();
+  no_young.warnings.clear();
+  FinishMassReport(no_young);
+  EXPECT_NE(no_young.grasp->unavailable.find("no Young's modulus"), std::string::npos);
+}
+
+TEST(MassReport, ReadsTheCaptureScaleSource) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / (std::string("pugs_capture_scale_") += std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  EXPECT_FALSE(ReadCaptureScaleSource(dir));
+  WriteTextAtomically(dir / "capture.json", R"({"format": "pugs.capture/1", "scale": {"source": "aruco",
+      "relative_uncertainty": 0.02, "detail": "ArUco DICT_4X4_50 id 7 in 27 views"}})");
+  auto source = ReadCaptureScaleSource(dir);
+  ASSERT_TRUE(source);
+  EXPECT_EQ(source->source, "aruco");
+  EXPECT_NEAR(*source->relative_uncertainty, 0.02, 1e-15);
+  EXPECT_EQ(source->file, (dir / "capture.json").string());
+  // Older capture.json names; a transforms.json path finds the file beside it.
+  WriteTextAtomically(dir / "capture.json", R"({"scale": {"source": "object_height"}})");
+  WriteTextAtomically(dir / "transforms.json", "{}");
+  EXPECT_EQ(ReadCaptureScaleSource(dir / "transforms.json")->source, "known_dimension");
+  WriteTextAtomically(dir / "capture.json", R"({"scale": {"source": "guess"}})");
+  EXPECT_THROW(ReadCaptureScaleSource(dir), DataError);
+  WriteTextAtomically(dir / "capture.json", "{");
+  EXPECT_THROW(ReadCaptureScaleSource(dir), DataError);
+  std::filesystem::remove_all(dir);
 }
 
 TEST(MassReport, WarnsOnDisagreementAndMissingScale) {
@@ -118,7 +194,9 @@ TEST(MassReport, EveryNumberOnThePageEqualsReportJson) {
   EXPECT_GT(checked, 30u);
   for (const char* key : {"/mass_mid_kg", "/estimates/paper/low_kg", "/estimates/geometric/high_kg",
                           "/estimates/thickness/mid_kg", "/volumes/enclosed", "/convergence/1/enclosed_m3",
-                          "/fill_factor"})
+                          "/fill_factor", "/scale/relative_uncertainty", "/grasp/opening_m", "/grasp/force_min_n",
+                          "/grasp/force_max_n", "/grasp/young_gpa/0", "/grasp/young_gpa/1", "/grasp/friction/0",
+                          "/grasp/mass_kg/1", "/grasp/object_width_m", "/grasp/gripper/width_m", "/grasp/young_known_fraction"})
     EXPECT_TRUE(keys.count(key)) << key;
   // Self-contained: no scripts, no external resources; the slices are inline PNGs.
   EXPECT_EQ(html.find("<script"), std::string::npos);

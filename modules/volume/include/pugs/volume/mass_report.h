@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "pugs/volume/grasp.h"
 #include "pugs/volume/volume_report.h"
 
 namespace pugs::volume {
@@ -45,6 +46,30 @@ struct ReportImage {
   std::string png;  ///< PNG file bytes.
 };
 
+/// \brief Where the scene's metric scale came from (a capture's `capture.json`, see
+/// docs/capture.md): "aruco", "known_dimension", "language_model" or "none"; for other scenes
+/// "scene" (a transforms.json scene, taken as metres), "user" (--metric yes) or "none".
+struct ReportScaleSource {
+  std::string source = "none";
+  std::optional<double> relative_uncertainty;  ///< 1-sigma-like relative error of the scale, if known.
+  std::string detail;                          ///< In words (marker id and views, the dimension, ...).
+  std::string file;                            ///< capture.json it was read from, or "".
+};
+
+/// \brief Reads the scale section of `scene_root`/capture.json (pugs.capture/1); empty when the
+/// scene has none. Throws DataError naming the file when it is there but malformed.
+std::optional<ReportScaleSource> ReadCaptureScaleSource(const std::filesystem::path& scene_root);
+
+/// \brief The report's grasp section (grasp.h): set `properties` and `options` before
+/// FinishMassReport(), which applies the rule with the primary mass estimate.
+struct ReportGrasp {
+  GraspOptions options;
+  GraspProperties properties;
+  std::optional<GraspSuggestion> suggestion;  ///< Empty when the rule cannot be applied.
+  std::string unavailable;                    ///< Why not, when empty.
+  Interval mass_kg;                           ///< The mass range the rule used.
+};
+
 struct MassReport {
   std::string id;           ///< Scene id (pugs_eval matches it with the ground truth).
   std::string description;  ///< The model's description of the object, if any.
@@ -54,6 +79,8 @@ struct MassReport {
   std::string fill_factor_basis;          ///< Which enclosed volume the fill factor uses.
   std::string scale;                      ///< How the scene's units were judged.
   bool metric_scale = false;
+  ReportScaleSource scale_source;         ///< Which scale source the scene used.
+  std::optional<ReportGrasp> grasp;       ///< The grasp section, when asked for.
   ReportOptions options;
   std::vector<std::string> warnings;
   std::vector<ReportInput> inputs;
@@ -66,7 +93,8 @@ struct MassReport {
 };
 
 /// \brief Fills estimates, fill factor and warnings from `report.volume` (set volume, id,
-/// description, scale/metric_scale, inputs and images first).
+/// description, scale/metric_scale/scale_source, inputs, images and grasp properties first);
+/// applies the grasp rule when `report.grasp` is set.
 void FinishMassReport(MassReport& report);
 
 /// \brief The occupancy slices of `volume` as coloured PNGs (outside white, enclosed light
