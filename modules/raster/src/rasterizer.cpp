@@ -565,7 +565,7 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
   add_planes(grads.plane_distance, layout.plane, 1);
   add_planes(grads.features, layout.features, layout.feature_dim);
   if (!grads.plane_depth.empty()) {
-    const T* n = out_planes.data() + size_t(layout.normal) * HW;  // HW may be 0: no operator[]
+    const T* n = out_planes.data() + size_t(layout.normal) * HW;
     const T* d = out_planes.data() + size_t(layout.plane) * HW;
     T* dn = &grad_planes[size_t(layout.normal) * HW];
     T* dd = &grad_planes[size_t(layout.plane) * HW];
