@@ -44,7 +44,8 @@ std::string Describe(const pcl::PCLPointField& f) {
 // What the header promises, read before PCL sees the file: PCL's readHeader sizes its buffer
 // from POINTS (a lying count is a huge allocation), takes an unknown DATA kind for ascii and
 // reads a file without a DATA line as if its header were the body.
-void CheckPcdHeaderPromises(const std::filesystem::path& path, std::uint64_t file_size) {
+// Returns WIDTH x HEIGHT as the header's lines say.
+std::uint64_t CheckPcdHeaderPromises(const std::filesystem::path& path, std::uint64_t file_size) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
   std::uint64_t width = 1, height = 1, points = 0;
@@ -164,7 +165,7 @@ void CheckPcdHeaderPromises(const std::filesystem::path& path, std::uint64_t fil
                                     " compressed bytes cannot hold " + std::to_string(declared[1]) +
                                     " bytes (LZF expands at most ~100-fold)");
       }
-      return;
+      return points;
     }
   }
   throw DataError(path, "not a valid PCD file (no DATA line)");
@@ -204,11 +205,12 @@ void CheckPcdAsciiRows(const std::filesystem::path& path, std::uint64_t data_idx
 
 // Checks the header against GaussianPoint and the body size against the file size, so that
 // PCL never silently zeroes a field or reads past a truncated body.
-void ValidatePcd(const std::filesystem::path& path) {
+// Returns the number of points (WIDTH x HEIGHT).
+std::uint64_t ValidatePcd(const std::filesystem::path& path) {
   std::error_code ec;
   const auto file_size = std::filesystem::file_size(path, ec);
   if (ec) throw DataError(path, "cannot open: " + ec.message());
-  CheckPcdHeaderPromises(path, file_size);
+  const std::uint64_t promised = CheckPcdHeaderPromises(path, file_size);
   pcl::PCLPointCloud2 header;
   Eigen::Vector4f origin;
   Eigen::Quaternionf orientation;
@@ -228,6 +230,11 @@ void ValidatePcd(const std::filesystem::path& path) {
   pcl::console::setVerbosityLevel(verbosity);
   if (status < 0) throw DataError(path, "not a valid PCD file (unreadable or inconsistent header)");
   const std::uint64_t points = static_cast<std::uint64_t>(header.width) * header.height;
+  // PCL parses some mangled headers differently from the lines we checked (fuzz_pcd: NUL bytes
+  // inside FIELDS and a line without a keyword left PCL with an empty grid for POINTS 1).
+  if (points != promised)
+    throw DataError(path, "not a valid PCD file (PCL reads a grid of " + std::to_string(points) +
+                              " points, the WIDTH/HEIGHT lines say " + std::to_string(promised) + ")");
 
   std::vector<pcl::PCLPointField> expected;
   pcl::getFields<GaussianPoint>(expected);
@@ -273,12 +280,13 @@ void ValidatePcd(const std::filesystem::path& path) {
     for (const auto& f : header.fields) values += f.count;
     CheckPcdAsciiRows(path, data_idx, points, values);
   }
+  return points;
 }
 
 }  // namespace
 
 GaussianCloud LoadGaussianPcd(const std::filesystem::path& path) {
-  ValidatePcd(path);
+  const std::uint64_t promised = ValidatePcd(path);
   GaussianCloud cloud;
   pcl::PCDReader reader;
   // Absent optional fields are expected (validated above); keep PCL from warning about each,
@@ -306,6 +314,12 @@ GaussianCloud LoadGaussianPcd(const std::filesystem::path& path) {
     throw DataError(path, "inconsistent header: PCL read " + std::to_string(blob.data.size()) +
                               " bytes of body for " + std::to_string(grid) + " points of " +
                               std::to_string(blob.point_step) + " bytes");
+  if (grid != promised)
+    throw DataError(path, "not a valid PCD file (PCL read a grid of " + std::to_string(grid) +
+                              " points, the WIDTH/HEIGHT lines say " + std::to_string(promised) + ")");
+  cloud.sensor_origin_ = origin;
+  cloud.sensor_orientation_ = orientation;
+  if (grid == 0) return cloud;  // fromPCLPointCloud2 would take &cloud[0] of an empty cloud
   pcl::fromPCLPointCloud2(blob, cloud);
   cloud.sensor_origin_ = origin;
   cloud.sensor_orientation_ = orientation;

@@ -265,6 +265,18 @@ TEST(PcdBadInput, PointSizeIsCheckedBeforePclAllocates) {
             std::string::npos);
 }
 
+// A header with no points is an empty cloud (PCL's fromPCLPointCloud2 would take &cloud[0]
+// of it); a grid PCL parses differently from the WIDTH/HEIGHT lines is refused (fuzz_pcd:
+// NUL bytes in FIELDS and a stray line left PCL with an empty grid for POINTS 1,
+// fuzz/regressions/pcd_nul_in_fields_empty_grid.pcd, loaded by FuzzerFindingsAreDataErrors).
+TEST(PcdBadInput, EmptyGridIsAnEmptyCloudAndAGridPclReadsDifferentlyIsRefused) {
+  TempDir dir("pcd_empty_grid");
+  std::ofstream(dir / "empty.pcd", std::ios::binary) << GaussianPcdHeader(kSizes, kCounts, 0, "binary");
+  EXPECT_TRUE(LoadGaussianPcd(dir / "empty.pcd").empty());
+  const auto regression = std::filesystem::path(PUGS_SOURCE_DIR) / "fuzz" / "regressions" / "pcd_nul_in_fields_empty_grid.pcd";
+  EXPECT_NE(PcdError(regression).find("not a valid PCD file"), std::string::npos);
+}
+
 TEST(PcdBadInput, NaNPositionIsRefused) {
   TempDir dir("pcd_nan");
   WriteCustomPcd(dir / "nan.pcd", 32, true, std::numeric_limits<float>::quiet_NaN());
