@@ -135,5 +135,20 @@ TEST(PlyReaders, SkipAnEmptyElementWithHugeRowCountAtOnce) {
   }
 }
 
+// fuzz_ply: 4.4 million vertices declared in a short file made the reader allocate and construct
+// them all before finding the file too short. The count is now checked against the bytes that
+// follow the header.
+TEST(PlyReaders, VertexCountBeyondTheFileIsRefusedBeforeAllocating) {
+  const auto regression = std::filesystem::path(PUGS_SOURCE_DIR) / "fuzz" / "regressions" / "ply_vertex_count_beyond_file.ply";
+  try {
+    LoadGaussianPly(regression);
+    FAIL() << "expected a DataError";
+  } catch (const DataError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("ply_vertex_count_beyond_file.ply"), std::string::npos) << what;
+    EXPECT_NE(what.find("4427299 vertices but only 12 bytes"), std::string::npos) << what;
+  }
+}
+
 }  // namespace
 }  // namespace pugs::io
