@@ -41,6 +41,7 @@ struct ReconstructAppOptions {
   bool resume = false;
   std::string resume_from;
   double opaque_threshold = 0.5;  ///< Gaussians counted as surface for the Chamfer distance.
+  std::string max_radius_from = "observed";  ///< observed (PGSR) | visible (3DGS)
 
   bool Check() const {
     PUGS_CHECK_OPTION_GE(max_minutes, 0.0);
@@ -51,6 +52,8 @@ struct ReconstructAppOptions {
                       "--geometry-weight-form must be code or paper");
     PUGS_CHECK_OPTION(alpha_loss_form == "image" || alpha_loss_form == "opacity",
                       "--alpha-loss-form must be image or opacity");
+    PUGS_CHECK_OPTION(max_radius_from == "observed" || max_radius_from == "visible",
+                      "--max-radius-from must be observed or visible");
     PUGS_CHECK_OPTION_GT(opaque_threshold, 0.0);
     PUGS_CHECK_OPTION_LT(opaque_threshold, 1.0);
     return true;
@@ -192,6 +195,13 @@ int main(int argc, char** argv) {
   cli.add_option("--densify-grad-threshold", train.densify_grad_threshold, "Mean view-space gradient to densify");
   cli.add_option("--densify-abs-grad-threshold", train.densify_abs_grad_threshold, "AbsGS gradient to split");
   cli.add_option("--opacity-reset-every", train.opacity_reset_every, "Opacity reset interval");
+  cli.add_option("--max-radius-from", opt.max_radius_from,
+                 "Densification's max screen radius from: observed (PGSR: Gaussians hitting a pixel while its "
+                 "transmittance > 0.5) or visible (3DGS: every Gaussian in the view)");
+  cli.add_option("--prune-max-screen-radius", train.prune_max_screen_radius,
+                 "Prune Gaussians with a larger max screen radius (pixels) after the first opacity reset");
+  cli.add_option("--prune-max-world-scale", train.prune_max_world_scale,
+                 "Prune Gaussians with a larger max scale (x scene extent) after the first opacity reset");
   cli.add_flag("--no-geometry-loss", no_geometry, "Disable the PGSR depth-normal loss");
   cli.add_option("--geometry-weight", train.geometry_weight, "Weight of the depth-normal loss (reference 0.015)");
   cli.add_option("--geometry-from", train.geometry_from, "Depth-normal loss after this iteration");
@@ -213,6 +223,7 @@ int main(int argc, char** argv) {
     train.threads = app.threads();
     train.edge_weight_form = opt.geometry_weight_form == "paper" ? EdgeWeightForm::kPaper : EdgeWeightForm::kCode;
     train.alpha_loss_on_opacities = opt.alpha_loss_form == "opacity";
+    train.radius_from_observed = opt.max_radius_from == "observed";
     init.seed = train.seed;
     init.opacity = 0.1f;
     ParseBackground(opt.background, train.background);
@@ -377,7 +388,9 @@ int main(int argc, char** argv) {
                     {"densify_until", train.densify_until}, {"densify_every", train.densify_every},
                     {"densify_grad_threshold", train.densify_grad_threshold},
                     {"densify_abs_grad_threshold", train.densify_abs_grad_threshold},
-                    {"opacity_reset_every", train.opacity_reset_every}, {"geometry_loss", train.geometry_loss},
+                    {"opacity_reset_every", train.opacity_reset_every}, {"max_radius_from", opt.max_radius_from},
+                    {"prune_max_screen_radius", train.prune_max_screen_radius},
+                    {"prune_max_world_scale", train.prune_max_world_scale}, {"geometry_loss", train.geometry_loss},
                     {"geometry_weight", train.geometry_weight}, {"geometry_from", train.geometry_from},
                     {"geometry_weight_form", opt.geometry_weight_form}, {"alpha_loss", train.alpha_loss},
                     {"alpha_weight", train.alpha_weight}, {"alpha_loss_form", opt.alpha_loss_form}, {"eval", opt.eval}};

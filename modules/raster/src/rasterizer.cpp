@@ -123,6 +123,7 @@ struct BasicRasterizer<T>::Impl {
   std::vector<uint32_t> tile_start, block_hist;
   std::vector<uint64_t> tile_evaluations;
   std::vector<uint32_t> list_rank, list_slot;
+  std::vector<uint8_t> observed_by_slot;  // per Gaussian-tile pair, set by the forward kernels
   // Per pixel.
   std::vector<T> out_planes, final_T, grad_planes, background;
   std::vector<uint32_t> last;
@@ -188,6 +189,7 @@ struct BasicRasterizer<T>::Impl {
     a.out = out_planes.data();
     a.final_T = final_T.data();
     a.last = last.data();
+    a.observed = observed_by_slot.data();
     return a;
   }
 
@@ -444,6 +446,7 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   final_T.resize(HW);
   last.resize(HW);
   tile_evaluations.assign(size_t(num_tiles), 0);
+  observed_by_slot.assign(pairs, 0);
   const size_t scratch_floats = ScratchFloats();
   if (num_tiles > 0) {
     arena.execute([&] {
@@ -554,6 +557,7 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
   prepare(out->mean2d_abs, 2 * N);
   out->radii.resize(N);
   for (size_t i = 0; i < N; ++i) out->radii[i] = radius_by_index[i];
+  out->observed.assign(N, 0);
   if (HW == 0 || rank_gid.empty()) return RasterStatus::Ok();
 
   // Per-pixel dL/d(channel) planes; the plane depth is chained into normal and distance.
@@ -641,10 +645,13 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
         if (layout.rgb < 0 || g.sh_degree == 0) clear(pg.sh_rest, kShRestSize);
         if (layout.features < 0) clear(pg.features, size_t(g.feature_dim));
         std::fill_n(sum, stride, T(0));
+        uint8_t observed = 0;
         for (uint32_t s = slot_offset[gid]; s < slot_offset[gid + 1]; ++s) {
           const T* src = &slot_grads[size_t(s) * stride];
           for (int k = 0; k < stride; ++k) sum[k] += src[k];
+          observed |= observed_by_slot[s];
         }
+        out->observed[gid] = observed;
         internal::BackwardGaussian(cam, g, gid, layout, projected[gid], sum, pg);
         out->mean2d[2 * gid] = sum[0];
         out->mean2d[2 * gid + 1] = sum[1];
@@ -701,7 +708,8 @@ size_t BasicRasterizer<T>::workspace_bytes() const {
              Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) + Bytes(m.geo) + Bytes(m.channels) +
              Bytes(m.slot_offset) + Bytes(m.tile_start) + Bytes(m.block_hist) + Bytes(m.tile_mask) +
              Bytes(m.tile_evaluations) + Bytes(m.list_rank) + Bytes(m.list_slot) + Bytes(m.out_planes) +
-             Bytes(m.final_T) + Bytes(m.grad_planes) + Bytes(m.last) + Bytes(m.slot_grads);
+             Bytes(m.final_T) + Bytes(m.grad_planes) + Bytes(m.last) + Bytes(m.slot_grads) +
+             Bytes(m.observed_by_slot);
   for (const auto& s : m.thread_scratch) b += Bytes(s);
   return b;
 }

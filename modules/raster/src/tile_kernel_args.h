@@ -15,6 +15,9 @@ constexpr int kGeoStride = 8;
 /// Per Gaussian-tile pair gradient record: dL/d(geo0..geo4), dL/d(opacity), sum |dL/dgeo0|,
 /// sum |dL/dgeo1| over pixels, then dL/d(channel) for every channel.
 constexpr int kSlotHeader = 8;
+/// A pair is "observed" (PGSR's out_observe) when its Gaussian contributes (alpha >= 1/255) to
+/// some pixel of the tile while the transmittance in front of it is above this value.
+constexpr float kObservedTransmittance = 0.5f;
 
 template <typename T>
 struct TileArgs {
@@ -32,6 +35,7 @@ struct TileArgs {
   T* out;  // num_channels planes
   T* final_T;
   uint32_t* last;  // 1 + index in the tile list of the last contributor
+  uint8_t* observed;  // per slot, zeroed by the caller: set to 1 for observed pairs (see above)
   // Backward inputs / outputs.
   const T* grad_out;     // num_channels planes of dL/d(out)
   const T* grad_alpha;   // dL/d(accumulated alpha) plane, or null

@@ -47,6 +47,10 @@ void ForwardTileImpl(TileArgs<float>& a) {
   unsigned alive[kRow];
   const unsigned row_bits = a.w >= 32 ? ~0u : ((1u << a.w) - 1u);
   for (int r = 0; r < kRow; ++r) alive[r] = r < a.h ? row_bits : 0u;
+  // Lanes whose transmittance is still above kObservedTransmittance (it only falls): once a
+  // chunk has none, the observed test costs one scalar AND per evaluation.
+  unsigned bright[kRow];
+  for (int r = 0; r < kRow; ++r) bright[r] = alive[r];
   int alive_count = a.w * a.h;
   V lane_x[kRow / L];
   for (int c = 0; c < kRow / L; ++c) {
@@ -56,6 +60,7 @@ void ForwardTileImpl(TileArgs<float>& a) {
   }
   const V v_max_alpha = Isa::Set1(0.99f), v_min_alpha = Isa::Set1(1.f / 255.f);
   const V v_one = Isa::Set1(1.f), v_min_T = Isa::Set1(1e-4f);
+  const V v_observed_T = Isa::Set1(::pugs::raster::internal::kObservedTransmittance);
   uint64_t evaluations = 0;
 
   for (int k = 0; k < a.count && alive_count > 0; ++k) {
@@ -75,6 +80,7 @@ void ForwardTileImpl(TileArgs<float>& a) {
     const V opacity = Isa::Set1(g[5]);
     const float* col = a.channels + uint64_t(rank) * C;
     const V v_index = Isa::Set1(float(k + 1));
+    unsigned observed = 0u;  // lanes where it contributes with transmittance > 0.5 in front
     for (int r = r0; r <= r1; ++r) {
       if (alive[r] == 0u) continue;
       const float dy = float(a.y0 + r) + 0.5f - g[1];
@@ -93,6 +99,12 @@ void ForwardTileImpl(TileArgs<float>& a) {
         const int offset = r * kRow + c * L;
         const V t = Isa::Load(trans + offset);
         const V test_t = Isa::Mul(t, Isa::Sub(v_one, alpha));
+        const unsigned bright_bits = (bright[r] >> (c * L)) & kChunkMask;
+        if (bright_bits != 0u) {
+          // alpha <= 0.99, so a bright lane is never one that stops here.
+          observed |= Isa::Bits(m) & bright_bits;
+          bright[r] &= ~(Isa::Bits(Isa::And(m, Isa::Ge(v_observed_T, test_t))) << (c * L));
+        }
         const M done = Isa::And(m, Isa::Lt(test_t, v_min_T));
         const unsigned done_bits = Isa::Bits(done);
         if (done_bits != 0u) {
@@ -110,6 +122,7 @@ void ForwardTileImpl(TileArgs<float>& a) {
         Isa::MaskStore(last + offset, m, v_index);
       }
     }
+    if (observed != 0u) a.observed[a.slots[k]] = 1;
   }
 
   for (int r = 0; r < a.h; ++r) {

@@ -177,5 +177,90 @@ TEST(RasterForward, ScreenRadiusAndStats) {
   EXPECT_GT(r.stats().num_forward_evaluations, 0u);
 }
 
+// PGSR's out_observe rule (densification records the max screen radius only of Gaussians
+// that hit some pixel while the transmittance in front is > 0.5), from Backward's output.
+template <typename T>
+std::vector<uint8_t> Observed(BasicRasterizer<T>& r, const RasterCamera& cam, const BasicGaussians<T>& g,
+                              std::vector<int>* radii = nullptr) {
+  BasicRenderImages<T> img, no_grads;
+  BasicGaussianGradients<T> grads;
+  EXPECT_TRUE(r.Forward(cam, g, RenderOptions{}, &img).ok());
+  EXPECT_TRUE(r.Backward(cam, g, no_grads, &grads).ok());
+  if (radii != nullptr) *radii = grads.radii;
+  return grads.observed;
+}
+
+TEST(RasterForward, HiddenGaussianIsNotObserved) {
+  const RasterCamera cam = MakeTestCamera(64, 48);
+  // A large, opaque Gaussian in front of a small one at the same place (camera at z = -4).
+  BasicGaussians<double> g;
+  g.Resize(2);
+  const double front_scale = std::log(0.3), back_scale = std::log(0.05);
+  for (int k = 0; k < 3; ++k) {
+    g.log_scales[k] = front_scale;
+    g.log_scales[3 + k] = back_scale;
+  }
+  g.positions[5] = 0.5;  // back one 0.5 further away
+  g.rotations[0] = g.rotations[4] = 1;
+  auto logit = [](double o) { return std::log(o / (1 - o)); };
+  g.opacity_logits[0] = logit(0.995);  // alpha 0.99 at the centre
+  g.opacity_logits[1] = logit(0.9);
+  auto check = [&](const BasicGaussians<double>& scene, std::vector<uint8_t> want, const std::string& what) {
+    std::vector<uint8_t> ref;
+    ReferenceRender(cam, scene, RenderOptions{}, &ref);
+    EXPECT_EQ(ref, want) << what << " reference";
+    std::vector<int> radii;
+    BasicRasterizer<double> rd;
+    EXPECT_EQ(Observed(rd, cam, scene, &radii), want) << what << " double";
+    for (int r : radii) EXPECT_GT(r, 0) << what;  // both are visible and have a radius
+    for (const std::string& isa : AvailableIsas()) {
+      RasterizerOptions o;
+      o.isa = isa;
+      Rasterizer rf(o);
+      EXPECT_EQ(Observed(rf, cam, ToFloat(scene)), want) << what << " " << isa;
+    }
+  };
+  check(g, {1, 0}, "hidden");
+  BasicGaussians<double> half = g;
+  half.opacity_logits[0] = logit(0.4);  // transmittance 0.6 > 0.5 behind it
+  check(half, {1, 1}, "semi-transparent front");
+  BasicGaussians<double> behind = g;
+  behind.positions[5] = -0.5;  // now the small one is in front
+  check(behind, {1, 1}, "small one in front");
+}
+
+TEST(RasterForward, ObservedMatchesReference) {
+  SceneOptions so;
+  so.opacity_lo = 0.5;
+  so.opacity_hi = 0.99;
+  so.log_scale_lo = -2.5;
+  so.log_scale_hi = -1.2;
+  for (unsigned seed : {11u, 12u, 13u}) {
+    const auto scene = RandomScene(300, seed, so);
+    const RasterCamera cam = MakeTestCamera(61, 47, seed == 13u ? 0.4f : 0.f);
+    std::vector<uint8_t> ref;
+    ReferenceRender(cam, scene, RenderOptions{}, &ref);
+    size_t seen = 0;
+    for (uint8_t o : ref) seen += o;
+    // The scene must have both kinds, or the test says nothing.
+    EXPECT_GT(seen, 20u);
+    EXPECT_LT(seen, scene.size() - 20u);
+    BasicRasterizer<double> rd;
+    EXPECT_EQ(Observed(rd, cam, scene), ref) << "double, seed " << seed;
+    const Gaussians fscene = ToFloat(scene);
+    std::vector<uint8_t> fref;
+    ReferenceRender(cam, ToDouble(fscene), RenderOptions{}, &fref);
+    for (const std::string& isa : AvailableIsas()) {
+      for (int threads : {1, 2}) {
+        RasterizerOptions o;
+        o.isa = isa;
+        o.num_threads = threads;
+        Rasterizer rf(o);
+        EXPECT_EQ(Observed(rf, cam, fscene), fref) << isa << ", seed " << seed << ", threads " << threads;
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace pugs::raster::testing

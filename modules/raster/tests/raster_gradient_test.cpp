@@ -214,6 +214,7 @@ TEST(RasterGradient, FloatKernelsMatchDoublePath) {
       compare(fg.mean2d, dg.mean2d, "mean2d");
       compare(fg.mean2d_abs, dg.mean2d_abs, "mean2d_abs");
       EXPECT_EQ(fg.radii, dg.radii);
+      EXPECT_EQ(fg.observed.size(), fg.radii.size());
     }
   }
 }
@@ -255,6 +256,8 @@ TEST(RasterGradient, IdenticalAcrossRunsAndThreadCounts) {
       EXPECT_EQ(g.params.features, first_grad.params.features) << threads;
       EXPECT_EQ(g.mean2d, first_grad.mean2d) << threads;
       EXPECT_EQ(g.mean2d_abs, first_grad.mean2d_abs) << threads;
+      EXPECT_EQ(g.radii, first_grad.radii) << threads;
+      EXPECT_EQ(g.observed, first_grad.observed) << threads;
     }
   }
 }

@@ -20,7 +20,8 @@ struct RefGaussian {
 }  // namespace
 
 BasicRenderImages<double> ReferenceRender(const RasterCamera& cam, const BasicGaussians<double>& g,
-                                          const RenderOptions& o) {
+                                          const RenderOptions& o, std::vector<uint8_t>* observed) {
+  if (observed != nullptr) observed->assign(g.size(), 0);
   const int W = cam.width, H = cam.height;
   const size_t HW = size_t(W) * H;
   double R[9], t[3];
@@ -138,6 +139,7 @@ BasicRenderImages<double> ReferenceRender(const RasterCamera& cam, const BasicGa
         if (alpha < 1.0 / 255.0) continue;
         const double next_T = T * (1 - alpha);
         if (next_T < 1e-4) break;
+        if (observed != nullptr && T > 0.5) (*observed)[rg.index] = 1;
         const double w = alpha * T;
         for (int c = 0; c < 3; ++c) rgb[c] += w * rg.color[c];
         depth += w * rg.z;

@@ -253,7 +253,8 @@ IterationRecord Trainer::Step() {
       grad_accum_[i] += std::hypot(grads_.mean2d[2 * i] * sx, grads_.mean2d[2 * i + 1] * sy);
       abs_grad_accum_[i] += std::hypot(grads_.mean2d_abs[2 * i] * sx, grads_.mean2d_abs[2 * i + 1] * sy);
       denom_[i] += 1;
-      max_radii_[i] = std::max(max_radii_[i], float(grads_.radii[i]));
+      if (!options_.radius_from_observed || grads_.observed[i] != 0)
+        max_radii_[i] = std::max(max_radii_[i], float(grads_.radii[i]));
     }
   }
 

@@ -94,6 +94,10 @@ struct BasicGaussianGradients {
   std::vector<T> mean2d_abs;
   /// Screen radius in pixels of each Gaussian in the last forward (0 = not visible).
   std::vector<int> radii;
+  /// PGSR's out_observe > 0: 1 when the Gaussian contributed (alpha >= 1/255) to at least one
+  /// pixel while the transmittance in front of it was above 0.5, else 0. A Gaussian hidden
+  /// behind opaque ones has radii > 0 but observed == 0.
+  std::vector<uint8_t> observed;
 };
 using GaussianGradients = BasicGaussianGradients<float>;
 

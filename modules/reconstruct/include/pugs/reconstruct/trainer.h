@@ -50,6 +50,10 @@ struct TrainOptions {
   double percent_dense = 0.01;               ///< Clone if max scale <= this x extent.
   int abs_split_min_radius = 20;             ///< Pixels; abs-gradient splits need more.
   int abs_split_cap = 50000;                 ///< Abs-gradient splits per step at most.
+  /// PGSR ("out_observe"): a view updates a Gaussian's max screen radius (used by the
+  /// abs-gradient split and the screen-size pruning) only when the Gaussian contributes to
+  /// some pixel while the transmittance in front of it is > 0.5; false = every visible one (3DGS).
+  bool radius_from_observed = true;
   double prune_min_opacity = 0.005;
   int prune_max_screen_radius = 20;  ///< Pixels, after the first opacity reset.
   double prune_max_world_scale = 0.1;  ///< x extent, after the first opacity reset.
