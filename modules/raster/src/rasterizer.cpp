@@ -124,6 +124,7 @@ struct BasicRasterizer<T>::Impl {
   std::vector<uint64_t> tile_evaluations;
   std::vector<uint32_t> list_rank, list_slot;
   std::vector<uint8_t> observed_by_slot;  // per Gaussian-tile pair, set by the forward kernels
+  bool track_observed = false;           // the last forward had RenderOptions::observed
   // Per pixel.
   std::vector<T> out_planes, final_T, grad_planes, background;
   std::vector<uint32_t> last;
@@ -189,7 +190,7 @@ struct BasicRasterizer<T>::Impl {
     a.out = out_planes.data();
     a.final_T = final_T.data();
     a.last = last.data();
-    a.observed = observed_by_slot.data();
+    a.observed = track_observed ? observed_by_slot.data() : nullptr;
     return a;
   }
 
@@ -446,7 +447,8 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   final_T.resize(HW);
   last.resize(HW);
   tile_evaluations.assign(size_t(num_tiles), 0);
-  observed_by_slot.assign(pairs, 0);
+  track_observed = ro.observed;
+  observed_by_slot.assign(track_observed ? pairs : 0, 0);
   const size_t scratch_floats = ScratchFloats();
   if (num_tiles > 0) {
     arena.execute([&] {
@@ -557,7 +559,7 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
   prepare(out->mean2d_abs, 2 * N);
   out->radii.resize(N);
   for (size_t i = 0; i < N; ++i) out->radii[i] = radius_by_index[i];
-  out->observed.assign(N, 0);
+  out->observed.assign(track_observed ? N : 0, 0);
   if (HW == 0 || rank_gid.empty()) return RasterStatus::Ok();
 
   // Per-pixel dL/d(channel) planes; the plane depth is chained into normal and distance.
@@ -649,9 +651,9 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
         for (uint32_t s = slot_offset[gid]; s < slot_offset[gid + 1]; ++s) {
           const T* src = &slot_grads[size_t(s) * stride];
           for (int k = 0; k < stride; ++k) sum[k] += src[k];
-          observed |= observed_by_slot[s];
+          if (track_observed) observed |= observed_by_slot[s];
         }
-        out->observed[gid] = observed;
+        if (track_observed) out->observed[gid] = observed;
         internal::BackwardGaussian(cam, g, gid, layout, projected[gid], sum, pg);
         out->mean2d[2 * gid] = sum[0];
         out->mean2d[2 * gid + 1] = sum[1];

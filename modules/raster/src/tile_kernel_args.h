@@ -35,7 +35,7 @@ struct TileArgs {
   T* out;  // num_channels planes
   T* final_T;
   uint32_t* last;  // 1 + index in the tile list of the last contributor
-  uint8_t* observed;  // per slot, zeroed by the caller: set to 1 for observed pairs (see above)
+  uint8_t* observed;  // per slot, zeroed by the caller: set to 1 for observed pairs (see above); null = not tracked
   // Backward inputs / outputs.
   const T* grad_out;     // num_channels planes of dL/d(out)
   const T* grad_alpha;   // dL/d(accumulated alpha) plane, or null

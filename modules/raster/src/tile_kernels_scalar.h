@@ -31,7 +31,7 @@ void ForwardTileScalar(TileArgs<T>& a) {
         if (alpha < T(1) / T(255)) continue;
         const T test_T = trans * (1 - alpha);
         if (test_T < T(1e-4)) break;
-        if (trans > T(kObservedTransmittance)) a.observed[a.slots[k]] = 1;
+        if (a.observed != nullptr && trans > T(kObservedTransmittance)) a.observed[a.slots[k]] = 1;
         const T w = alpha * trans;
         const T* ch = a.channels + size_t(a.ranks[k]) * C;
         for (int c = 0; c < C; ++c) acc[c] += w * ch[c];

@@ -50,7 +50,7 @@ void ForwardTileImpl(TileArgs<float>& a) {
   // Lanes whose transmittance is still above kObservedTransmittance (it only falls): once a
   // chunk has none, the observed test costs one scalar AND per evaluation.
   unsigned bright[kRow];
-  for (int r = 0; r < kRow; ++r) bright[r] = alive[r];
+  for (int r = 0; r < kRow; ++r) bright[r] = a.observed != nullptr ? alive[r] : 0u;  // not tracked: never bright
   int alive_count = a.w * a.h;
   V lane_x[kRow / L];
   for (int c = 0; c < kRow / L; ++c) {

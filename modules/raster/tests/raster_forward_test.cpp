@@ -184,7 +184,9 @@ std::vector<uint8_t> Observed(BasicRasterizer<T>& r, const RasterCamera& cam, co
                               std::vector<int>* radii = nullptr) {
   BasicRenderImages<T> img, no_grads;
   BasicGaussianGradients<T> grads;
-  EXPECT_TRUE(r.Forward(cam, g, RenderOptions{}, &img).ok());
+  RenderOptions ro;
+  ro.observed = true;
+  EXPECT_TRUE(r.Forward(cam, g, ro, &img).ok());
   EXPECT_TRUE(r.Backward(cam, g, no_grads, &grads).ok());
   if (radii != nullptr) *radii = grads.radii;
   return grads.observed;

@@ -214,7 +214,7 @@ TEST(RasterGradient, FloatKernelsMatchDoublePath) {
       compare(fg.mean2d, dg.mean2d, "mean2d");
       compare(fg.mean2d_abs, dg.mean2d_abs, "mean2d_abs");
       EXPECT_EQ(fg.radii, dg.radii);
-      EXPECT_EQ(fg.observed.size(), fg.radii.size());
+      EXPECT_EQ(fg.observed.size(), opts.observed ? fg.radii.size() : 0u);
     }
   }
 }

@@ -61,7 +61,7 @@ inline BasicGaussians<double> RandomScene(int n, unsigned seed, const SceneOptio
 
 inline RenderOptions AllOutputs() {
   RenderOptions o;
-  o.rgb = o.alpha = o.depth = o.normal = o.plane_distance = o.plane_depth = o.features = true;
+  o.rgb = o.alpha = o.depth = o.normal = o.plane_distance = o.plane_depth = o.features = o.observed = true;
   o.background[0] = 0.2f;
   o.background[1] = 0.5f;
   o.background[2] = 1.0f;

@@ -200,6 +200,8 @@ IterationRecord Trainer::Step() {
   std::copy_n(options_.background, 3, ro.background);
   ro.alpha = alpha_image_loss || geometry;
   ro.normal = ro.plane_depth = geometry;
+  // Only the densification statistics below read it (the max screen radius).
+  ro.observed = options_.radius_from_observed && it < options_.densify_until;
   raster::RasterStatus st = rasterizer_.Forward(view.camera, gaussians_, ro, &images_);
   if (!st.ok()) throw DataError("rasterizer: " + st.message);
 

@@ -61,6 +61,10 @@ struct RenderOptions {
   bool plane_distance = false;            ///< PGSR: alpha-blended |n . mu_cam|.
   bool plane_depth = false;               ///< PGSR unbiased depth D / -(N . r + 1e-8).
   bool features = false;                  ///< D-channel feature image (background 0).
+  /// Track PGSR's out_observe for the next Backward (GaussianGradients::observed). Off by
+  /// default: it costs 5-7 % of the forward blend; the trainer asks for it only while it
+  /// densifies.
+  bool observed = false;
   float background[3] = {0.f, 0.f, 0.f};  ///< RGB background colour.
 
   bool Check() const;
@@ -96,7 +100,8 @@ struct BasicGaussianGradients {
   std::vector<int> radii;
   /// PGSR's out_observe > 0: 1 when the Gaussian contributed (alpha >= 1/255) to at least one
   /// pixel while the transmittance in front of it was above 0.5, else 0. A Gaussian hidden
-  /// behind opaque ones has radii > 0 but observed == 0.
+  /// behind opaque ones has radii > 0 but observed == 0. Empty unless the forward pass had
+  /// RenderOptions::observed.
   std::vector<uint8_t> observed;
 };
 using GaussianGradients = BasicGaussianGradients<float>;
