@@ -200,6 +200,8 @@ IterationRecord Trainer::Step() {
   std::copy_n(options_.background, 3, ro.background);
   ro.alpha = alpha_image_loss || geometry;
   ro.normal = ro.plane_depth = geometry;
+  // Only the densification statistics below read it (the max screen radius).
+  ro.observed = options_.radius_from_observed && it < options_.densify_until;
   raster::RasterStatus st = rasterizer_.Forward(view.camera, gaussians_, ro, &images_);
   if (!st.ok()) throw DataError("rasterizer: " + st.message);
 
@@ -253,7 +255,8 @@ IterationRecord Trainer::Step() {
       grad_accum_[i] += std::hypot(grads_.mean2d[2 * i] * sx, grads_.mean2d[2 * i + 1] * sy);
       abs_grad_accum_[i] += std::hypot(grads_.mean2d_abs[2 * i] * sx, grads_.mean2d_abs[2 * i + 1] * sy);
       denom_[i] += 1;
-      max_radii_[i] = std::max(max_radii_[i], float(grads_.radii[i]));
+      if (!options_.radius_from_observed || grads_.observed[i] != 0)
+        max_radii_[i] = std::max(max_radii_[i], float(grads_.radii[i]));
     }
   }
 
