@@ -55,6 +55,16 @@ std::string ErrorOf(const std::filesystem::path& dir) {
   return "";
 }
 
+// fuzz_mask_index: a number too large for a double in masks.json escaped as nlohmann's
+// out_of_range exception, whose message names no file
+// (fuzz/regressions/mask_index_number_overflow is that masks.json).
+TEST_F(MaskSetTest, NumberOverflowInTheIndexIsADataErrorNamingTheFile) {
+  const auto regression = std::filesystem::path(PUGS_SOURCE_DIR) / "fuzz" / "regressions" / "mask_index_number_overflow";
+  std::filesystem::create_directories(dir_ / "m");
+  std::filesystem::copy_file(regression, dir_ / "m" / "masks.json");
+  EXPECT_NE(ErrorOf(dir_ / "m").find("masks.json"), std::string::npos) << ErrorOf(dir_ / "m");
+}
+
 TEST_F(MaskSetTest, MakeMaskFillsAreaAndBox) {
   cv::Mat1b pixels = cv::Mat1b::zeros(10, 10);
   pixels(2, 3) = 1;
