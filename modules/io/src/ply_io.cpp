@@ -123,17 +123,22 @@ GaussianCloud LoadGaussianPly(const std::filesystem::path& path, int* sh_degree_
   if (vertex.count > (1ull << 31)) throw DataError(path, "implausible vertex count " + std::to_string(vertex.count));
   // The cloud is allocated before the body is read, so the declared count must fit the bytes
   // that follow the header (fuzz_ply: 4.4 million vertices declared in a 2 kB file): a binary
-  // vertex takes its record size, an ASCII one at least a digit and a separator per property.
+  // vertex takes its record size, an ASCII one at least a line of one character. Files that
+  // only fall short by a few rows still get the exact error from the row loop below.
   {
     const std::streamoff body_start = in.tellg();
     const std::uintmax_t file_size = std::filesystem::file_size(path);
     const std::uintmax_t body_bytes = body_start >= 0 && std::uintmax_t(body_start) < file_size ? file_size - body_start : 0;
-    std::uintmax_t min_vertex_bytes = 0;
-    for (const auto& p : vertex.properties) min_vertex_bytes += format == PlyFormat::kAscii ? 2 : TypeSize(p.type);
+    std::uintmax_t min_vertex_bytes = 2;  // ASCII: "0\n"
+    if (format != PlyFormat::kAscii) {
+      min_vertex_bytes = 0;
+      for (const auto& p : vertex.properties) min_vertex_bytes += TypeSize(p.type);
+    }
     if (min_vertex_bytes > 0 && vertex.count > body_bytes / min_vertex_bytes)
-      throw DataError(path, "header declares " + std::to_string(vertex.count) + " vertices but only " +
-                                std::to_string(body_bytes) + " bytes follow it (at least " +
-                                std::to_string(min_vertex_bytes) + " per vertex)");
+      throw DataError(path, "file ends after " + std::to_string(body_bytes / min_vertex_bytes) + " of " +
+                                std::to_string(vertex.count) + " vertices (the header declares " +
+                                std::to_string(vertex.count) + ", only " + std::to_string(body_bytes) +
+                                " bytes follow it)");
   }
   cloud.resize(vertex.count);
   const bool swap = internal::NeedsSwap(format);

@@ -146,7 +146,7 @@ TEST(PlyReaders, VertexCountBeyondTheFileIsRefusedBeforeAllocating) {
   } catch (const DataError& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find("ply_vertex_count_beyond_file.ply"), std::string::npos) << what;
-    EXPECT_NE(what.find("4427299 vertices but only 12 bytes"), std::string::npos) << what;
+    EXPECT_NE(what.find("file ends after 0 of 4427299 vertices"), std::string::npos) << what;
   }
 }
 
