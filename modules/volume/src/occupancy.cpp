@@ -141,6 +141,22 @@ struct IndexBox {
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
 };
 
+// Calls visit(ijk, offset) for every voxel whose centre (ijk * voxel_size) lies in the axis-aligned
+// box centre +- half_extent, with offset = that centre - `centre`: the one voxel walk both
+// occupancy modes rasterise a Gaussian with.
+template <typename Visit>
+void ForEachVoxelCentreInBox(const Eigen::Vector3d& centre, const Eigen::Vector3d& half_extent, double voxel_size,
+                             Visit&& visit) {
+  Eigen::Vector3i lo, hi;
+  for (int j = 0; j < 3; ++j) {
+    lo[j] = static_cast<int>(std::ceil((centre[j] - half_extent[j]) / voxel_size));
+    hi[j] = static_cast<int>(std::floor((centre[j] + half_extent[j]) / voxel_size));
+  }
+  for (int i = lo[0]; i <= hi[0]; ++i)
+    for (int j = lo[1]; j <= hi[1]; ++j)
+      for (int k = lo[2]; k <= hi[2]; ++k) visit(openvdb::Coord(i, j, k), Eigen::Vector3d(i, j, k) * voxel_size - centre);
+}
+
 IndexBox WorldBounds(const GaussianCloud& cloud, double sigma_k, double voxel_size, double min_semi_axis = 0.5) {
   IndexBox box;
   for (const auto& p : cloud) {
@@ -224,20 +240,11 @@ openvdb::FloatGrid::Ptr RasteriseDensity(const GaussianCloud& cloud, const Occup
     if (too_small && g.too_small) ++*too_small;
     if (thin && g.thin) ++*thin;
     if (!(g.alpha > 0.0)) continue;
-    Eigen::Vector3i lo, hi;
-    for (int j = 0; j < 3; ++j) {
-      lo[j] = static_cast<int>(std::ceil((g.centre[j] - g.half_extent[j]) / voxel_size));
-      hi[j] = static_cast<int>(std::floor((g.centre[j] + g.half_extent[j]) / voxel_size));
-    }
-    for (int i = lo[0]; i <= hi[0]; ++i)
-      for (int j = lo[1]; j <= hi[1]; ++j)
-        for (int k = lo[2]; k <= hi[2]; ++k) {
-          const Eigen::Vector3d offset = Eigen::Vector3d(i, j, k) * voxel_size - g.centre;
-          const double d2 = (g.sigma_from_world * offset).squaredNorm();
-          if (d2 > g.truncation_sq) continue;
-          const Coord ijk(i, j, k);
-          accessor.setValue(ijk, accessor.getValue(ijk) + static_cast<float>(g.alpha * std::exp(-0.5 * d2)));
-        }
+    ForEachVoxelCentreInBox(g.centre, g.half_extent, voxel_size, [&](const Coord& ijk, const Eigen::Vector3d& offset) {
+      const double d2 = (g.sigma_from_world * offset).squaredNorm();
+      if (d2 > g.truncation_sq) return;
+      accessor.setValue(ijk, accessor.getValue(ijk) + static_cast<float>(g.alpha * std::exp(-0.5 * d2)));
+    });
   }
   return density;
 }
@@ -332,17 +339,9 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
                                 static_cast<int>(std::lround(e.centre[2] / voxel_size))),
                           true);
       if (e.too_small) continue;
-      Eigen::Vector3i lo, hi;
-      for (int j = 0; j < 3; ++j) {
-        lo[j] = static_cast<int>(std::ceil((e.centre[j] - e.half_extent[j]) / voxel_size));
-        hi[j] = static_cast<int>(std::floor((e.centre[j] + e.half_extent[j]) / voxel_size));
-      }
-      for (int i = lo[0]; i <= hi[0]; ++i)
-        for (int j = lo[1]; j <= hi[1]; ++j)
-          for (int k = lo[2]; k <= hi[2]; ++k) {
-            const Eigen::Vector3d offset = Eigen::Vector3d(i, j, k) * voxel_size - e.centre;
-            if ((e.unit_from_world * offset).squaredNorm() <= 1.0) accessor.setValueOn(Coord(i, j, k), true);
-          }
+      ForEachVoxelCentreInBox(e.centre, e.half_extent, voxel_size, [&](const Coord& ijk, const Eigen::Vector3d& offset) {
+        if ((e.unit_from_world * offset).squaredNorm() <= 1.0) accessor.setValueOn(ijk, true);
+      });
     }
   }
   level.occupied_voxels = occupied->activeVoxelCount();
