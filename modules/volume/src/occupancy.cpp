@@ -673,18 +673,8 @@ std::vector<Eigen::Vector3d> ReadVdbGridVoxelCentres(const std::filesystem::path
 }
 
 VdbGridSummary ReadVdbGridSummary(const std::filesystem::path& path, const std::string& grid_name) {
-  openvdb::initialize();
-  try {
-    openvdb::io::File file(path.string());
-    file.open();
-    if (!file.hasGrid(grid_name)) throw DataError(path, "no grid named \"" + grid_name + "\"");
-    auto grid = openvdb::gridPtrCast<openvdb::BoolGrid>(file.readGrid(grid_name));
-    file.close();
-    if (!grid) throw DataError(path, "grid \"" + grid_name + "\" is not a BoolGrid");
-    return {static_cast<std::size_t>(grid->activeVoxelCount()), grid->voxelSize()[0]};
-  } catch (const openvdb::Exception& e) {
-    throw DataError(path, std::string("cannot read: ") + e.what());
-  }
+  const auto grid = ReadBoolGrid(path, grid_name);
+  return {static_cast<std::size_t>(grid->activeVoxelCount()), grid->voxelSize()[0]};
 }
 
 }  // namespace pugs::volume
