@@ -26,9 +26,11 @@ pugs_add_test(NAME capture_app_test SRCS tests/app_test.cpp
 if(TARGET capture_app_test AND PUGS_BUILD_APPS)
   add_dependencies(capture_app_test pugs_capture_app)
 endif()
-# The real colmap on the synthetic capture: masks IoU and scale error against the truth.
+# The real colmap on the synthetic capture: masks IoU and scale error against the truth, then
+# every stage on the scene and the report.
 pugs_add_test(NAME capture_colmap_test SRCS tests/colmap_test.cpp
   LINK pugs::capture pugs_capture_testdata opencv_imgcodecs nlohmann_json::nlohmann_json LABELS slow TIMEOUT 900)
 if(TARGET capture_colmap_test AND PUGS_BUILD_APPS)
-  add_dependencies(capture_colmap_test pugs_capture_app)
+  # pugs_apps (apps/CMakeLists.txt): the test runs every stage on the scene (pugs_run.sh).
+  add_dependencies(capture_colmap_test pugs_capture_app pugs_apps)
 endif()

@@ -1,7 +1,8 @@
 // The whole capture path with the real colmap (CPU) on the rendered capture: 30 frames of a
 // textured object with an ArUco marker on a textured table -> scripts/capture_to_scene.sh ->
-// scene. Checks what issue 11 asks: masks IoU >= 0.85 against the truth, metric scale within
-// 3 %, a full capture.json. Prints the measured numbers (docs/capture.md quotes them).
+// scene -> scripts/pugs_run.sh -> report. Checks what issue 11 asks: masks IoU >= 0.85 against
+// the truth, metric scale within 3 %, a full capture.json and a full report (scale source,
+// mass, grasp). Prints the measured numbers (docs/capture.md quotes them).
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -67,6 +68,33 @@ TEST(CaptureColmap, RenderedCaptureGivesMasksAndMetricScale) {
   EXPECT_GE(iou_mean, 0.85);
   EXPECT_LT(offset, 0.02);
   EXPECT_NEAR(doc["object"]["hull_height"].get<double>(), truth.object_height_m, 0.05 * truth.object_height_m);
+
+  // The full report from that scene: every stage through scripts/pugs_run.sh, the fixture's
+  // hand-written answer standing in for the language model (scripts/capture_demo.sh runs the same).
+  const std::string answer = std::string(PUGS_SOURCE_DIR) + "/modules/capture/tests/data/capture_answer.json";
+  const std::string run = "bash " + std::string(PUGS_SOURCE_DIR) + "/scripts/pugs_run.sh " + (dir / "scene").string() +
+                          " " + (dir / "results").string() + " --bin " + binary.parent_path().string() + " --answer " +
+                          answer + " --iterations 1500 --threads 2 --gripper-width 0.12 > " +
+                          (dir / "run.txt").string() + " 2>&1";
+  const int run_status = std::system(run.c_str());
+  ASSERT_TRUE(WIFEXITED(run_status) && WEXITSTATUS(run_status) == 0) << ReadTextFile(dir / "run.txt");
+  ASSERT_TRUE(std::filesystem::exists(dir / "results/volume/report.html"));
+  const auto report = nlohmann::json::parse(ReadTextFile(dir / "results/volume/report.json"));
+  EXPECT_EQ(report["scale"]["source"], "aruco");
+  EXPECT_TRUE(report["scale"]["metric"].get<bool>());
+  // Paper mass = the answer's pure volume (7.5e-4 m^3) x its density range (550-750 kg/m^3).
+  EXPECT_EQ(report["mass_estimate"], "paper");
+  EXPECT_NEAR(report["mass_kg"][0].get<double>(), 7.5e-4 * 550, 0.01 * 7.5e-4 * 550);
+  EXPECT_NEAR(report["mass_kg"][1].get<double>(), 7.5e-4 * 750, 0.01 * 7.5e-4 * 750);
+  // The geometric estimate comes from the reconstruction in metres: the object's true volume
+  // (7.71e-4 m^3) x the same densities, within a factor the enclosed volume allows.
+  const double geometric_mid = report["estimates"]["geometric"]["mid_kg"].get<double>();
+  EXPECT_GT(geometric_mid, 0.5 * 7.71e-4 * 650);
+  EXPECT_LT(geometric_mid, 1.5 * 7.71e-4 * 650);
+  ASSERT_TRUE(report["grasp"]["available"].get<bool>()) << report["grasp"].dump();
+  EXPECT_TRUE(report["grasp"]["fits"].get<bool>());
+  std::cout << "report: mass " << report["mass_kg"].dump() << " kg, geometric mid " << geometric_mid << " kg, grasp "
+            << report["grasp"]["stiffness_class"] << "\n";
   std::filesystem::remove_all(dir);
 }
 
