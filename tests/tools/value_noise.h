@@ -10,8 +10,9 @@
 namespace pugs::testing {
 
 inline double LatticeHash(int x, int y, int z) {
-  std::uint32_t h = static_cast<std::uint32_t>(x * 73856093) ^ static_cast<std::uint32_t>(y * 19349663) ^
-                    static_cast<std::uint32_t>(z * 83492791);
+  // Unsigned products: they wrap (the int ones overflowed, UB; the bits are the same).
+  std::uint32_t h = static_cast<std::uint32_t>(x) * 73856093u ^ static_cast<std::uint32_t>(y) * 19349663u ^
+                    static_cast<std::uint32_t>(z) * 83492791u;
   h ^= h >> 13;
   h *= 0x5bd1e995;
   h ^= h >> 15;

@@ -43,7 +43,10 @@ class FrameSource {
       if (files_.empty()) throw DataError(input, "no .jpg, .jpeg or .png images in this folder");
     } else if (std::filesystem::is_regular_file(input)) {
       video_ = true;
-      capture_.open(input.string());
+      // File backends only, in OpenCV's own order: CAP_ANY would also try gPhoto2, which
+      // probes every USB device for a camera on each failed open (slow, and it leaks).
+      for (const int backend : {cv::CAP_FFMPEG, cv::CAP_GSTREAMER, cv::CAP_OPENCV_MJPEG})
+        if (capture_.open(input.string(), backend)) break;
       if (!capture_.isOpened())
         throw DataError(input, "cannot decode this video (OpenCV's video I/O could not open it; convert it to "
                                "H.264 MP4 or extract the frames to a folder)");
