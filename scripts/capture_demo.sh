@@ -2,11 +2,11 @@
 # The whole real-capture chain on the synthetic test capture (docs/capture.md, issue 11), one
 # command: render the capture (a textured object with an ArUco marker on a textured table,
 # handheld-like orbit), turn it into a scene with the real colmap (scripts/capture_to_scene.sh),
-# run every stage (scripts/pugs_run.sh) and print the report's scale, mass and grasp lines.
+# run every stage (scripts/pugs_run.sh, which ends with the mass, scale source and grasp lines).
 # Offline: the fixture's hand-written answer stands in for the language model.
 #   scripts/capture_demo.sh [OUT] [--build DIR] [--threads N] [--iterations N]
 # Defaults: OUT = out/capture_demo, build/ beside this script, 1 thread, 1500 iterations
-# (about 8 minutes on a 2-core machine). Needs a build with tests (render_capture_fixture).
+# (2 m 11 s on an idle 2-core machine). Needs a build with tests (render_capture_fixture).
 # Exit status: 0 done, 1 a step failed, 2 bad options.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -41,20 +41,4 @@ step "pugs_run.sh (every stage) -> $out/results"
 bash "$root/scripts/pugs_run.sh" "$out/scene" "$out/results" --bin "$build/bin" --answer "$answer" \
   --iterations "$iterations" --threads "$threads" --gripper-width 0.12
 
-report="$out/results/volume/report.json"
-python3 - "$out/scene/capture.json" "$report" <<'PY'
-import json, sys
-capture, report = (json.load(open(p)) for p in sys.argv[1:3])
-reg, scale = capture["registration"], capture["scale"]
-print(f"capture: {reg['registered']} of {reg['frames']} frames registered; scale from {scale['source']}: "
-      f"{scale['metres_per_unit']} m/unit (relative uncertainty {scale['relative_uncertainty']})")
-low, high = report["mass_kg"]
-print(f"report: mass ({report['mass_estimate']}) {low:.3f} - {high:.3f} kg; scale in report: {report['scale']}")
-for name, e in report["estimates"].items():
-    print(f"  {name}: {e['low_kg']:.3f} - {e['high_kg']:.3f} kg")
-if "grasp" in report:
-    print(f"  grasp: {json.dumps(report['grasp'])[:300]}")
-for w in report.get("warnings", []):
-    print(f"  warning: {w}")
-PY
 step "done: $out/results/volume/report.html"

@@ -1,12 +1,14 @@
 #include "pugs/capture/frames.h"
 
 #include <nlohmann/json.hpp>
+#include <opencv2/core/utils/logger.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 
 #include "pugs/core/atomic_file.h"
@@ -45,8 +47,15 @@ class FrameSource {
       video_ = true;
       // File backends only, in OpenCV's own order: CAP_ANY would also try gPhoto2, which
       // probes every USB device for a camera on each failed open (slow, and it leaks).
+      // The backends that fail print their own warnings (FFmpeg through av_log, which OpenCV
+      // sets from OPENCV_FFMPEG_LOGLEVEL when it first loads it; GStreamer through OpenCV's
+      // log): silenced, so a bad video gives our one-line error only. A user's own
+      // OPENCV_FFMPEG_LOGLEVEL is kept, for debugging.
+      ::setenv("OPENCV_FFMPEG_LOGLEVEL", "-8", /*overwrite=*/0);  // AV_LOG_QUIET
+      const cv::utils::logging::LogLevel previous = cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
       for (const int backend : {cv::CAP_FFMPEG, cv::CAP_GSTREAMER, cv::CAP_OPENCV_MJPEG})
         if (capture_.open(input.string(), backend)) break;
+      cv::utils::logging::setLogLevel(previous);
       if (!capture_.isOpened())
         throw DataError(input, "cannot decode this video (OpenCV's video I/O could not open it; convert it to "
                                "H.264 MP4 or extract the frames to a folder)");

@@ -10,6 +10,7 @@
 
 #include <cstdlib>
 #include <random>
+#include <sstream>
 
 #include "pugs/capture/object.h"
 #include "pugs/core/atomic_file.h"
@@ -173,6 +174,14 @@ TEST_F(CaptureApp, RefusesMissingMarkerTooFewRegisteredAndBadInput) {
   WriteTextAtomically(*dir_ / "broken.mp4", "not a video at all");
   EXPECT_EQ(Run(kBinary.string() + " frames " + P("broken.mp4") + " " + P("frames_out")), 1);
   EXPECT_NE(err_.find("broken.mp4: cannot decode this video"), std::string::npos) << err_;
+  // ... and nothing else on stderr but the stage's progress line ("> ..."): the failing
+  // backends' own warnings (FFmpeg, GStreamer) are silenced.
+  {
+    std::istringstream lines(err_);
+    int other_lines = 0;
+    for (std::string line; std::getline(lines, line);) other_lines += !line.empty() && line.rfind("> ", 0) != 0;
+    EXPECT_EQ(other_lines, 1) << err_;
+  }
   EXPECT_FALSE(std::filesystem::exists(*dir_ / "frames_out"));
   // The script refuses the same video with the same message, and bad arguments with 2.
   EXPECT_EQ(Run("bash " + kScript.string() + " --bin " + kBinary.parent_path().string() + " " + P("broken.mp4") + " " +

@@ -21,7 +21,7 @@
 namespace pugs::capture {
 namespace {
 
-TEST(CaptureColmap, RenderedCaptureGivesMasksAndMetricScale) {
+TEST(CaptureColmap, RenderedCaptureGivesMasksMetricScaleAndAFullReport) {
   const std::filesystem::path binary = std::filesystem::path(PUGS_BINARY_DIR) / "bin/pugs_capture";
   if (!std::filesystem::exists(binary)) GTEST_SKIP() << "pugs_capture not built";
   ASSERT_EQ(std::system("command -v colmap > /dev/null 2>&1"), 0) << "colmap is not installed (scripts/setup.sh)";
@@ -87,10 +87,11 @@ TEST(CaptureColmap, RenderedCaptureGivesMasksAndMetricScale) {
   EXPECT_NEAR(report["mass_kg"][0].get<double>(), 7.5e-4 * 550, 0.01 * 7.5e-4 * 550);
   EXPECT_NEAR(report["mass_kg"][1].get<double>(), 7.5e-4 * 750, 0.01 * 7.5e-4 * 750);
   // The geometric estimate comes from the reconstruction in metres: the object's true volume
-  // (7.71e-4 m^3) x the same densities, within a factor the enclosed volume allows.
+  // (7.71e-4 m^3) x the same densities, within 30 % (measured: -13 % here, the enclosed volume
+  // -19 % on the AVX-512 machine).
   const double geometric_mid = report["estimates"]["geometric"]["mid_kg"].get<double>();
-  EXPECT_GT(geometric_mid, 0.5 * 7.71e-4 * 650);
-  EXPECT_LT(geometric_mid, 1.5 * 7.71e-4 * 650);
+  EXPECT_GT(geometric_mid, 0.7 * 7.71e-4 * 650);
+  EXPECT_LT(geometric_mid, 1.3 * 7.71e-4 * 650);
   ASSERT_TRUE(report["grasp"]["available"].get<bool>()) << report["grasp"].dump();
   EXPECT_TRUE(report["grasp"]["fits"].get<bool>());
   std::cout << "report: mass " << report["mass_kg"].dump() << " kg, geometric mid " << geometric_mid << " kg, grasp "
