@@ -14,6 +14,10 @@ shift || true
 case "$kind" in
   asan)
     build="${PUGS_SANITIZE_BUILD:-$root/build-asan}"
+    # clang by default: it builds this project with ASan+UBSan in about half of GCC's time and
+    # memory (occupancy.cpp: 98 s / 1.4 GB against 176 s / 3.2 GB), which is what lets CI run
+    # the whole suite. CC/CXX choose another compiler; an existing build folder keeps its own.
+    if [ -z "${CXX:-}" ] && command -v clang++ > /dev/null; then export CC=clang CXX=clang++; fi
     cmake_args=(-DPUGS_SANITIZE=address,undefined -DPUGS_MODULES= -DPUGS_BUILD_BENCHMARKS=OFF)
     default_ctest=(-L unit)
     ;;
@@ -58,6 +62,13 @@ fi
 # Suppressions (written into the build folder; each entry says why; docs/reliability.md).
 cat > "$build/lsan.supp" <<'SUPP'
 SUPP
+# UBSan: clang checks the alignment of every static_cast downcast (GCC does not). oneTBB's
+# concurrent_hash_map (used by OpenVDB's ValueAccessor registry, reached from our occupancy
+# grids) casts its tagged sentinel pointers (rehash_req = 3) to node* before testing them with
+# is_valid(); the value is never dereferenced. Third-party header, benign idiom.
+cat > "$build/ubsan.supp" <<'SUPP'
+alignment:oneapi/tbb/concurrent_hash_map.h
+SUPP
 # TSan: none. pugs' loops run on std::thread in the TSan build (pugs/core/parallel.h), so no
 # TBB task code runs; libtbb itself (global_control, info) is not instrumented and never
 # reported. Any entry added here must name the third-party frame and the reason.
@@ -67,7 +78,7 @@ SUPP
 # Reports go to stderr (ctest --output-on-failure shows them); make every report fatal.
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 export LSAN_OPTIONS="suppressions=$build/lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
-export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
+export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:suppressions=$build/ubsan.supp${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
 export TSAN_OPTIONS="exitcode=66:halt_on_error=1:second_deadlock_stack=1:suppressions=$build/tsan.supp${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
 start=$(date +%s)
 set +e

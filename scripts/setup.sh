@@ -16,7 +16,7 @@ packages=(
   nlohmann-json3-dev libcli11-dev libcurl4-openssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 chromium
-  clang libclang-rt-14-dev
+  clang libclang-rt-14-dev libomp-dev  # clang: fuzzers and the ASan+UBSan build (libomp: its OpenMP)
 )
 for arg in "$@"; do
   case "$arg" in

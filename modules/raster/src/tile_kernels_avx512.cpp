@@ -1,7 +1,9 @@
 // AVX-512 tile kernels (compiled with -mavx512f/dq/bw/vl, selected at run time). No Eigen, PCL
 // or standard headers: see tile_kernel_args.h.
 // GCC 12's AVX-512 headers trip -Wmaybe-uninitialized on their own `__Y = __Y` idiom.
+#if !defined(__clang__)  // clang has no such warning (and warns about the unknown name)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include <immintrin.h>
 
 #include "tile_kernel_args.h"
