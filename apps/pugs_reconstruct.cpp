@@ -202,6 +202,14 @@ int main(int argc, char** argv) {
                  "Prune Gaussians with a larger max screen radius (pixels) after the first opacity reset");
   cli.add_option("--prune-max-world-scale", train.prune_max_world_scale,
                  "Prune Gaussians with a larger max scale (x scene extent) after the first opacity reset");
+  cli.add_option("--floater-prune-from", train.floater_prune_from,
+                 "Prune floaters (Gaussians in front of the rendered surface in most views) at this iteration "
+                 "and every --floater-prune-every after it, up to --densify-until (0 = never; e.g. 1000)");
+  cli.add_option("--floater-prune-every", train.floater_prune_every, "Floater pruning interval");
+  cli.add_option("--floater-tolerance", train.floater_tolerance,
+                 "A centre this far (x scene extent) in front of a view's rendered depth is in free space there");
+  cli.add_option("--floater-free-fraction", train.floater_free_fraction,
+                 "Prune a Gaussian in free space in more than this fraction of the views that see it");
   cli.add_flag("--no-geometry-loss", no_geometry, "Disable the PGSR depth-normal loss");
   cli.add_option("--geometry-weight", train.geometry_weight, "Weight of the depth-normal loss (reference 0.015)");
   cli.add_option("--geometry-from", train.geometry_from, "Depth-normal loss after this iteration");
@@ -390,7 +398,9 @@ int main(int argc, char** argv) {
                     {"densify_abs_grad_threshold", train.densify_abs_grad_threshold},
                     {"opacity_reset_every", train.opacity_reset_every}, {"max_radius_from", opt.max_radius_from},
                     {"prune_max_screen_radius", train.prune_max_screen_radius},
-                    {"prune_max_world_scale", train.prune_max_world_scale}, {"geometry_loss", train.geometry_loss},
+                    {"prune_max_world_scale", train.prune_max_world_scale},
+                    {"floater_prune_from", train.floater_prune_from}, {"floater_prune_every", train.floater_prune_every},
+                    {"floater_tolerance", train.floater_tolerance}, {"floater_free_fraction", train.floater_free_fraction}, {"geometry_loss", train.geometry_loss},
                     {"geometry_weight", train.geometry_weight}, {"geometry_from", train.geometry_from},
                     {"geometry_weight_form", opt.geometry_weight_form}, {"alpha_loss", train.alpha_loss},
                     {"alpha_weight", train.alpha_weight}, {"alpha_loss_form", opt.alpha_loss_form}, {"eval", opt.eval}};
@@ -401,6 +411,9 @@ int main(int argc, char** argv) {
     j["iterations_done"] = trainer.iteration();
     j["stopped_by_time"] = stopped_by_time;
     j["num_gaussians"] = g.size();
+    size_t floaters = 0;
+    for (const IterationRecord& r : trainer.history()) floaters += r.floaters_pruned;
+    j["floaters_pruned"] = floaters;
     j["timings_s"] = {{"load", load_ms / 1000}, {"init", init_ms / 1000}, {"train", train_ms / 1000},
                       {"eval", eval_ms / 1000}, {"total", total_timer.TocMs() / 1000}};
     nlohmann::ordered_json losses;

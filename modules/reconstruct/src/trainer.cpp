@@ -41,6 +41,12 @@ bool TrainOptions::Check() const {
   PUGS_CHECK_OPTION_GT(opacity_reset_value, 0.0);
   PUGS_CHECK_OPTION_LT(opacity_reset_value, 1.0);
   PUGS_CHECK_OPTION_GT(max_gaussians, 0);
+  PUGS_CHECK_OPTION_GE(floater_prune_from, 0);
+  PUGS_CHECK_OPTION_GT(floater_prune_every, 0);
+  PUGS_CHECK_OPTION_GT(floater_tolerance, 0.0);
+  PUGS_CHECK_OPTION_GE(floater_free_fraction, 0.0);
+  PUGS_CHECK_OPTION_LT(floater_free_fraction, 1.0);
+  PUGS_CHECK_OPTION_GE(floater_min_views, 1);
   PUGS_CHECK_OPTION_GE(geometry_weight, 0.0);
   PUGS_CHECK_OPTION_GE(alpha_weight, 0.0);
   PUGS_CHECK_OPTION_GT(alpha_eps, 0.0);
@@ -273,11 +279,16 @@ IterationRecord Trainer::Step() {
   step(4, options_.sh_dc_lr, gp.sh_dc, gaussians_.sh_dc);
   step(5, options_.sh_rest_lr, gp.sh_rest, gaussians_.sh_rest);
 
-  if (it < options_.densify_until) {
-    if (it > options_.densify_from && it % options_.densify_every == 0)
-      DensifyAndPrune(it > options_.opacity_reset_every);
-    if (it % options_.opacity_reset_every == 0) ResetOpacity();
+  if (it < options_.densify_until && it > options_.densify_from && it % options_.densify_every == 0)
+    DensifyAndPrune(it > options_.opacity_reset_every);
+  // Before the opacity reset of the same iteration: the depth must come from trained opacities.
+  if (options_.floater_prune_from > 0 && it >= options_.floater_prune_from && it <= options_.densify_until &&
+      (it - options_.floater_prune_from) % options_.floater_prune_every == 0) {
+    const size_t before = gaussians_.size();
+    PruneFloaters();
+    rec.floaters_pruned = before - gaussians_.size();
   }
+  if (it < options_.densify_until && it % options_.opacity_reset_every == 0) ResetOpacity();
   rec.num_gaussians = gaussians_.size();
   rec.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   history_.push_back(rec);
@@ -335,7 +346,7 @@ void Trainer::DensifyAndPrune(bool prune_big) {
     std::sort(candidates.begin(), candidates.end(),
               [](const Candidate& a, const Candidate& b) { return a.index < b.index; });
   }
-  std::vector<char> remove(n, 0);
+  std::vector<uint8_t> remove(n, 0);
   std::normal_distribution<float> normal(0.f, 1.f);
   auto append = [&](size_t i, const float* xyz, float log_scale_offset) {
     for (int k = 0; k < 3; ++k) {
@@ -381,6 +392,59 @@ void Trainer::DensifyAndPrune(bool prune_big) {
         (max_radii_[i] > options_.prune_max_screen_radius || max_scale[i] > options_.prune_max_world_scale * extent_))
       remove[i] = 1;
   }
+  RemoveGaussians(remove);
+}
+
+void Trainer::PruneFloaters() {
+  const size_t n = gaussians_.size();
+  if (n == 0) return;
+  raster::RenderOptions ro;
+  ro.rgb = false;
+  ro.alpha = ro.depth = true;
+  gaussians_.sh_degree = active_sh_degree();
+  const float tolerance = float(options_.floater_tolerance * extent_);
+  std::vector<uint16_t> free_views(n, 0), surface_views(n, 0);
+  raster::RenderImages out;
+  const float* xyz = gaussians_.positions.data();
+  for (const TrainingView& view : views_) {
+    const raster::RasterStatus st = rasterizer_.Forward(view.camera, gaussians_, ro, &out);
+    if (!st.ok()) throw DataError("rasterizer: " + st.message);
+    const raster::RasterCamera& c = view.camera;
+    const int W = c.width, H = c.height;
+    for (size_t i = 0; i < n; ++i) {
+      const float* p = xyz + 3 * i;
+      const float x = c.R[0] * p[0] + c.R[1] * p[1] + c.R[2] * p[2] + c.t[0];
+      const float y = c.R[3] * p[0] + c.R[4] * p[1] + c.R[5] * p[2] + c.t[1];
+      const float z = c.R[6] * p[0] + c.R[7] * p[1] + c.R[8] * p[2] + c.t[2];
+      if (!(z > c.near_plane)) continue;
+      const float u = c.fx * x / z + c.cx, v = c.fy * y / z + c.cy;
+      if (!(u >= 0 && v >= 0 && u < W && v < H)) continue;
+      const size_t pixel = size_t(int(v)) * W + size_t(int(u));
+      if (!view.alpha.empty() && view.alpha[pixel] < 0.5f) continue;
+      const float a = out.alpha[pixel];
+      if (a < 0.5f) continue;
+      const float surface = out.depth[pixel] / a;
+      if (z < surface - tolerance) {
+        ++free_views[i];
+      } else if (z <= surface + tolerance) {
+        ++surface_views[i];
+      }
+    }
+  }
+  std::vector<uint8_t> remove(n, 0);
+  for (size_t i = 0; i < n; ++i) {
+    const int judged = free_views[i] + surface_views[i];
+    if (judged >= options_.floater_min_views && free_views[i] > options_.floater_free_fraction * judged)
+      remove[i] = 1;
+  }
+  RemoveGaussians(remove);
+}
+
+void Trainer::RemoveGaussians(const std::vector<uint8_t>& remove) {
+  raster::Gaussians& g = gaussians_;
+  std::vector<float>* params[kGroups] = {&g.positions, &g.log_scales, &g.rotations,
+                                         &g.opacity_logits, &g.sh_dc, &g.sh_rest};
+  const size_t total = remove.size();
   // Compact every array (parameters and moments; new ones start with zero moments).
   const int widths[kGroups] = {3, 3, 4, 1, 3, raster::kShRestSize};
   for (int k = 0; k < kGroups; ++k) {
@@ -418,7 +482,8 @@ raster::RenderImages Trainer::Render(const raster::RasterCamera& camera) {
 
 namespace {
 
-constexpr char kMagic[8] = {'P', 'U', 'G', 'S', 'C', 'K', 'P', '1'};
+// Version 2: IterationRecord gained floaters_pruned (the history is stored as raw records).
+constexpr char kMagic[8] = {'P', 'U', 'G', 'S', 'C', 'K', 'P', '2'};
 
 template <typename V>
 void WriteVector(std::ostream& out, const std::vector<V>& v) {

@@ -189,6 +189,50 @@ TEST(ReconstructTrainer, MaxGaussiansIsAHardCap) {
   EXPECT_GT(largest, 150u);
 }
 
+TEST(ReconstructTrainer, FloaterPruningRemovesGaussiansSeenThroughAndKeepsTheSurface) {
+  raster::Gaussians truth;
+  const std::vector<TrainingView> views = SyntheticViews(&truth);
+  // Start from the true blob plus semi-transparent floaters between three cameras and it,
+  // far enough in front of the blob's surface (radius ~0.7) to be in free space there.
+  const size_t blob = truth.size();
+  raster::Gaussians start;
+  start.Resize(blob + 3);  // SH rest zero, as the trainer keeps it
+  std::copy(truth.positions.begin(), truth.positions.end(), start.positions.begin());
+  std::copy(truth.log_scales.begin(), truth.log_scales.end(), start.log_scales.begin());
+  std::copy(truth.rotations.begin(), truth.rotations.end(), start.rotations.begin());
+  std::copy(truth.opacity_logits.begin(), truth.opacity_logits.end(), start.opacity_logits.begin());
+  std::copy(truth.sh_dc.begin(), truth.sh_dc.end(), start.sh_dc.begin());
+  const int floater_views[3] = {0, 3, 6};
+  for (size_t f = 0; f < 3; ++f) {
+    const int v = floater_views[f];
+    const size_t i = blob + f;
+    const double azimuth = 0.63 * v, elevation = (v % 3 - 1) * 0.5;
+    start.positions[3 * i] = float(1.8 * std::cos(elevation) * std::cos(azimuth));
+    start.positions[3 * i + 1] = float(1.8 * std::cos(elevation) * std::sin(azimuth));
+    start.positions[3 * i + 2] = float(1.8 * std::sin(elevation));
+    for (int k = 0; k < 3; ++k) start.log_scales[3 * i + k] = std::log(0.05f), start.sh_dc[3 * i + k] = 1;
+    start.rotations[4 * i] = 1;
+    start.opacity_logits[i] = -1;  // opacity 0.27: the blob behind stays the rendered surface
+  }
+  TrainOptions o = TinyOptions();
+  o.iterations = 1;
+  o.floater_prune_from = 1;  // prune in the first step, before anything moves much
+  o.floater_min_views = 1;   // each floater is in front of the blob in one or two views only
+  o.floater_tolerance = 0.1;  // x extent (4.4): 0.44, beyond the blob's own depth spread
+  Trainer pruning(o, views, CameraExtent(views), start);
+  const IterationRecord rec = pruning.Step();
+  EXPECT_EQ(rec.floaters_pruned, 3u);
+  ASSERT_EQ(pruning.gaussians().size(), blob);
+  // The survivors are the blob's Gaussians (the floaters were appended last).
+  for (size_t i = 0; i < 3 * blob; ++i)
+    EXPECT_NEAR(pruning.gaussians().positions[i], truth.positions[i], 0.05f) << i;
+
+  o.floater_prune_from = 0;  // the default: never
+  Trainer plain(o, views, CameraExtent(views), start);
+  EXPECT_EQ(plain.Step().floaters_pruned, 0u);
+  EXPECT_EQ(plain.gaussians().size(), blob + 3);
+}
+
 TEST(ReconstructTrainer, ChamferOfMeshVerticesIsSmall) {
   io::TriangleMesh mesh;
   mesh.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};

@@ -60,6 +60,18 @@ struct TrainOptions {
   int opacity_reset_every = 500;
   double opacity_reset_value = 0.01;
   int max_gaussians = 100000;  ///< Hard cap (reference 6,000,000).
+  /// Floater pruning (ours; not in 3DGS or PGSR; off by default: measured in
+  /// docs/reconstruct.md): at these iterations (from, then every `every`, up to
+  /// densify_until; from = 0: never) every training view renders its expected depth,
+  /// and a Gaussian whose centre lies more than `floater_tolerance` x extent in front of the
+  /// rendered surface in more than `floater_free_fraction` of the views where it is in view
+  /// and not occluded (rendered alpha >= 0.5, inside the view's mask) is removed: it is seen
+  /// through from most directions, so it is not surface (docs/reconstruct.md).
+  int floater_prune_from = 0;
+  int floater_prune_every = 500;
+  double floater_tolerance = 0.01;
+  double floater_free_fraction = 0.5;
+  int floater_min_views = 3;  ///< Views (free + on surface) needed before a Gaussian is judged.
 
   // Geometry-aware regularisation (reference code forms by default).
   bool geometry_loss = true;
@@ -91,6 +103,7 @@ struct IterationRecord {
   int iteration = 0;
   double loss = 0, l1 = 0, ssim = 0, geometry = 0, zero_one = 0;
   size_t num_gaussians = 0;
+  size_t floaters_pruned = 0;  ///< Removed by PruneFloaters in this iteration.
   double ms = 0;
 };
 
@@ -133,6 +146,12 @@ class Trainer {
  private:
   double PositionLr() const;
   void DensifyAndPrune(bool prune_big);
+  /// Removes the Gaussians whose centres lie in front of the rendered surface in most views.
+  void PruneFloaters();
+  /// Removes the flagged Gaussians from the parameters and their Adam moments (`remove` may be
+  /// longer than the moments: appended Gaussians start with zero moments) and clears the
+  /// densification statistics.
+  void RemoveGaussians(const std::vector<uint8_t>& remove);
   void ResetOpacity();
   int NextView();
 
