@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Sanitizer builds of the test suite (issue 12, docs/reliability.md).
-#   scripts/sanitize.sh asan [ctest args...]   ASan+UBSan: whole project in build-asan, runs
+#   scripts/sanitize.sh asan [ctest args...]   ASan+UBSan (clang if present): whole project in build-asan, runs
 #                                              ctest (default -L unit; pass e.g. -LE slow)
 #   scripts/sanitize.sh tsan [ctest args...]   TSan: the rasterizer (modules/raster) and its
 #                                              multi-threaded tests in build-tsan
