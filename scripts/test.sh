@@ -18,7 +18,7 @@ bash "$root/scripts/build.sh" "$build_dir" -DPUGS_BUILD_TESTS=ON -DPUGS_ALLOW_IN
 sanitize="${PUGS_CI_SANITIZE:-0}"
 case "$sanitize" in
   0) ;;
-  1|all)  # "all" is the older spelling of 1
+  1)
     PUGS_JOBS="${PUGS_JOBS:-$(nproc)}" bash "$root/scripts/sanitize.sh" tsan
     PUGS_JOBS="${PUGS_JOBS:-$(nproc)}" bash "$root/scripts/sanitize.sh" asan -L unit
     ;;

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "pugs/core/atomic_file.h"
+#include "pugs/core/conventions.h"
 #include "pugs/core/error.h"
 #include "pugs/core/options.h"
 
@@ -403,27 +404,27 @@ void Trainer::PruneFloaters() {
   ro.alpha = ro.depth = true;
   gaussians_.sh_degree = active_sh_degree();
   const float tolerance = float(options_.floater_tolerance * extent_);
-  std::vector<uint16_t> free_views(n, 0), surface_views(n, 0);
+  std::vector<uint32_t> free_views(n, 0), surface_views(n, 0);
   raster::RenderImages out;
-  const float* xyz = gaussians_.positions.data();
+  const Eigen::Map<const Eigen::Matrix3Xf> xyz(gaussians_.positions.data(), 3, Eigen::Index(n));
   for (const TrainingView& view : views_) {
     const raster::RasterStatus st = rasterizer_.Forward(view.camera, gaussians_, ro, &out);
     if (!st.ok()) throw DataError("rasterizer: " + st.message);
     const raster::RasterCamera& c = view.camera;
+    const Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>>(c.R).cast<double>();
+    const Eigen::Vector3d t = Eigen::Map<const Eigen::Vector3f>(c.t).cast<double>();
     const int W = c.width, H = c.height;
     for (size_t i = 0; i < n; ++i) {
-      const float* p = xyz + 3 * i;
-      const float x = c.R[0] * p[0] + c.R[1] * p[1] + c.R[2] * p[2] + c.t[0];
-      const float y = c.R[3] * p[0] + c.R[4] * p[1] + c.R[5] * p[2] + c.t[1];
-      const float z = c.R[6] * p[0] + c.R[7] * p[1] + c.R[8] * p[2] + c.t[2];
+      const Eigen::Vector3d in_cam = R * xyz.col(Eigen::Index(i)).cast<double>() + t;
+      const double z = in_cam.z();
       if (!(z > c.near_plane)) continue;
-      const float u = c.fx * x / z + c.cx, v = c.fy * y / z + c.cy;
-      if (!(u >= 0 && v >= 0 && u < W && v < H)) continue;
-      const size_t pixel = size_t(int(v)) * W + size_t(int(u));
+      const Eigen::Vector2d uv = ProjectPinhole(in_cam, c.fx, c.fy, c.cx, c.cy);
+      if (!(uv.x() >= 0 && uv.y() >= 0 && uv.x() < W && uv.y() < H)) continue;
+      const size_t pixel = size_t(uv.y()) * W + size_t(uv.x());
       if (!view.alpha.empty() && view.alpha[pixel] < 0.5f) continue;
       const float a = out.alpha[pixel];
       if (a < 0.5f) continue;
-      const float surface = out.depth[pixel] / a;
+      const double surface = out.depth[pixel] / a;
       if (z < surface - tolerance) {
         ++free_views[i];
       } else if (z <= surface + tolerance) {
