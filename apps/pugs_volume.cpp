@@ -96,7 +96,15 @@ int main(int argc, char** argv) {
                  "closing use it in both modes)")
       ->capture_default_str();
   cli.add_option("--voxel-size", options.occupancy.voxel_size,
-                 "Finest voxel edge in metres (0 = half the median k-sigma radius)")
+                 "Finest voxel edge in metres (0 = automatic: start at half the median k-sigma radius, halve "
+                 "while the volume still changes by more than --refine-tolerance)")
+      ->capture_default_str();
+  cli.add_option("--refine-tolerance", options.occupancy.refine_tolerance,
+                 "Automatic voxel size: halve until the enclosed (capped) volume changes by at most this fraction "
+                 "between the two finest sizes (0 = keep the starting size)")
+      ->capture_default_str();
+  cli.add_option("--refine-max-memory-mb", options.occupancy.refine_max_memory_mb,
+                 "Automatic voxel size: stop halving before a size whose grids would need more than this (MiB)")
       ->capture_default_str();
   cli.add_option("--closing", options.occupancy.closing_distance,
                  "Gap the closing bridges, metres (0 = the median k-sigma radius)")
@@ -233,6 +241,19 @@ int main(int argc, char** argv) {
       pugs::LogInfo("  voxel " + Fmt(fine.voxel_size) + " m: occupied " + Fmt(fine.occupied_volume_m3) +
                     " m^3, closed " + Fmt(fine.closed_volume_m3) + " m^3, enclosed " + Fmt(fine.enclosed_volume_m3) +
                     " m^3; " + std::to_string(fine.too_small_count) + " Gaussians too small for the grid");
+      const auto& occ = *report.occupancy;
+      if (occ.voxel_size_automatic && options.occupancy.refine_tolerance > 0.0) {
+        const std::string change = Fmt(100.0 * occ.refine_change) + "% between the two finest sizes";
+        if (occ.refine_stop == "converged")
+          pugs::LogInfo("  automatic voxel size: " + Fmt(occ.initial_voxel_size) + " m halved " +
+                        std::to_string(occ.refinements) + " times, converged (" + change + ")");
+        else
+          pugs::LogWarn("occupancy not converged: the volume still changes by " + change + " at voxel size " +
+                        Fmt(occ.voxel_size) + " m (stopped by " +
+                        (occ.refine_stop == "memory" ? std::string("--refine-max-memory-mb")
+                                                     : std::string("the halving limit")) +
+                        "); give --voxel-size or raise the memory limit");
+      }
       if (!vdb_staged.empty()) report.vdb_file = (out / "occupancy.vdb").string();
     }
     try {

@@ -11,6 +11,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <map>
 #include <optional>
 #include <sstream>
 
@@ -29,6 +31,11 @@ bool OccupancyOptions::Check() const {
   PUGS_CHECK_OPTION_GE(convergence_levels, 1);
   PUGS_CHECK_OPTION_LE(convergence_levels, 8);
   PUGS_CHECK_OPTION_GT(max_memory_mb, 0.0);
+  PUGS_CHECK_OPTION_GE(refine_tolerance, 0.0);
+  PUGS_CHECK_OPTION(std::isfinite(refine_tolerance), "refine_tolerance must be finite");
+  PUGS_CHECK_OPTION_GT(refine_max_memory_mb, 0.0);
+  PUGS_CHECK_OPTION_GE(refine_max_halvings, 0);
+  PUGS_CHECK_OPTION_LE(refine_max_halvings, 16);
   PUGS_CHECK_OPTION_GE(min_semi_axis_voxels, 0.0);
   PUGS_CHECK_OPTION_LE(min_semi_axis_voxels, 2.0);
   PUGS_CHECK_OPTION(std::isfinite(voxel_size) && std::isfinite(closing_distance), "sizes must be finite");
@@ -201,11 +208,17 @@ int ClosingIterations(double closing_distance, double voxel_size) {
   return std::max(1, static_cast<int>(std::lround(closing_distance / voxel_size)));
 }
 
+double LevelMemoryMb(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
+                     double closing_distance, int dims[3]) {
+  const double bytes = kBytesPerVoxel + (options.mode == OccupancyMode::kDensity ? kDensityBytesPerVoxel : 0.0);
+  const IndexBox box = WorldBounds(cloud, options, voxel_size);
+  return MemoryMb(box, voxel_size, ClosingIterations(closing_distance, voxel_size), dims, bytes);
+}
+
 void CheckMemory(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
                  double closing_distance, double* memory_mb, int dims[3]) {
   const double bytes = kBytesPerVoxel + (options.mode == OccupancyMode::kDensity ? kDensityBytesPerVoxel : 0.0);
-  const IndexBox box = WorldBounds(cloud, options, voxel_size);
-  *memory_mb = MemoryMb(box, voxel_size, ClosingIterations(closing_distance, voxel_size), dims, bytes);
+  *memory_mb = LevelMemoryMb(cloud, options, voxel_size, closing_distance, dims);
   if (*memory_mb <= options.max_memory_mb) return;
   // Smallest voxel size that fits: grow by 2% steps from the cube-root estimate.
   double fit = voxel_size * std::cbrt(*memory_mb / options.max_memory_mb);
@@ -564,15 +577,53 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
     int dims[3];
     CheckMemory(cloud, options, result.voxel_size, result.closing_distance, &memory_mb, dims);
   }
+  result.initial_voxel_size = result.voxel_size;
+  // Levels by halvings e of the start size (h = start x 2^-e; e < 0 is coarser), each computed
+  // once. The grids kept are those of the last level computed with keep = true: the finest.
   LevelGrids grids;
-  for (int l = options.convergence_levels - 1; l >= 0; --l) {
-    const double h = result.voxel_size * std::ldexp(1.0, l);
-    const bool finest = l == 0;
-    result.levels.push_back(
-        RasteriseLevel(cloud, options, h, result.closing_distance, finest, &grids));
-    const auto& level = result.levels.back();
+  std::map<int, OccupancyLevel> computed;
+  auto level_at = [&](int e, bool keep) -> const OccupancyLevel& {
+    auto it = computed.find(e);
+    if (it != computed.end()) return it->second;
+    const double h = result.initial_voxel_size * std::ldexp(1.0, -e);
+    OccupancyLevel level = RasteriseLevel(cloud, options, h, result.closing_distance, keep, &grids);
     LogVerbose("  voxel " + std::to_string(h) + " m: enclosed " + std::to_string(level.enclosed_volume_m3) +
                " m^3 in " + std::to_string(level.seconds) + " s");
+    return computed.emplace(e, std::move(level)).first->second;
+  };
+  auto headline = [&](const OccupancyLevel& level) {
+    return result.capped ? level.capped_volume_m3 : level.enclosed_volume_m3;
+  };
+  int finest = 0;
+  if (result.voxel_size_automatic && options.refine_tolerance > 0.0) {
+    level_at(0, true);
+    while (true) {
+      const double fine = headline(level_at(finest, true)), coarse = headline(level_at(finest - 1, false));
+      result.refine_change = std::abs(fine - coarse) / std::max(fine, std::numeric_limits<double>::min());
+      if (result.refine_change <= options.refine_tolerance) {
+        result.refine_stop = "converged";
+        break;
+      }
+      if (finest >= options.refine_max_halvings) {
+        result.refine_stop = "limit";
+        break;
+      }
+      const double next = result.initial_voxel_size * std::ldexp(1.0, -(finest + 1));
+      if (LevelMemoryMb(cloud, options, next, result.closing_distance, nullptr) > options.refine_max_memory_mb) {
+        result.refine_stop = "memory";
+        break;
+      }
+      ++finest;
+    }
+    result.refinements = finest;
+    result.voxel_size = result.initial_voxel_size * std::ldexp(1.0, -finest);
+  }
+  level_at(finest, true);  // first, so that its grids are the ones kept
+  for (int l = options.convergence_levels - 1; l >= 0; --l) result.levels.push_back(level_at(finest - l, false));
+  if (!result.voxel_size_automatic || options.refine_tolerance == 0.0) {
+    if (result.levels.size() >= 2)
+      result.refine_change = std::abs(headline(result.levels.back()) - headline(result.levels[result.levels.size() - 2])) /
+                             std::max(headline(result.levels.back()), std::numeric_limits<double>::min());
   }
   if (options.particle_level_set)
     result.particle_level_set = ParticleLevelSet(cloud, options.sigma_k, result.voxel_size);

@@ -104,12 +104,62 @@ TEST(Occupancy, AutomaticVoxelSizeAndClosing) {
   EXPECT_NEAR(AutoVoxelSize(cloud, 2.0), 0.01, 1e-6);  // half the median 2-sigma radius
   OccupancyOptions options;
   options.convergence_levels = 2;
+  options.refine_tolerance = 0.0;  // the starting size as it is
   const OccupancyResult result = ComputeOccupancy(cloud, options);
+  EXPECT_EQ(result.refine_stop, "given");
+  EXPECT_EQ(result.refinements, 0);
   EXPECT_TRUE(result.voxel_size_automatic);
   EXPECT_TRUE(result.closing_automatic);
   EXPECT_NEAR(result.voxel_size, 0.01, 1e-6);
   EXPECT_NEAR(result.closing_distance, 0.02, 1e-6);
   EXPECT_EQ(result.levels.back().closing_iterations, 2);
+}
+
+TEST(Occupancy, AutomaticVoxelSizeIsHalvedUntilTheVolumeSettles) {
+  const double radius = 0.1;
+  const GaussianCloud cloud = test::SolidSphere(radius, 0.01);
+  const double truth = test::BallVolume(radius);
+  OccupancyOptions options;
+  options.convergence_levels = 3;
+  options.refine_tolerance = 0.005;
+  options.particle_level_set = false;
+  const OccupancyResult result = ComputeOccupancy(cloud, options);
+  EXPECT_EQ(result.refine_stop, "converged");
+  ASSERT_GE(result.refinements, 1);
+  EXPECT_NEAR(result.initial_voxel_size, AutoVoxelSize(cloud, options.sigma_k), 1e-12);
+  EXPECT_DOUBLE_EQ(result.voxel_size, std::ldexp(result.initial_voxel_size, -result.refinements));
+  ASSERT_EQ(result.levels.size(), 3u);
+  for (std::size_t i = 0; i < result.levels.size(); ++i)
+    EXPECT_DOUBLE_EQ(result.levels[i].voxel_size, std::ldexp(result.voxel_size, 2 - static_cast<int>(i)));
+  // It stopped at the first size whose volume is within the tolerance of the next coarser one's.
+  const auto change = [&](std::size_t fine) {
+    return std::abs(result.levels[fine].enclosed_volume_m3 - result.levels[fine - 1].enclosed_volume_m3) /
+           result.levels[fine].enclosed_volume_m3;
+  };
+  EXPECT_DOUBLE_EQ(result.refine_change, change(2));
+  EXPECT_LE(result.refine_change, options.refine_tolerance);
+  EXPECT_GT(change(1), options.refine_tolerance);
+  EXPECT_LT(RelativeError(result.levels.back().enclosed_volume_m3, truth), 0.01);
+
+  // The same cloud with a refinement memory budget the first halving does not fit: the start.
+  OccupancyOptions tight = options;
+  tight.refine_max_memory_mb = EstimateOccupancyMemoryMb(cloud, options.sigma_k, result.initial_voxel_size, 2) * 1.5;
+  const OccupancyResult stopped = ComputeOccupancy(cloud, tight);
+  EXPECT_EQ(stopped.refine_stop, "memory");
+  EXPECT_EQ(stopped.refinements, 0);
+  EXPECT_DOUBLE_EQ(stopped.voxel_size, result.initial_voxel_size);
+  EXPECT_GT(stopped.refine_change, options.refine_tolerance);
+
+  OccupancyOptions limited = options;
+  limited.refine_max_halvings = 0;
+  EXPECT_EQ(ComputeOccupancy(cloud, limited).refine_stop, "limit");
+
+  OccupancyOptions given = options;
+  given.voxel_size = result.initial_voxel_size;
+  const OccupancyResult fixed = ComputeOccupancy(cloud, given);
+  EXPECT_EQ(fixed.refine_stop, "given");
+  EXPECT_EQ(fixed.refinements, 0);
+  EXPECT_DOUBLE_EQ(fixed.levels.back().enclosed_volume_m3, stopped.levels.back().enclosed_volume_m3);
 }
 
 TEST(Occupancy, CountsGaussiansTooSmallForTheGrid) {

@@ -74,6 +74,15 @@ struct OccupancyOptions {
                                   ///< 0 = automatic: the median k-sigma radius.
   int convergence_levels = 4;     ///< Table rows: voxel sizes 2^(L-1) h, ..., 2h, h.
   double max_memory_mb = 4096.0;  ///< Refuse a level whose grids would need more than this.
+  /// Automatic voxel size only: AutoVoxelSize is a guess from the Gaussians' radii (a cloud of
+  /// large Gaussians makes it coarse), so the voxel is halved while the headline volume
+  /// (capped with capping, else enclosed) of the finest level still differs from the next
+  /// coarser one's by more than this fraction; 0 = keep the starting size.
+  double refine_tolerance = 0.02;
+  /// Refinement stops before a level that would need more than this (MiB); only the starting
+  /// size is held to max_memory_mb (and refused above it).
+  double refine_max_memory_mb = 1024.0;
+  int refine_max_halvings = 6;   ///< At most this many halvings of the starting size.
   /// Thin axes are widened to this many voxels (semi-axis), so flat Gaussians leave a
   /// continuous layer of voxel centres; the closing bridges what remains. Ellipsoid mode:
   /// the k-sigma semi-axis; density mode: sigma itself (the peak alpha is kept, so one opaque
@@ -146,6 +155,13 @@ struct OccupancyResult {
   double sigma_k = 0.0;
   double voxel_size = 0.0;        ///< Finest level's voxel size.
   bool voxel_size_automatic = false;
+  double initial_voxel_size = 0.0;  ///< The automatic start (AutoVoxelSize), or the given size.
+  int refinements = 0;              ///< Halvings of the start (0 for a given voxel size).
+  /// Relative change of the headline volume between the two finest sizes tried (0 with one).
+  double refine_change = 0.0;
+  /// Why the voxel size is what it is: "given" (set, or refine_tolerance 0), "converged",
+  /// "memory" (the next size would pass refine_max_memory_mb), "limit" (refine_max_halvings).
+  std::string refine_stop = "given";
   double closing_distance = 0.0;
   bool closing_automatic = false;
   std::vector<OccupancyLevel> levels;  ///< Coarsest first; levels.back() is the finest.
