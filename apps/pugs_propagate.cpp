@@ -34,7 +34,7 @@ struct PropagateAppOptions {
   bool Check() const {
     if (!propagation.Check()) return false;
     pugs::filters::PropagationMethod m;
-    PUGS_CHECK_OPTION(pugs::filters::ParsePropagationMethod(method, &m), "--method must be softmax, argmax or knn");
+    PUGS_CHECK_OPTION(pugs::filters::ParsePropagationMethod(method, &m), "--method must be softmax, argmax, knn or local");
     PUGS_CHECK_OPTION_GE(render_views, 0);
     PUGS_CHECK_OPTION_LE(render_views, 64);
     PUGS_CHECK_OPTION_GE(render_size, 16);
@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
   pugs::App app({"pugs_propagate",
                  "Propagate material probabilities from labelled sources to every opaque Gaussian, with property "
                  "ranges and material-map pictures.",
-                 "pugs_propagate GAUSSIANS SOURCES MATERIALS OUTDIR [--method softmax|argmax|knn] [options]",
+                 "pugs_propagate GAUSSIANS SOURCES MATERIALS OUTDIR [--method softmax|argmax|knn|local] [options]",
                  "pugs_propagate features/gaussians.pcd clip/sources.pcd materials.json out/propagate --scene "
                  "samples/scenes/pugs_stool_0002"});
   std::string gaussians_path, sources_path, materials_path, outdir;
@@ -61,12 +61,14 @@ int main(int argc, char** argv) {
   cli.add_option("materials", materials_path, "materials.json (pugs_vlm): the candidates, in mat_prob order")->required();
   cli.add_option("outdir", outdir, "Output folder (gaussians.pcd, material_map_<view>.png, propagate.json)")->required();
   cli.add_option("--method", options.method,
-                 "softmax (reference code: softmax over feature dot products), argmax (the paper) or knn "
-                 "(NeRF2Physics: nearest source in xyz)");
+                 "softmax (reference code: softmax over feature dot products), argmax (the paper), knn "
+                 "(NeRF2Physics: nearest source in xyz) or local (ours: the softmax over the --local-k nearest "
+                 "sources in xyz)");
   cli.add_option("--temperature", options.propagation.temperature, "Softmax temperature on feature dot products");
   cli.add_option("--opacity-threshold", options.propagation.opacity_threshold,
                  "Targets: Gaussians with opacity above this (the others get no material)");
   cli.add_option("--knn-k", options.propagation.knn_k, "Nearest sources averaged by --method knn");
+  cli.add_option("--local-k", options.propagation.local_k, "Nearest sources the softmax of --method local runs over");
   cli.add_option("--render-views", options.render_views, "Material-map pictures to render (0 = none)");
   cli.add_option("--scene", options.scene,
                  "Scene whose cameras the pictures use (evenly spaced views); without it, orbit cameras");
@@ -167,6 +169,7 @@ int main(int argc, char** argv) {
     report["temperature"] = options.propagation.temperature;
     report["opacity_threshold"] = options.propagation.opacity_threshold;
     report["knn_k"] = options.propagation.knn_k;
+    report["local_k"] = options.propagation.local_k;
     report["gaussians"] = result.size();
     report["targets"] = stats.targets;
     report["non_targets"] = stats.non_targets;

@@ -22,7 +22,7 @@
 #                          CLIP model files (docs/clip.md); without them pugs_clip falls back to
 #                          uniform probabilities over the candidates and says so
 #   --part-labels          evaluation only: ground-truth part labels instead of CLIP (samples)
-#   --method M             propagation: softmax (reference code, default), argmax (paper), knn
+#   --method M             propagation: softmax (reference code, default), argmax (paper), knn, local (softmax over the nearest sources)
 #   --no-region-features   skip masks and region features; propagate by nearest source (knn)
 #   --iterations N         reconstruction iterations (default: pugs_reconstruct's)
 #   --cap-up AXIS          up axis for capping open vessels in the enclosed volume: +z (default,
@@ -69,7 +69,7 @@ done
 [ ${#positionals[@]} -eq 2 ] || die_usage "needs SCENE and OUT"
 scene="${positionals[0]%/}"
 out="${positionals[1]%/}"
-case "$method" in softmax|argmax|knn) ;; *) die_usage "--method must be softmax, argmax or knn" ;; esac
+case "$method" in softmax|argmax|knn|local) ;; *) die_usage "--method must be softmax, argmax, knn or local" ;; esac
 [ $region = 1 ] || method=knn
 [ -z "$iterations" ] || [[ "$iterations" =~ ^[0-9]+$ ]] || die_usage "--iterations must be a number"
 [ -z "$threads" ] || [[ "$threads" =~ ^[0-9]+$ ]] || die_usage "--threads must be a number"

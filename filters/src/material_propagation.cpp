@@ -35,12 +35,14 @@ const char* PropagationMethodName(PropagationMethod method) {
     case PropagationMethod::kSoftmax: return "softmax";
     case PropagationMethod::kArgmax: return "argmax";
     case PropagationMethod::kKnn: return "knn";
+    case PropagationMethod::kLocal: return "local";
   }
   return "?";
 }
 
 bool ParsePropagationMethod(const std::string& name, PropagationMethod* method) {
-  for (const auto m : {PropagationMethod::kSoftmax, PropagationMethod::kArgmax, PropagationMethod::kKnn}) {
+  for (const auto m : {PropagationMethod::kSoftmax, PropagationMethod::kArgmax, PropagationMethod::kKnn,
+                       PropagationMethod::kLocal}) {
     if (name == PropagationMethodName(m)) {
       *method = m;
       return true;
@@ -184,6 +186,38 @@ void MaterialPropagation::applyFilter(GaussianCloud& output) {
     for (int i = 0; i < k; ++i) source_probabilities(j, i) = probabilities[featured[j]][i];
   }
   const double inv_t = 1.0 / options_.temperature;
+  if (options_.method == PropagationMethod::kLocal) {
+    // Softmax over the nearest featured sources in xyz only.
+    pcl::IndicesPtr featured_ptr(new pcl::Indices(featured));
+    pcl::KdTreeFLANN<GaussianPoint> local_tree;
+    local_tree.setInputCloud(sources_, featured_ptr);
+    std::vector<int> row_of_source(sources_->size(), -1);
+    for (std::size_t j = 0; j < m; ++j) row_of_source[featured[j]] = static_cast<int>(j);
+    const int n = std::min<int>(options_.local_k, static_cast<int>(m));
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, feature_targets.size()),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        pcl::Indices found(n);
+                        std::vector<float> sq(n);
+                        std::vector<double> logits, px(k);
+                        for (std::size_t r = range.begin(); r != range.end(); ++r) {
+                          const GaussianPoint& target = (*input_)[feature_targets[r]];
+                          const int got = local_tree.nearestKSearch(target, n, found, sq);
+                          logits.resize(got);
+                          for (int j = 0; j < got; ++j) {
+                            const GaussianPoint& source = (*sources_)[found[j]];
+                            double dot = 0;
+                            for (int d = 0; d < kFeatureDim; ++d) dot += double(target.feat[d]) * source.feat[d];
+                            logits[j] = dot;
+                          }
+                          const std::vector<double> w = Softmax(logits, options_.temperature);
+                          std::fill(px.begin(), px.end(), 0.0);
+                          for (int j = 0; j < got; ++j)
+                            for (int i = 0; i < k; ++i) px[i] += w[j] * source_probabilities(row_of_source[found[j]], i);
+                          SetMaterialProbabilities(output[feature_targets[r]], px, materials_);
+                        }
+                      });
+    return;
+  }
   constexpr std::size_t kBlock = 256;
   const std::size_t blocks = (feature_targets.size() + kBlock - 1) / kBlock;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks), [&](const tbb::blocked_range<std::size_t>& range) {

@@ -195,6 +195,42 @@ TEST_F(Propagation, SoftmaxClosedFormAndTemperatureLimits) {
   EXPECT_EQ(hot[0].material, 0u);
 }
 
+TEST_F(Propagation, LocalSoftmaxRunsOverTheNearestSourcesOnly) {
+  // Two more sources near x = 9: steel-labelled, one with a feature like target 0's. The local
+  // softmax over the 2 nearest sources of target 0 (x = 9: the sources at 9.5 and 10) never sees
+  // the far wood source at 0 that the global softmax and argmax follow.
+  sources_->push_back(Source(9.5f, {0.8f, 0.2f}, 0, 1));
+  MaterialPropagation propagation;
+  propagation.setInputCloud(targets_);
+  propagation.setSources(sources_);
+  propagation.setMaterials(TwoMaterials());
+  propagation.setMethod(PropagationMethod::kLocal);
+  propagation.setLocalNeighbours(2);
+  GaussianCloud local;
+  propagation.filter(local);
+  EXPECT_EQ(local[0].material, 1u);
+  EXPECT_FLOAT_EQ(local[0].mat_prob[1], 1.f);
+  // Target 1 (x = 1): its 2 nearest are the wood source at 0 and the steel one at 9.5; the
+  // softmax of its logits (0.2, 0.7 * 0 + 0.2 * 0.8 + ...) decides, in closed form.
+  const double wood = 0.2 * 1 + 0.7 * 0, steel = 0.2 * 0.8 + 0.7 * 0.2;
+  const double p_wood = 1.0 / (1.0 + std::exp((steel - wood) / 0.1));
+  EXPECT_NEAR(local[1].mat_prob[0], p_wood, 1e-6);
+  EXPECT_EQ(local[2].material, kNoMaterial);
+  EXPECT_EQ(local[3].material, 0u);  // no feature: 1-NN fallback, as the other feature methods
+  EXPECT_EQ(propagation.getStats().knn_fallback_targets, 2u);
+  // With every source in reach it is the global softmax.
+  propagation.setLocalNeighbours(100);
+  propagation.filter(local);
+  propagation.setMethod(PropagationMethod::kSoftmax);
+  GaussianCloud global;
+  propagation.filter(global);
+  for (std::size_t i = 0; i < local.size(); ++i)
+    for (int m = 0; m < 2; ++m) EXPECT_NEAR(local[i].mat_prob[m], global[i].mat_prob[m], 1e-6);
+  PropagationMethod parsed;
+  ASSERT_TRUE(ParsePropagationMethod("local", &parsed));
+  EXPECT_EQ(parsed, PropagationMethod::kLocal);
+}
+
 TEST_F(Propagation, BadSourcesAreIgnoredOrRefused) {
   // An unlabelled source is ignored (counted).
   sources_->push_back(Source(9.5f, {0.9f, 0.1f}, 0, 0));

@@ -316,17 +316,24 @@ int main(int argc, char** argv) {
       pf::PropagationMethod method;
       double temperature;
       std::string name;
+      int local_k = 16;
     };
     const std::vector<Run> runs = {{pf::PropagationMethod::kSoftmax, 0.1, "softmax"},
                                    {pf::PropagationMethod::kSoftmax, 0.05, "softmax T=0.05"},
                                    {pf::PropagationMethod::kSoftmax, 0.02, "softmax T=0.02"},
                                    {pf::PropagationMethod::kArgmax, 0.1, "argmax"},
-                                   {pf::PropagationMethod::kKnn, 0.1, "knn"}};
+                                   {pf::PropagationMethod::kKnn, 0.1, "knn"},
+                                   {pf::PropagationMethod::kLocal, 0.1, "local k=4", 4},
+                                   {pf::PropagationMethod::kLocal, 0.1, "local k=8", 8},
+                                   {pf::PropagationMethod::kLocal, 0.1, "local k=16", 16},
+                                   {pf::PropagationMethod::kLocal, 0.1, "local k=32", 32},
+                                   {pf::PropagationMethod::kLocal, 0.1, "local k=64", 64}};
     for (const Run& run : runs) {
       const auto method = run.method;
       if (method != pf::PropagationMethod::kKnn && !has_features) continue;
       pf::MaterialPropagation propagation;
       propagation.setTemperature(run.temperature);
+      propagation.setLocalNeighbours(run.local_k);
       propagation.setInputCloud(cloud);
       propagation.setSources(labelled);
       propagation.setMaterials(candidates);

@@ -8,6 +8,10 @@
 /// - kArgmax (the paper's equation): P_x = P_s* with s* = argmax_s <f_x, f_s>.
 /// - kKnn (NeRF2Physics): P_x = mean of P_s over the k nearest sources in xyz (k = 1 by default),
 ///   via pcl::KdTreeFLANN.
+/// - kLocal (ours): the softmax of kSoftmax restricted to the `local_k` nearest featured sources
+///   in xyz (8 by default): position says which parts are near, the region feature says which
+///   of them the Gaussian belongs to. A global feature match can pick a far source whose feature
+///   happens to look alike (a floater's), a purely spatial one crosses part boundaries.
 ///
 /// Targets are the input points (or setIndices) whose activated opacity is above the opacity
 /// threshold (reference: 0.95). The output is the whole input cloud, in input order: targets
@@ -35,8 +39,8 @@
 
 namespace pugs::filters {
 
-enum class PropagationMethod { kSoftmax, kArgmax, kKnn };
-const char* PropagationMethodName(PropagationMethod method);  ///< "softmax", "argmax", "knn".
+enum class PropagationMethod { kSoftmax, kArgmax, kKnn, kLocal };
+const char* PropagationMethodName(PropagationMethod method);  ///< "softmax", "argmax", "knn", "local".
 bool ParsePropagationMethod(const std::string& name, PropagationMethod* method);
 
 struct PropagationOptions {
@@ -44,6 +48,7 @@ struct PropagationOptions {
   double temperature = 0.1;        ///< Softmax temperature on feature dot products.
   double opacity_threshold = 0.95; ///< Targets: activated opacity strictly above this.
   int knn_k = 1;                   ///< Neighbours averaged by kKnn (NeRF2Physics: 1).
+  int local_k = 8;                 ///< kLocal: nearest featured sources the softmax runs over.
 
   bool Check() const {
     PUGS_CHECK_OPTION_GT(temperature, 0.0);
@@ -51,6 +56,7 @@ struct PropagationOptions {
     PUGS_CHECK_OPTION_GE(opacity_threshold, 0.0);
     PUGS_CHECK_OPTION_LT(opacity_threshold, 1.0);
     PUGS_CHECK_OPTION_GE(knn_k, 1);
+    PUGS_CHECK_OPTION_GE(local_k, 1);
     return true;
   }
 };
@@ -75,6 +81,7 @@ class MaterialPropagation : public pcl::Filter<GaussianPoint> {
   void setTemperature(double temperature) { options_.temperature = temperature; }
   void setOpacityThreshold(double threshold) { options_.opacity_threshold = threshold; }
   void setKnnK(int k) { options_.knn_k = k; }
+  void setLocalNeighbours(int k) { options_.local_k = k; }
   /// \brief Labelled source points (mat_prob; feat for the feature methods).
   void setSources(const GaussianCloud::ConstPtr& sources) { sources_ = sources; }
   /// \brief The candidate materials, in materials.json order (index = mat_prob index).
