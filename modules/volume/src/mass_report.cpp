@@ -119,6 +119,15 @@ void FinishMassReport(MassReport& report) {
   } else if (densities) {
     warnings.push_back("the materials give no pure volume: no paper (PUGS) estimate; mass_kg is the geometric one");
   }
+  if (densities && v.surface_thickness && v.materials && v.materials->pure_volume_m3) {
+    // The paper's scale with weights that do not count surface Gaussians' volume (docs/volume.md).
+    const double pure = *v.materials->pure_volume_m3;
+    report.estimates.push_back({"paper_surface_thickness", "Paper, plate-weighted (pugs)",
+                                "the model's pure volume x the mean density weighted by surface area x the model's "
+                                "thickness of each material (occupancy surface voxels, each with its nearest "
+                                "Gaussian's probabilities)",
+                                v.surface_thickness->mean_density_kg_m3.Scaled(pure), pure});
+  }
   if (densities && finest) {
     report.estimates.push_back({"geometric", "Geometric",
                                 "occupancy enclosed volume (finest voxel size, uncapped: the solid the voxels see) x "

@@ -54,6 +54,7 @@ MassReport SphereReport(double pure_volume, double disagreement_factor = 2.0) {
   v.occupancy_options.convergence_levels = 2;
   v.occupancy = ComputeOccupancy(cloud, v.occupancy_options);
   v.thickness = ThicknessBaseline(OpaqueGaussians(cloud, 0.95), materials, {}, 4e-4);
+  v.surface_thickness = SurfaceThicknessWeightedDensity(v.occupancy->surface_voxels, cloud, materials);
   report.inputs.push_back({"gaussians", "sphere.pcd", std::string(64, 'a')});
   report.slices = OccupancySliceImages(*v.occupancy);
   FinishMassReport(report);
@@ -70,13 +71,17 @@ TEST(MassReport, EstimatesSideBySideInReportJson) {
   EXPECT_NEAR(doc["mass_kg"][1].get<double>(), 5e-4 * 800, 1e-12);
   EXPECT_NEAR(doc["mass_mid_kg"].get<double>(), 0.35, 1e-12);
   EXPECT_EQ(doc["mass_estimate"], "paper");
-  for (const char* name : {"paper", "geometric", "thickness"}) {
+  for (const char* name : {"paper", "paper_surface_thickness", "geometric", "thickness"}) {
     SCOPED_TRACE(name);
     ASSERT_TRUE(doc["estimates"].contains(name));
     const auto& e = doc["estimates"][name];
     EXPECT_LE(e["low_kg"].get<double>(), e["mid_kg"].get<double>());
     EXPECT_LE(e["mid_kg"].get<double>(), e["high_kg"].get<double>());
   }
+  // One material: the plate weights change nothing, the same pure volume x density range.
+  EXPECT_NEAR(doc["estimates"]["paper_surface_thickness"]["low_kg"].get<double>(), 5e-4 * 600, 1e-12);
+  EXPECT_NEAR(doc["estimates"]["paper_surface_thickness"]["high_kg"].get<double>(), 5e-4 * 800, 1e-12);
+  EXPECT_NEAR(doc["estimates"]["paper_surface_thickness"]["volume_m3"].get<double>(), 5e-4, 1e-15);
   const double enclosed = doc["volumes"]["enclosed"].get<double>();
   EXPECT_NEAR(doc["estimates"]["geometric"]["mid_kg"].get<double>(), enclosed * 700, 1e-9);
   EXPECT_NEAR(doc["fill_factor"].get<double>(), 5e-4 / enclosed, 1e-12);
@@ -192,7 +197,8 @@ TEST(MassReport, EveryNumberOnThePageEqualsReportJson) {
     ++checked;
   }
   EXPECT_GT(checked, 30u);
-  for (const char* key : {"/mass_mid_kg", "/estimates/paper/low_kg", "/estimates/geometric/high_kg",
+  for (const char* key : {"/mass_mid_kg", "/estimates/paper/low_kg", "/estimates/paper_surface_thickness/mid_kg",
+                          "/estimates/geometric/high_kg",
                           "/estimates/thickness/mid_kg", "/volumes/enclosed", "/convergence/1/enclosed_m3",
                           "/fill_factor", "/scale/relative_uncertainty", "/grasp/opening_m", "/grasp/force_min_n",
                           "/grasp/force_max_n", "/grasp/young_gpa/0", "/grasp/young_gpa/1", "/grasp/friction/0",
