@@ -104,7 +104,8 @@ int main(int argc, char** argv) {
                  "between the two finest sizes (0 = keep the starting size)")
       ->capture_default_str();
   cli.add_option("--refine-max-memory-mb", options.occupancy.refine_max_memory_mb,
-                 "Automatic voxel size: stop halving before a size whose grids would need more than this (MiB)")
+                 "Automatic voxel size: stop halving before a size whose grids would need more than this or "
+                 "--max-memory-mb (MiB)")
       ->capture_default_str();
   cli.add_option("--closing", options.occupancy.closing_distance,
                  "Gap the closing bridges, metres (0 = the median k-sigma radius)")
@@ -250,7 +251,7 @@ int main(int argc, char** argv) {
         else
           pugs::LogWarn("occupancy not converged: the volume still changes by " + change + " at voxel size " +
                         Fmt(occ.voxel_size) + " m (stopped by " +
-                        (occ.refine_stop == "memory" ? std::string("--refine-max-memory-mb")
+                        (occ.refine_stop == "memory" ? std::string("the memory limit")
                                                      : std::string("the halving limit")) +
                         "); give --voxel-size or raise the memory limit");
       }

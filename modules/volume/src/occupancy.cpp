@@ -217,15 +217,12 @@ double LevelMemoryMb(const GaussianCloud& cloud, const OccupancyOptions& options
 
 void CheckMemory(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
                  double closing_distance, double* memory_mb, int dims[3]) {
-  const double bytes = kBytesPerVoxel + (options.mode == OccupancyMode::kDensity ? kDensityBytesPerVoxel : 0.0);
   *memory_mb = LevelMemoryMb(cloud, options, voxel_size, closing_distance, dims);
   if (*memory_mb <= options.max_memory_mb) return;
   // Smallest voxel size that fits: grow by 2% steps from the cube-root estimate.
   double fit = voxel_size * std::cbrt(*memory_mb / options.max_memory_mb);
-  for (int i = 0; i < 200; ++i, fit *= 1.02) {
-    const IndexBox b = WorldBounds(cloud, options, fit);
-    if (MemoryMb(b, fit, ClosingIterations(closing_distance, fit), nullptr, bytes) <= options.max_memory_mb) break;
-  }
+  for (int i = 0; i < 200; ++i, fit *= 1.02)
+    if (LevelMemoryMb(cloud, options, fit, closing_distance, nullptr) <= options.max_memory_mb) break;
   std::ostringstream msg;
   msg << "voxel size " << voxel_size << " m needs about " << std::lround(*memory_mb) << " MiB (" << dims[0] << " x "
       << dims[1] << " x " << dims[2] << " voxels), more than the cap of " << options.max_memory_mb
@@ -591,15 +588,20 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
                " m^3 in " + std::to_string(level.seconds) + " s");
     return computed.emplace(e, std::move(level)).first->second;
   };
-  auto headline = [&](const OccupancyLevel& level) {
-    return result.capped ? level.capped_volume_m3 : level.enclosed_volume_m3;
+  auto relative_change = [&](const OccupancyLevel& fine, const OccupancyLevel& coarse) {
+    const auto headline = [&](const OccupancyLevel& level) {
+      return result.capped ? level.capped_volume_m3 : level.enclosed_volume_m3;
+    };
+    return std::abs(headline(fine) - headline(coarse)) / std::max(headline(fine), std::numeric_limits<double>::min());
   };
+  // Refinement never passes the hard cap either (RasteriseLevel would refuse the level).
+  const double refine_budget_mb = std::min(options.refine_max_memory_mb, options.max_memory_mb);
   int finest = 0;
   if (result.voxel_size_automatic && options.refine_tolerance > 0.0) {
     level_at(0, true);
     while (true) {
-      const double fine = headline(level_at(finest, true)), coarse = headline(level_at(finest - 1, false));
-      result.refine_change = std::abs(fine - coarse) / std::max(fine, std::numeric_limits<double>::min());
+      const OccupancyLevel& fine = level_at(finest, true);
+      result.refine_change = relative_change(fine, level_at(finest - 1, false));
       if (result.refine_change <= options.refine_tolerance) {
         result.refine_stop = "converged";
         break;
@@ -609,7 +611,7 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
         break;
       }
       const double next = result.initial_voxel_size * std::ldexp(1.0, -(finest + 1));
-      if (LevelMemoryMb(cloud, options, next, result.closing_distance, nullptr) > options.refine_max_memory_mb) {
+      if (LevelMemoryMb(cloud, options, next, result.closing_distance, nullptr) > refine_budget_mb) {
         result.refine_stop = "memory";
         break;
       }
@@ -620,11 +622,8 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
   }
   level_at(finest, true);  // first, so that its grids are the ones kept
   for (int l = options.convergence_levels - 1; l >= 0; --l) result.levels.push_back(level_at(finest - l, false));
-  if (!result.voxel_size_automatic || options.refine_tolerance == 0.0) {
-    if (result.levels.size() >= 2)
-      result.refine_change = std::abs(headline(result.levels.back()) - headline(result.levels[result.levels.size() - 2])) /
-                             std::max(headline(result.levels.back()), std::numeric_limits<double>::min());
-  }
+  if ((!result.voxel_size_automatic || options.refine_tolerance == 0.0) && result.levels.size() >= 2)
+    result.refine_change = relative_change(result.levels.back(), result.levels[result.levels.size() - 2]);
   if (options.particle_level_set)
     result.particle_level_set = ParticleLevelSet(cloud, options.sigma_k, result.voxel_size);
   if (grids.occupied) result.slices = MakeSlices(grids, result.voxel_size);

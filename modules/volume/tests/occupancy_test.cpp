@@ -150,6 +150,14 @@ TEST(Occupancy, AutomaticVoxelSizeIsHalvedUntilTheVolumeSettles) {
   EXPECT_DOUBLE_EQ(stopped.voxel_size, result.initial_voxel_size);
   EXPECT_GT(stopped.refine_change, options.refine_tolerance);
 
+  // A refinement budget above the hard cap stops at the cap instead of failing there.
+  OccupancyOptions capped = tight;
+  capped.refine_max_memory_mb = 1e6;
+  capped.max_memory_mb = tight.refine_max_memory_mb;
+  const OccupancyResult at_cap = ComputeOccupancy(cloud, capped);
+  EXPECT_EQ(at_cap.refine_stop, "memory");
+  EXPECT_EQ(at_cap.refinements, 0);
+
   OccupancyOptions limited = options;
   limited.refine_max_halvings = 0;
   EXPECT_EQ(ComputeOccupancy(cloud, limited).refine_stop, "limit");

@@ -79,8 +79,8 @@ struct OccupancyOptions {
   /// (capped with capping, else enclosed) of the finest level still differs from the next
   /// coarser one's by more than this fraction; 0 = keep the starting size.
   double refine_tolerance = 0.02;
-  /// Refinement stops before a level that would need more than this (MiB); only the starting
-  /// size is held to max_memory_mb (and refused above it).
+  /// Refinement stops before a level that would need more than this (MiB) or than
+  /// max_memory_mb; only the starting size is refused when it passes max_memory_mb.
   double refine_max_memory_mb = 1024.0;
   int refine_max_halvings = 6;   ///< At most this many halvings of the starting size.
   /// Thin axes are widened to this many voxels (semi-axis), so flat Gaussians leave a
