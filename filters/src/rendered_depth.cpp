@@ -15,6 +15,8 @@ bool ParseDepthEstimator(const std::string& name, DepthEstimator* estimator) {
     *estimator = DepthEstimator::kExpected;
   } else if (name == "plane") {
     *estimator = DepthEstimator::kPlane;
+  } else if (name == "median") {
+    *estimator = DepthEstimator::kMedian;
   } else {
     return false;
   }
@@ -22,7 +24,15 @@ bool ParseDepthEstimator(const std::string& name, DepthEstimator* estimator) {
 }
 
 const char* DepthEstimatorName(DepthEstimator estimator) {
-  return estimator == DepthEstimator::kExpected ? "expected" : "plane";
+  switch (estimator) {
+    case DepthEstimator::kExpected:
+      return "expected";
+    case DepthEstimator::kPlane:
+      return "plane";
+    case DepthEstimator::kMedian:
+      return "median";
+  }
+  return "?";
 }
 
 double RayStdDev(const GaussianPoint& p, const Rigid3d& cam_from_world) {
@@ -59,6 +69,7 @@ DepthMap RenderDepth(const GaussianCloud& cloud, const io::Camera& camera, const
   render.alpha = true;
   render.depth = options.estimator == DepthEstimator::kExpected;
   render.plane_depth = options.estimator == DepthEstimator::kPlane;
+  render.median_depth = options.estimator == DepthEstimator::kMedian;
   raster::RenderImages images;
   const raster::RasterStatus status = rasterizer.Forward(raster_camera, gaussians, render, &images);
   if (!status.ok()) throw DataError("RenderDepth: rasterizer: " + status.message);
@@ -72,7 +83,18 @@ DepthMap RenderDepth(const GaussianCloud& cloud, const io::Camera& camera, const
   for (std::size_t i = 0; i < n; ++i) {
     const float a = map.alpha[i];
     if (!(a >= options.min_alpha)) continue;
-    const float d = options.estimator == DepthEstimator::kExpected ? images.depth[i] / a : images.plane_depth[i];
+    float d = 0.f;  // the median is 0 where the opacity never reached 0.5: no surface
+    switch (options.estimator) {
+      case DepthEstimator::kExpected:
+        d = images.depth[i] / a;
+        break;
+      case DepthEstimator::kPlane:
+        d = images.plane_depth[i];
+        break;
+      case DepthEstimator::kMedian:
+        d = images.median_depth[i];
+        break;
+    }
     if (std::isfinite(d) && d > 0.f) map.depth[i] = d;
   }
   return map;

@@ -226,6 +226,32 @@ TEST(RenderDepth, WallOfGaussiansOccludesWhatIsBehindIt) {
   DepthRenderOptions plane;
   plane.estimator = DepthEstimator::kPlane;
   EXPECT_NEAR(RenderDepth(*wall, TestCamera(), Rigid3d::Identity(), plane).At(50, 40), 2.0, 0.01);
+  DepthRenderOptions median;
+  ASSERT_TRUE(ParseDepthEstimator("median", &median.estimator));
+  EXPECT_STREQ(DepthEstimatorName(median.estimator), "median");
+  EXPECT_NEAR(RenderDepth(*wall, TestCamera(), Rigid3d::Identity(), median).At(50, 40), 2.0, 0.01);
+  {
+    // A veil that lets 70 % through in front of the wall pulls the expected depth towards it
+    // but leaves the median on the wall; a veil that lets 30 % through is the median surface.
+    for (const float veil_opacity : {0.3f, 0.7f}) {
+      GaussianCloud::Ptr veiled(new GaussianCloud(*wall));
+      GaussianPoint v;
+      v.z = 1.5f;
+      SetActivated(v, veil_opacity, Eigen::Vector3f(2.f, 2.f, 0.002f), Eigen::Quaternionf::Identity());
+      veiled->push_back(v);
+      const double expected_depth = RenderDepth(*veiled, TestCamera(), Rigid3d::Identity()).At(50, 40);
+      const double median_depth = RenderDepth(*veiled, TestCamera(), Rigid3d::Identity(), median).At(50, 40);
+      if (veil_opacity < 0.5f) {
+        EXPECT_NEAR(median_depth, 2.0, 0.01);
+        EXPECT_LT(expected_depth, 1.9);
+      } else {
+        EXPECT_NEAR(median_depth, 1.5, 0.01);
+        EXPECT_GT(expected_depth, 1.55);
+      }
+    }
+  }
+  DepthEstimator unknown;
+  EXPECT_FALSE(ParseDepthEstimator("mean", &unknown));
 
   pcl::PointCloud<pcl::PointXYZ>::Ptr points(new pcl::PointCloud<pcl::PointXYZ>);
   points->push_back(AtPixel(50.5, 40.5, 1.5));   // in front: visible

@@ -171,6 +171,9 @@ int main(int argc, char** argv) {
     const std::vector<Mode> modes = {
         {"rendered-depth expected a>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5},
         {"rendered-depth plane a>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kPlane, 0.5},
+        {"rendered-depth median", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kMedian, 0.5},
+        {"rendered-depth median + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kMedian, 0.5, 0.0, 1.0},
+        {"rendered-depth median, opacity>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kMedian, 0.5, 0.5, 0.0},
         {"rendered-depth expected a>=0.5 + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5, 0.0, 1.0},
         {"rendered-depth plane a>=0.5 + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kPlane, 0.5, 0.0, 1.0},
         {"rendered-depth expected a>=0.5, opacity>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5, 0.5, 0.0},

@@ -115,6 +115,7 @@ struct BasicRasterizer<T>::Impl {
   // Per rank (visible Gaussians in depth order).
   std::vector<uint32_t> rank_gid, sort_keys, tmp_keys, tmp_values;
   std::vector<T> geo, channels;
+  std::vector<T> rank_depth;  // camera z per rank, only for RenderOptions::median_depth
   std::vector<uint32_t> slot_offset;  // first slot of each Gaussian (by index); size N + 1
   // Per tile.
   std::vector<uint32_t> tile_start, block_hist;
@@ -123,7 +124,7 @@ struct BasicRasterizer<T>::Impl {
   std::vector<uint8_t> observed_by_slot;  // per Gaussian-tile pair, set by the forward kernels
   bool track_observed = false;           // the last forward had RenderOptions::observed
   // Per pixel.
-  std::vector<T> out_planes, final_T, grad_planes, background;
+  std::vector<T> out_planes, final_T, grad_planes, background, median_plane;
   std::vector<uint32_t> last;
   // Backward.
   std::vector<T> slot_grads;
@@ -187,6 +188,8 @@ struct BasicRasterizer<T>::Impl {
     a.final_T = final_T.data();
     a.last = last.data();
     a.observed = track_observed ? observed_by_slot.data() : nullptr;
+    a.rank_depth = render_options.median_depth ? rank_depth.data() : nullptr;
+    a.median = render_options.median_depth ? median_plane.data() : nullptr;
     return a;
   }
 
@@ -387,6 +390,7 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   block_hist.assign(blocks * size_t(num_tiles), 0u);
   geo.resize(ranks * kGeoStride);
   channels.resize(ranks * size_t(C));
+  rank_depth.resize(ro.median_depth ? ranks : 0);
   list_rank.resize(pairs);
   list_slot.resize(pairs);
   arena.Execute([&] {
@@ -404,6 +408,7 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
         const uint32_t gid = rank_gid[r];
         std::memcpy(&geo[r * kGeoStride], &geo_by_index[size_t(gid) * kGeoStride], sizeof(T) * kGeoStride);
         if (C > 0) std::memcpy(&channels[r * size_t(C)], &channels_by_index[size_t(gid) * C], sizeof(T) * C);
+        if (ro.median_depth) rank_depth[r] = projected[gid].pc[2];
         for_each_tile(gid, [&](int tile) { ++hist[tile]; });
       }
     });
@@ -442,6 +447,7 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   out_planes.resize(size_t(C) * HW);
   final_T.resize(HW);
   last.resize(HW);
+  median_plane.assign(ro.median_depth ? HW : 0, T(0));
   tile_evaluations.assign(size_t(num_tiles), 0);
   track_observed = ro.observed;
   observed_by_slot.assign(track_observed ? pairs : 0, 0);
@@ -482,6 +488,10 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   copy_planes(ro.normal, layout.normal, 3, images->normal);
   copy_planes(ro.plane_distance, layout.plane, 1, images->plane_distance);
   copy_planes(ro.features && layout.features >= 0, layout.features, layout.feature_dim, images->features);
+  if (ro.median_depth)
+    images->median_depth = median_plane;
+  else
+    images->median_depth.clear();
   if (ro.alpha) {
     images->alpha.resize(HW);
     for (size_t p = 0; p < HW; ++p) images->alpha[p] = T(1) - final_T[p];
@@ -530,6 +540,8 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
       !check_size(grads.features, size_t(layout.feature_dim), layout.features >= 0))
     return RasterStatus::Error(
         "Backward: an image gradient has the wrong size or is for an image not rendered");
+  if (!grads.median_depth.empty())
+    return RasterStatus::Error("Backward: the median depth has no gradient (leave its vector empty)");
 
   // Output arrays, zero for Gaussians that were not visible.
   BasicGaussians<T>& pg = out->params;
@@ -703,11 +715,11 @@ size_t BasicRasterizer<T>::workspace_bytes() const {
   size_t b = Bytes(m.projected) + Bytes(m.act_scales) + Bytes(m.act_opacity) + Bytes(m.act_tau) +
              Bytes(m.geo_by_index) + Bytes(m.channels_by_index) + Bytes(m.rect_by_index) +
              Bytes(m.depth_key) + Bytes(m.invalid) + Bytes(m.radius_by_index) + Bytes(m.rank_gid) +
-             Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) + Bytes(m.geo) + Bytes(m.channels) +
+             Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) + Bytes(m.geo) + Bytes(m.channels) + Bytes(m.rank_depth) +
              Bytes(m.slot_offset) + Bytes(m.tile_start) + Bytes(m.block_hist) + Bytes(m.tile_mask) +
              Bytes(m.tile_evaluations) + Bytes(m.list_rank) + Bytes(m.list_slot) + Bytes(m.out_planes) +
              Bytes(m.final_T) + Bytes(m.grad_planes) + Bytes(m.last) + Bytes(m.slot_grads) +
-             Bytes(m.observed_by_slot);
+             Bytes(m.observed_by_slot) + Bytes(m.median_plane);
   for (const auto& s : m.thread_scratch) b += Bytes(s);
   return b;
 }

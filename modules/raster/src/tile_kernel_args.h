@@ -36,6 +36,10 @@ struct TileArgs {
   T* final_T;
   uint32_t* last;  // 1 + index in the tile list of the last contributor
   uint8_t* observed;  // per slot, zeroed by the caller: set to 1 for observed pairs (see above); null = not tracked
+  // Median depth: camera z per rank in, per pixel out (the z of the Gaussian after which the
+  // transmittance is first <= kObservedTransmittance, else 0); both null = not tracked.
+  const T* rank_depth;
+  T* median;
   // Backward inputs / outputs.
   const T* grad_out;     // num_channels planes of dL/d(out)
   const T* grad_alpha;   // dL/d(accumulated alpha) plane, or null

@@ -20,7 +20,7 @@ void ForwardTileScalar(TileArgs<T>& a) {
     for (int px = 0; px < a.w; ++px) {
       const T X = T(a.x0 + px) + T(0.5), Y = T(a.y0 + py) + T(0.5);
       for (int c = 0; c < C; ++c) acc[c] = 0;
-      T trans = 1;
+      T trans = 1, median = 0;
       uint32_t last = 0;
       for (int k = 0; k < a.count; ++k) {
         const T* g = a.geo + size_t(a.ranks[k]) * kGeoStride;
@@ -32,6 +32,8 @@ void ForwardTileScalar(TileArgs<T>& a) {
         const T test_T = trans * (1 - alpha);
         if (test_T < T(1e-4)) break;
         if (a.observed != nullptr && trans > T(kObservedTransmittance)) a.observed[a.slots[k]] = 1;
+        if (a.median != nullptr && trans > T(kObservedTransmittance) && test_T <= T(kObservedTransmittance))
+          median = a.rank_depth[a.ranks[k]];
         const T w = alpha * trans;
         const T* ch = a.channels + size_t(a.ranks[k]) * C;
         for (int c = 0; c < C; ++c) acc[c] += w * ch[c];
@@ -42,6 +44,7 @@ void ForwardTileScalar(TileArgs<T>& a) {
       for (int c = 0; c < C; ++c) a.out[c * a.plane_stride + pix] = acc[c] + trans * a.background[c];
       a.final_T[pix] = trans;
       a.last[pix] = last;
+      if (a.median != nullptr) a.median[pix] = median;
     }
   }
   a.evaluations = evaluations;

@@ -39,18 +39,21 @@ void ForwardTileImpl(TileArgs<float>& a) {
   float* trans = a.scratch;           // 256
   float* last = trans + kRow * kRow;  // 256, as floats (exact below 2^24)
   float* acc = last + kRow * kRow;    // C * 256
+  float* median = acc + C * kRow * kRow;  // 256, used when a.median is set
   for (int i = 0; i < kRow * kRow; ++i) {
     trans[i] = 1.f;
     last[i] = 0.f;
+    median[i] = 0.f;
   }
   for (int i = 0; i < C * kRow * kRow; ++i) acc[i] = 0.f;
   unsigned alive[kRow];
   const unsigned row_bits = a.w >= 32 ? ~0u : ((1u << a.w) - 1u);
   for (int r = 0; r < kRow; ++r) alive[r] = r < a.h ? row_bits : 0u;
   // Lanes whose transmittance is still above kObservedTransmittance (it only falls): once a
-  // chunk has none, the observed test costs one scalar AND per evaluation.
+  // chunk has none, the observed and median tests cost one scalar AND per evaluation.
+  const bool track_bright = a.observed != nullptr || a.median != nullptr;
   unsigned bright[kRow];
-  for (int r = 0; r < kRow; ++r) bright[r] = a.observed != nullptr ? alive[r] : 0u;  // not tracked: never bright
+  for (int r = 0; r < kRow; ++r) bright[r] = track_bright ? alive[r] : 0u;  // not tracked: never bright
   int alive_count = a.w * a.h;
   V lane_x[kRow / L];
   for (int c = 0; c < kRow / L; ++c) {
@@ -103,7 +106,11 @@ void ForwardTileImpl(TileArgs<float>& a) {
         if (bright_bits != 0u) {
           // alpha <= 0.99, so a bright lane is never one that stops here.
           observed |= Isa::Bits(m) & bright_bits;
-          bright[r] &= ~(Isa::Bits(Isa::And(m, Isa::Ge(v_observed_T, test_t))) << (c * L));
+          const unsigned crossed = Isa::Bits(Isa::And(m, Isa::Ge(v_observed_T, test_t))) & bright_bits;
+          bright[r] &= ~(crossed << (c * L));
+          // This Gaussian takes these lanes' transmittance to 0.5 or below: their median depth.
+          if (crossed != 0u && a.median != nullptr)
+            Isa::MaskStore(median + offset, Isa::FromBits(crossed), Isa::Set1(a.rank_depth[rank]));
         }
         const M done = Isa::And(m, Isa::Lt(test_t, v_min_T));
         const unsigned done_bits = Isa::Bits(done);
@@ -122,7 +129,7 @@ void ForwardTileImpl(TileArgs<float>& a) {
         Isa::MaskStore(last + offset, m, v_index);
       }
     }
-    if (observed != 0u) a.observed[a.slots[k]] = 1;
+    if (observed != 0u && a.observed != nullptr) a.observed[a.slots[k]] = 1;
   }
 
   for (int r = 0; r < a.h; ++r) {
@@ -133,6 +140,7 @@ void ForwardTileImpl(TileArgs<float>& a) {
         a.out[ch * a.plane_stride + row + x] = acc[ch * kRow * kRow + i] + trans[i] * a.background[ch];
       a.final_T[row + x] = trans[i];
       a.last[row + x] = uint32_t(last[i]);
+      if (a.median != nullptr) a.median[row + x] = median[i];
     }
   }
   a.evaluations = evaluations;

@@ -34,6 +34,7 @@ void ExpectMatchesReference(const BasicRenderImages<T>& got, const BasicRenderIm
   EXPECT_LT(MaxAbsDiff(got.normal, ref.normal), tol) << what << " normal";
   EXPECT_LT(MaxAbsDiff(got.plane_distance, ref.plane_distance), tol) << what << " plane";
   EXPECT_LT(MaxAbsDiff(got.features, ref.features), tol) << what << " features";
+  EXPECT_LT(MaxAbsDiff(got.median_depth, ref.median_depth), tol) << what << " median depth";
 }
 
 std::vector<std::string> AvailableIsas() {
@@ -45,6 +46,13 @@ std::vector<std::string> AvailableIsas() {
     if (std::string(r.isa()) == isa) isas.push_back(isa);
   }
   return isas;
+}
+
+// Every output, the forward-only median depth included.
+RenderOptions AllForwardOutputs() {
+  RenderOptions o = AllOutputs();
+  o.median_depth = true;
+  return o;
 }
 
 void CheckScene(const RasterCamera& cam, const BasicGaussians<double>& scene, const RenderOptions& opts,
@@ -74,7 +82,7 @@ TEST(RasterForward, RandomScenesMatchReference) {
     so.sh_degree = int(seed % 4);
     so.feature_dim = seed == 2 ? 5 : 0;
     const auto scene = RandomScene(150, seed, so);
-    CheckScene(MakeTestCamera(37 + int(seed) * 5, 29 + int(seed) * 3, 0.1f * seed), scene, AllOutputs(),
+    CheckScene(MakeTestCamera(37 + int(seed) * 5, 29 + int(seed) * 3, 0.1f * seed), scene, AllForwardOutputs(),
                "seed " + std::to_string(seed));
   }
 }
@@ -102,7 +110,7 @@ TEST(RasterForward, LargeFootprintsMatchReference) {
   so.log_scale_hi = -0.9;
   so.opacity_lo = 0.05;
   so.opacity_hi = 0.6;
-  CheckScene(MakeTestCamera(120, 100, 0.2f), RandomScene(40, 12, so), AllOutputs(), "large");
+  CheckScene(MakeTestCamera(120, 100, 0.2f), RandomScene(40, 12, so), AllForwardOutputs(), "large");
 }
 
 TEST(RasterForward, DenseOpaqueSceneTerminatesEarly) {
@@ -163,8 +171,8 @@ TEST(RasterForward, AdversarialScenesMatchReference) {
     Append(s, e);
   }
   s.sh_rest.assign(45 * s.size(), 0.0);
-  CheckScene(cam, s, AllOutputs(), "adversarial");
-  CheckScene(MakeTestCamera(45, 35, 0.7f), s, AllOutputs(), "adversarial tilted");
+  CheckScene(cam, s, AllForwardOutputs(), "adversarial");
+  CheckScene(MakeTestCamera(45, 35, 0.7f), s, AllForwardOutputs(), "adversarial tilted");
 }
 
 TEST(RasterForward, ScreenRadiusAndStats) {
@@ -261,6 +269,48 @@ TEST(RasterForward, ObservedMatchesReference) {
         EXPECT_EQ(Observed(rf, cam, fscene), fref) << isa << ", seed " << seed << ", threads " << threads;
       }
     }
+  }
+}
+
+// The median depth is the camera z of the Gaussian that takes the transmittance to 0.5 or
+// below: the front one when it is opaque, the back one when the front lets 60 % through, none
+// where the accumulated opacity stays below 0.5. Backward takes no gradient on it.
+TEST(RasterForward, MedianDepthIsTheGaussianWhereTransmittanceHalves) {
+  const RasterCamera cam = MakeTestCamera(64, 48);
+  BasicGaussians<double> g;  // camera at z = -4: camera z = world z + 4
+  g.Resize(2);
+  for (int k = 0; k < 3; ++k) {
+    g.log_scales[k] = std::log(0.3);
+    g.log_scales[3 + k] = std::log(0.05);
+  }
+  g.positions[5] = 0.5;
+  g.rotations[0] = g.rotations[4] = 1;
+  auto logit = [](double o) { return std::log(o / (1 - o)); };
+  g.opacity_logits[1] = logit(0.9);
+  // The pixel holding both Gaussians' projection (the principal point).
+  const size_t centre = size_t(cam.cy) * size_t(cam.width) + size_t(cam.cx);
+  auto median_at_centre = [&](double front_opacity, const std::string& isa) {
+    BasicGaussians<double> s = g;
+    s.opacity_logits[0] = logit(front_opacity);
+    RenderOptions ro;
+    ro.median_depth = true;
+    RasterizerOptions o;
+    o.isa = isa;
+    Rasterizer r(o);
+    RenderImages img;
+    EXPECT_TRUE(r.Forward(cam, ToFloat(s), ro, &img).ok());
+    EXPECT_EQ(img.median_depth.size(), size_t(cam.width) * size_t(cam.height));
+    EXPECT_EQ(img.median_depth.front(), 0.f) << "corner: opacity stays below 0.5";
+    RenderImages grads;
+    grads.median_depth.assign(img.median_depth.size(), 1.f);
+    GaussianGradients out;
+    EXPECT_FALSE(r.Backward(cam, ToFloat(s), grads, &out).ok()) << "no gradient on the median depth";
+    return img.median_depth[centre];
+  };
+  for (const std::string& isa : AvailableIsas()) {
+    EXPECT_NEAR(median_at_centre(0.995, isa), 4.0, 1e-6) << isa;
+    EXPECT_NEAR(median_at_centre(0.4, isa), 4.5, 1e-6) << isa;
+    EXPECT_NEAR(median_at_centre(0.02, isa), 4.5, 1e-6) << isa;
   }
 }
 

@@ -125,12 +125,13 @@ BasicRenderImages<double> ReferenceRender(const RasterCamera& cam, const BasicGa
   if (o.normal) out.normal.assign(3 * HW, 0);
   if (o.plane_distance) out.plane_distance.assign(HW, 0);
   if (o.plane_depth) out.plane_depth.assign(HW, 0);
+  if (o.median_depth) out.median_depth.assign(HW, 0);
   if (D > 0) out.features.assign(size_t(D) * HW, 0);
   std::vector<double> feat(static_cast<size_t>(D), 0.0);
   for (int py = 0; py < H; ++py)
     for (int px = 0; px < W; ++px) {
       const double X = px + 0.5, Y = py + 0.5;
-      double T = 1, rgb[3] = {0, 0, 0}, depth = 0, normal[3] = {0, 0, 0}, plane = 0;
+      double T = 1, rgb[3] = {0, 0, 0}, depth = 0, normal[3] = {0, 0, 0}, plane = 0, median = 0;
       std::fill(feat.begin(), feat.end(), 0.0);
       for (const RefGaussian& rg : list) {
         const double dx = X - rg.mean[0], dy = Y - rg.mean[1];
@@ -140,6 +141,7 @@ BasicRenderImages<double> ReferenceRender(const RasterCamera& cam, const BasicGa
         const double next_T = T * (1 - alpha);
         if (next_T < 1e-4) break;
         if (observed != nullptr && T > 0.5) (*observed)[rg.index] = 1;
+        if (T > 0.5 && next_T <= 0.5) median = rg.z;
         const double w = alpha * T;
         for (int c = 0; c < 3; ++c) rgb[c] += w * rg.color[c];
         depth += w * rg.z;
@@ -153,6 +155,7 @@ BasicRenderImages<double> ReferenceRender(const RasterCamera& cam, const BasicGa
         for (int c = 0; c < 3; ++c) out.rgb[c * HW + p] = rgb[c] + T * o.background[c];
       if (o.alpha) out.alpha[p] = 1 - T;
       if (o.depth) out.depth[p] = depth;
+      if (o.median_depth) out.median_depth[p] = median;
       if (o.normal)
         for (int c = 0; c < 3; ++c) out.normal[c * HW + p] = normal[c];
       if (o.plane_distance) out.plane_distance[p] = plane;

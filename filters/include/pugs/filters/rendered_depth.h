@@ -25,9 +25,13 @@ enum class DepthEstimator {
   kExpected,
   /// PGSR's unbiased plane depth: the ray's intersection with the blended local plane.
   kPlane,
+  /// The median termination depth: camera z of the Gaussian at which the pixel's accumulated
+  /// opacity reaches 0.5 (RenderOptions::median_depth); no surface where it never does. Not
+  /// pulled behind a thin or semi-transparent front surface by what lies behind it.
+  kMedian,
 };
 
-/// \brief "expected" / "plane", or nullopt-like failure via the bool.
+/// \brief "expected" / "plane" / "median"; false for anything else.
 bool ParseDepthEstimator(const std::string& name, DepthEstimator* estimator);
 const char* DepthEstimatorName(DepthEstimator estimator);
 

@@ -61,6 +61,11 @@ struct RenderOptions {
   bool plane_distance = false;            ///< PGSR: alpha-blended |n . mu_cam|.
   bool plane_depth = false;               ///< PGSR unbiased depth D / -(N . r + 1e-8).
   bool features = false;                  ///< D-channel feature image (background 0).
+  /// Median depth: camera z of the Gaussian at which the pixel's transmittance first falls to
+  /// 0.5 or below (accumulated opacity reaches 0.5; the ray's median termination, as in 2DGS
+  /// and gsplat); 0 where it never does. A discrete choice, so forward only: Backward refuses
+  /// a gradient on it.
+  bool median_depth = false;
   /// Track PGSR's out_observe for the next Backward (GaussianGradients::observed). Off by
   /// default: it costs 5-7 % of the forward blend; the trainer asks for it only while it
   /// densifies.
@@ -83,6 +88,7 @@ struct BasicRenderImages {
   std::vector<T> plane_distance;  ///< 1 plane.
   std::vector<T> plane_depth;     ///< 1 plane.
   std::vector<T> features;        ///< feature_dim planes.
+  std::vector<T> median_depth;    ///< 1 plane (no gradient: must stay empty in Backward).
 };
 using RenderImages = BasicRenderImages<float>;
 
