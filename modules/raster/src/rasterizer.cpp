@@ -271,8 +271,9 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
           radius_by_index[i] = 0;
           invalid[i] = !internal::GaussianIsValid(g, i);
           if (invalid[i]) continue;
+          // data() + offset: with no channel (an alpha- or median-only render) the vector is empty.
           if (!internal::ProjectGaussian(cam, g, i, layout, p, &geo_by_index[i * kGeoStride],
-                                         &channels_by_index[i * size_t(C)], act))
+                                         channels_by_index.data() + i * size_t(C), act))
             continue;
           int32_t* r = &rect_by_index[4 * i];
           r[0] = p.rect[0] / kTileSize;

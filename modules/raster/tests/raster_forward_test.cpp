@@ -293,6 +293,7 @@ TEST(RasterForward, MedianDepthIsTheGaussianWhereTransmittanceHalves) {
     BasicGaussians<double> s = g;
     s.opacity_logits[0] = logit(front_opacity);
     RenderOptions ro;
+    ro.rgb = false;  // no blended channel at all: the median alone
     ro.median_depth = true;
     RasterizerOptions o;
     o.isa = isa;
