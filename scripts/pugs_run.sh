@@ -25,6 +25,8 @@
 #   --method M             propagation: softmax (reference code, default), argmax (paper), knn, local (softmax over the nearest sources)
 #   --no-region-features   skip masks and region features; propagate by nearest source (knn)
 #   --iterations N         reconstruction iterations (default: pugs_reconstruct's)
+#   --alpha-loss-form F    reconstruction's 0/1 loss: image (reference code, default) or opacity
+#                          (the paper's per-Gaussian form; docs/reconstruct.md measures both)
 #   --cap-up AXIS          up axis for capping open vessels in the enclosed volume: +z (default,
 #                          the samples and ABO-500), -y, ... or none
 #   --threads N            worker threads per stage (default: all cores)
@@ -38,7 +40,7 @@ die_usage() { echo "pugs_run.sh: $1 (see --help)" >&2; exit 2; }
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin="$root/build/bin"
-answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" threads="" force=0 cap_up="+z"
+answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" alpha_form="" threads="" force=0 cap_up="+z"
 clip_args=()
 prompt_args=() grasp_args=()
 positionals=()
@@ -58,6 +60,7 @@ while [ $# -gt 0 ]; do
     --method) method="${2:?}"; shift ;;
     --no-region-features) region=0 ;;
     --iterations) iterations="${2:?}"; shift ;;
+    --alpha-loss-form) alpha_form="${2:?}"; shift ;;
     --cap-up) cap_up="${2:?}"; shift ;;
     --threads) threads="${2:?}"; shift ;;
     --force) force=1 ;;
@@ -72,6 +75,7 @@ out="${positionals[1]%/}"
 case "$method" in softmax|argmax|knn|local) ;; *) die_usage "--method must be softmax, argmax, knn or local" ;; esac
 [ $region = 1 ] || method=knn
 [ -z "$iterations" ] || [[ "$iterations" =~ ^[0-9]+$ ]] || die_usage "--iterations must be a number"
+case "$alpha_form" in ""|image|opacity) ;; *) die_usage "--alpha-loss-form must be image or opacity" ;; esac
 [ -z "$threads" ] || [[ "$threads" =~ ^[0-9]+$ ]] || die_usage "--threads must be a number"
 [ -d "$scene" ] || { echo "pugs_run.sh: $scene: no such scene folder" >&2; exit 1; }
 if [ $use_vlm = 0 ] && [ -z "$answer" ]; then
@@ -130,6 +134,7 @@ run_stage() {
 
 recon_args=()
 [ -z "$iterations" ] || recon_args+=(--iterations "$iterations")
+[ -z "$alpha_form" ] || recon_args+=(--alpha-loss-form "$alpha_form")
 run_stage reconstruct "$out/reconstruct/gaussians.pcd" "$scene" "$bin/pugs_reconstruct" -- \
   "$bin/pugs_reconstruct" "$scene" "$out/reconstruct" "${recon_args[@]}" "${common[@]}"
 gaussians="$out/reconstruct/gaussians.pcd"

@@ -106,7 +106,8 @@ TEST(PugsRun, RefusesBadOptionsWithExitTwo) {
   const std::string scene = std::string(PUGS_SOURCE_DIR) + "/samples/scenes/pugs_mug_0001";
   const std::string out = (dir / "out").string();
   for (const std::string& args : {std::string(""), scene, "--method nearest " + scene + " " + out,
-                                  "--iterations many " + scene + " " + out, "--frobnicate " + scene + " " + out}) {
+                                  "--iterations many " + scene + " " + out, "--alpha-loss-form soft " + scene + " " + out,
+                                  "--frobnicate " + scene + " " + out}) {
     const Result r = RunShell(RunScript(args), dir);
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
     EXPECT_NE(r.output.find("pugs_run.sh: "), std::string::npos) << r.output;
