@@ -36,7 +36,8 @@ struct SourcesAppOptions {
     PUGS_CHECK_OPTION(pugs::filters::ParseOcclusionTest(occlusion, &test) && test != pugs::filters::OcclusionTest::kNone,
                       "--occlusion must be rendered-depth or zbuffer");
     pugs::filters::DepthEstimator estimator;
-    PUGS_CHECK_OPTION(pugs::filters::ParseDepthEstimator(depth, &estimator), "--depth must be expected, plane or median");
+    PUGS_CHECK_OPTION(pugs::filters::ParseDepthEstimator(depth, &estimator),
+                      "--depth must be expected, plane or median");
     PUGS_CHECK_OPTION_GE(relative_tolerance, 0.0);
     PUGS_CHECK_OPTION_GE(tolerance_m, 0.0);
     PUGS_CHECK_OPTION_GT(min_alpha, 0.0);
@@ -73,7 +74,9 @@ int main(int argc, char** argv) {
   cli.add_option("--tolerance", options.relative_tolerance,
                  "Occlusion tolerance as a fraction of the robust diagonal (reference 0.02)");
   cli.add_option("--tolerance-m", options.tolerance_m, "Absolute occlusion tolerance in metres (> 0 overrides --tolerance)");
-  cli.add_option("--depth", options.depth, "Rendered surface depth: expected (depth / alpha), plane (PGSR plane depth) or median (where the opacity reaches 0.5)");
+  cli.add_option("--depth", options.depth,
+                 "Rendered surface depth: expected (depth / alpha), plane (PGSR plane depth) or median "
+                 "(where the opacity reaches 0.5)");
   cli.add_option("--min-alpha", options.min_alpha, "Rendered pixels with less accumulated opacity hold no surface");
   cli.add_flag("--no-mask", options.no_mask, "Do not require the projection to fall inside the image's alpha mask");
   cli.add_option("--mask-threshold", options.mask_threshold, "Alpha at or above which a pixel is object");

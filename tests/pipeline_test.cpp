@@ -105,9 +105,10 @@ TEST(PugsRun, RefusesBadOptionsWithExitTwo) {
   TempDir dir("pugs_run_options");
   const std::string scene = std::string(PUGS_SOURCE_DIR) + "/samples/scenes/pugs_mug_0001";
   const std::string out = (dir / "out").string();
-  for (const std::string& args : {std::string(""), scene, "--method nearest " + scene + " " + out,
-                                  "--iterations many " + scene + " " + out, "--alpha-loss-form soft " + scene + " " + out,
-                                  "--frobnicate " + scene + " " + out}) {
+  for (const std::string& args :
+       {std::string(""), scene, "--method nearest " + scene + " " + out,
+        "--iterations many " + scene + " " + out, "--alpha-loss-form soft " + scene + " " + out,
+        "--frobnicate " + scene + " " + out}) {
     const Result r = RunShell(RunScript(args), dir);
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
     EXPECT_NE(r.output.find("pugs_run.sh: "), std::string::npos) << r.output;

@@ -169,14 +169,20 @@ int main(int argc, char** argv) {
     report["truth_visible_pairs"] = truth_pairs;
     report["pairs"] = n * v_count;
     const std::vector<Mode> modes = {
-        {"rendered-depth expected a>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5},
+        {"rendered-depth expected a>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected,
+         0.5},
         {"rendered-depth plane a>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kPlane, 0.5},
         {"rendered-depth median", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kMedian, 0.5},
-        {"rendered-depth median + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kMedian, 0.5, 0.0, 1.0},
-        {"rendered-depth median, opacity>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kMedian, 0.5, 0.5, 0.0},
-        {"rendered-depth expected a>=0.5 + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5, 0.0, 1.0},
-        {"rendered-depth plane a>=0.5 + 1 ray sigma", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kPlane, 0.5, 0.0, 1.0},
-        {"rendered-depth expected a>=0.5, opacity>=0.5", pf::OcclusionTest::kRenderedDepth, pf::DepthEstimator::kExpected, 0.5, 0.5, 0.0},
+        {"rendered-depth median + 1 ray sigma", pf::OcclusionTest::kRenderedDepth,
+         pf::DepthEstimator::kMedian, 0.5, 0.0, 1.0},
+        {"rendered-depth median, opacity>=0.5", pf::OcclusionTest::kRenderedDepth,
+         pf::DepthEstimator::kMedian, 0.5, 0.5, 0.0},
+        {"rendered-depth expected a>=0.5 + 1 ray sigma", pf::OcclusionTest::kRenderedDepth,
+         pf::DepthEstimator::kExpected, 0.5, 0.0, 1.0},
+        {"rendered-depth plane a>=0.5 + 1 ray sigma", pf::OcclusionTest::kRenderedDepth,
+         pf::DepthEstimator::kPlane, 0.5, 0.0, 1.0},
+        {"rendered-depth expected a>=0.5, opacity>=0.5", pf::OcclusionTest::kRenderedDepth,
+         pf::DepthEstimator::kExpected, 0.5, 0.5, 0.0},
         {"zbuffer (reference)", pf::OcclusionTest::kZBuffer, pf::DepthEstimator::kExpected, 0.5}};
     std::vector<std::vector<std::uint32_t>> views_of_point(n);
     for (const Mode& mode : modes) {

@@ -115,7 +115,7 @@ struct BasicRasterizer<T>::Impl {
   // Per rank (visible Gaussians in depth order).
   std::vector<uint32_t> rank_gid, sort_keys, tmp_keys, tmp_values;
   std::vector<T> geo, channels;
-  std::vector<T> rank_depth;  // camera z per rank, only for RenderOptions::median_depth
+  std::vector<T> rank_depth;          // camera z per rank, only for RenderOptions::median_depth
   std::vector<uint32_t> slot_offset;  // first slot of each Gaussian (by index); size N + 1
   // Per tile.
   std::vector<uint32_t> tile_start, block_hist;
@@ -716,11 +716,11 @@ size_t BasicRasterizer<T>::workspace_bytes() const {
   size_t b = Bytes(m.projected) + Bytes(m.act_scales) + Bytes(m.act_opacity) + Bytes(m.act_tau) +
              Bytes(m.geo_by_index) + Bytes(m.channels_by_index) + Bytes(m.rect_by_index) +
              Bytes(m.depth_key) + Bytes(m.invalid) + Bytes(m.radius_by_index) + Bytes(m.rank_gid) +
-             Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) + Bytes(m.geo) + Bytes(m.channels) + Bytes(m.rank_depth) +
-             Bytes(m.slot_offset) + Bytes(m.tile_start) + Bytes(m.block_hist) + Bytes(m.tile_mask) +
-             Bytes(m.tile_evaluations) + Bytes(m.list_rank) + Bytes(m.list_slot) + Bytes(m.out_planes) +
-             Bytes(m.final_T) + Bytes(m.grad_planes) + Bytes(m.last) + Bytes(m.slot_grads) +
-             Bytes(m.observed_by_slot) + Bytes(m.median_plane);
+             Bytes(m.sort_keys) + Bytes(m.tmp_keys) + Bytes(m.tmp_values) + Bytes(m.geo) + Bytes(m.channels) +
+             Bytes(m.rank_depth) + Bytes(m.slot_offset) + Bytes(m.tile_start) + Bytes(m.block_hist) +
+             Bytes(m.tile_mask) + Bytes(m.tile_evaluations) + Bytes(m.list_rank) + Bytes(m.list_slot) +
+             Bytes(m.out_planes) + Bytes(m.final_T) + Bytes(m.grad_planes) + Bytes(m.last) +
+             Bytes(m.slot_grads) + Bytes(m.observed_by_slot) + Bytes(m.median_plane);
   for (const auto& s : m.thread_scratch) b += Bytes(s);
   return b;
 }

@@ -82,8 +82,8 @@ TEST(RasterForward, RandomScenesMatchReference) {
     so.sh_degree = int(seed % 4);
     so.feature_dim = seed == 2 ? 5 : 0;
     const auto scene = RandomScene(150, seed, so);
-    CheckScene(MakeTestCamera(37 + int(seed) * 5, 29 + int(seed) * 3, 0.1f * seed), scene, AllForwardOutputs(),
-               "seed " + std::to_string(seed));
+    CheckScene(MakeTestCamera(37 + int(seed) * 5, 29 + int(seed) * 3, 0.1f * seed), scene,
+               AllForwardOutputs(), "seed " + std::to_string(seed));
   }
 }
 
