@@ -18,6 +18,11 @@ constexpr int kSlotHeader = 8;
 /// A pair is "observed" (PGSR's out_observe) when its Gaussian contributes (alpha >= 1/255) to
 /// some pixel of the tile while the transmittance in front of it is above this value.
 constexpr float kObservedTransmittance = 0.5f;
+/// The median depth is the z of the Gaussian after which a pixel's transmittance is first at or
+/// below this. The SIMD kernel finds it with the same per-lane "still above" bits as the
+/// observed test, so the two thresholds must stay equal.
+constexpr float kMedianTransmittance = 0.5f;
+static_assert(kMedianTransmittance == kObservedTransmittance, "the median shares the observed bits");
 
 template <typename T>
 struct TileArgs {
@@ -37,7 +42,7 @@ struct TileArgs {
   uint32_t* last;  // 1 + index in the tile list of the last contributor
   uint8_t* observed;  // per slot, zeroed by the caller: set to 1 for observed pairs (see above); null = not tracked
   // Median depth: camera z per rank in, per pixel out (the z of the Gaussian after which the
-  // transmittance is first <= kObservedTransmittance, else 0); both null = not tracked.
+  // transmittance is first <= kMedianTransmittance, else 0); both null = not tracked.
   const T* rank_depth;
   T* median;
   // Backward inputs / outputs.

@@ -32,7 +32,7 @@ void ForwardTileScalar(TileArgs<T>& a) {
         const T test_T = trans * (1 - alpha);
         if (test_T < T(1e-4)) break;
         if (a.observed != nullptr && trans > T(kObservedTransmittance)) a.observed[a.slots[k]] = 1;
-        if (a.median != nullptr && trans > T(kObservedTransmittance) && test_T <= T(kObservedTransmittance))
+        if (a.median != nullptr && trans > T(kMedianTransmittance) && test_T <= T(kMedianTransmittance))
           median = a.rank_depth[a.ranks[k]];
         const T w = alpha * trans;
         const T* ch = a.channels + size_t(a.ranks[k]) * C;
