@@ -186,6 +186,9 @@ int main(int argc, char** argv) {
   cli.add_option("--seed", train.seed, "Random seed (results are deterministic given seed and --threads)");
   cli.add_option("--init", init.method, "Initial points: auto, colmap, hull (alpha masks), volume (cameras)");
   cli.add_option("--init-points", init.num_points, "Random initial points for hull/volume");
+  cli.add_option("--init-shell-px", init.shell_px,
+                 "Hull: keep only initial points within this many pixels of some view's mask boundary, i.e. near "
+                 "the hull's surface (0 = anywhere inside the hull)");
   cli.add_option("--max-gaussians", train.max_gaussians, "Hard cap on the Gaussian count");
   cli.add_option("--sh-degree", train.max_sh_degree, "Highest SH degree (0-3)");
   cli.add_option("--sh-increase-every", train.sh_increase_every, "Raise the SH degree every N iterations");
@@ -390,7 +393,7 @@ int main(int argc, char** argv) {
     j["scene"] = scene_path;
     j["options"] = {{"iterations", train.iterations}, {"max_minutes", opt.max_minutes}, {"downscale", opt.downscale},
                     {"background", {train.background[0], train.background[1], train.background[2]}},
-                    {"seed", train.seed}, {"threads", train.threads}, {"init", init.method}, {"init_points", init.num_points},
+                    {"seed", train.seed}, {"threads", train.threads}, {"init", init.method}, {"init_points", init.num_points}, {"init_shell_px", init.shell_px},
                     {"max_gaussians", train.max_gaussians}, {"max_sh_degree", train.max_sh_degree},
                     {"sh_increase_every", train.sh_increase_every}, {"densify_from", train.densify_from},
                     {"densify_until", train.densify_until}, {"densify_every", train.densify_every},

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <random>
 
+#include <opencv2/imgproc.hpp>
+
 #include "pugs/core/error.h"
 #include "pugs/core/options.h"
 #include "pugs/io/image.h"
@@ -69,6 +71,7 @@ bool InitOptions::Check() const {
   PUGS_CHECK_OPTION_LT(opacity, 1.f);
   PUGS_CHECK_OPTION_GE(min_view_fraction, 0.0);
   PUGS_CHECK_OPTION_LE(min_view_fraction, 1.0);
+  PUGS_CHECK_OPTION_GE(shell_px, 0.0);
   return true;
 }
 
@@ -104,6 +107,17 @@ bool Survives(const std::vector<TrainingView>& views, bool use_masks, int min_se
   if (seen < std::max(1, min_seen)) return false;
   for (int c = 0; c < 3; ++c) rgb[c] = float(sum[c] / seen);
   return true;
+}
+
+// Whether a point projects within shell_px pixels of some view's mask boundary: distance[v]
+// holds each mask pixel's distance to the nearest pixel outside the mask.
+bool NearHullSurface(const std::vector<TrainingView>& views, const std::vector<cv::Mat>& distance, double shell_px,
+                     const float* p) {
+  for (size_t v = 0; v < views.size(); ++v) {
+    const long i = Project(views[v].camera, p);
+    if (i >= 0 && distance[v].ptr<float>()[i] <= shell_px) return true;
+  }
+  return false;
 }
 
 }  // namespace
@@ -160,6 +174,15 @@ std::string InitialPoints(const io::Scene& scene, const std::vector<TrainingView
                                           : "the cameras have no common view volume (do they see the same object?)");
   lo = found_lo - cell;
   hi = found_hi + cell;
+  std::vector<cv::Mat> distance;
+  if (use_masks && options.shell_px > 0)
+    for (const TrainingView& v : views) {
+      cv::Mat inside(v.camera.height, v.camera.width, CV_8U);
+      for (size_t i = 0; i < inside.total(); ++i) inside.data[i] = v.alpha[i] > 0.5f ? 255 : 0;
+      cv::Mat d;
+      cv::distanceTransform(inside, d, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+      distance.push_back(d);
+    }
   std::mt19937_64 rng(options.seed ^ 0x9e3779b97f4a7c15ull);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   const long max_tries = 400L * options.num_points;
@@ -167,6 +190,7 @@ std::string InitialPoints(const io::Scene& scene, const std::vector<TrainingView
     const float pf[3] = {float(lo.x() + unit(rng) * (hi.x() - lo.x())), float(lo.y() + unit(rng) * (hi.y() - lo.y())),
                          float(lo.z() + unit(rng) * (hi.z() - lo.z()))};
     if (!Survives(views, use_masks, min_seen, pf, colour)) continue;
+    if (!distance.empty() && !NearHullSurface(views, distance, options.shell_px, pf)) continue;
     xyz->insert(xyz->end(), pf, pf + 3);
     rgb->insert(rgb->end(), colour, colour + 3);
   }

@@ -3,6 +3,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -107,6 +108,33 @@ TEST_F(ReconstructSetup, VisualHullPointsLieInTheSphere) {
   EXPECT_NEAR(rgb[0], 1.f, 1e-3);  // coloured from the images (red)
   EXPECT_NEAR(rgb[1], 0.f, 1e-3);
   EXPECT_TRUE(ViewsSeeingNothing(views, xyz).empty());
+}
+
+TEST_F(ReconstructSetup, HullShellKeepsOnlyPointsNearTheSurface) {
+  AddRing();
+  const std::vector<TrainingView> views = LoadTrainingViews(scene_, 1, black_);
+  InitOptions options;
+  options.num_points = 500;
+  auto radii = [&](double shell_px) {
+    options.shell_px = shell_px;
+    std::vector<float> xyz, rgb;
+    EXPECT_EQ(InitialPoints(scene_, views, options, &xyz, &rgb), "hull");
+    EXPECT_EQ(xyz.size(), 1500u);
+    std::vector<double> r;
+    for (size_t i = 0; i < xyz.size(); i += 3) r.push_back(Eigen::Vector3f(xyz[i], xyz[i + 1], xyz[i + 2]).norm());
+    std::sort(r.begin(), r.end());
+    return r;
+  };
+  // The sphere's silhouette has a radius of 6.8 px, so one pixel is about 0.074 of the 0.5
+  // radius at the sphere: a 1.5 px shell holds nothing deeper than about 0.11 below the hull.
+  const std::vector<double> whole = radii(0.0), shell = radii(1.5);
+  EXPECT_LT(whole.front(), 0.15);  // uniform in the hull: some point near the centre
+  EXPECT_GT(shell.front(), 0.3);
+  EXPECT_LT(shell.back(), 0.75);  // still inside the hull
+  EXPECT_GT(shell[shell.size() / 2], whole[whole.size() / 2]);
+  options.shell_px = -1;
+  std::vector<float> xyz, rgb;
+  EXPECT_THROW(InitialPoints(scene_, views, options, &xyz, &rgb), OptionError);
 }
 
 TEST_F(ReconstructSetup, CameraLookingAwaySeesNothing) {

@@ -31,6 +31,12 @@ struct InitOptions {
   /// Hull: a point must also fall inside the images of at least this fraction of the views
   /// (the reference keeps points seen inside one mask, which admits far-away points).
   double min_view_fraction = 0.5;
+  /// Hull: when > 0, keep only points near the hull's surface, i.e. that project within this
+  /// many pixels of the mask's boundary in at least one view (0 = the whole hull). Masks cannot
+  /// carve a concavity, so points spread through the whole hull seed a vessel's interior with
+  /// Gaussians that the photometric loss keeps (docs/reconstruct.md, "Initialising near the
+  /// hull's surface").
+  double shell_px = 3.0;
   uint64_t seed = 0;
 
   bool Check() const;
@@ -39,7 +45,8 @@ struct InitOptions {
 /// \brief Initial points and colours in [0, 1]. "auto" = the scene's sparse points if any,
 /// else the visual hull when every view has an alpha mask, else the common view volume.
 /// Hull: a point survives if it projects inside the mask (alpha > 0.5) in every view whose
-/// image it falls in, and falls in at least min_view_fraction of the images; volume: if it
+/// image it falls in, falls in at least min_view_fraction of the images and, with shell_px > 0,
+/// lies within shell_px pixels of some view's mask boundary; volume: if it
 /// falls inside every view's image. Colours are the mean of
 /// the images at the projections. Returns the method used; throws DataError when nothing
 /// survives.
