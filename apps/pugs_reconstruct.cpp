@@ -186,9 +186,10 @@ int main(int argc, char** argv) {
   cli.add_option("--seed", train.seed, "Random seed (results are deterministic given seed and --threads)");
   cli.add_option("--init", init.method, "Initial points: auto, colmap, hull (alpha masks), volume (cameras)");
   cli.add_option("--init-points", init.num_points, "Random initial points for hull/volume");
-  cli.add_option("--init-shell-px", init.shell_px,
-                 "Hull: keep only initial points within this many pixels of some view's mask boundary, i.e. near "
-                 "the hull's surface (0 = anywhere inside the hull)");
+  cli.add_option(
+      "--init-shell-px", init.shell_px,
+      "Hull: keep only initial points within this many pixels of some view's mask boundary, i.e. near "
+      "the hull's surface (0 = anywhere inside the hull)");
   cli.add_option("--max-gaussians", train.max_gaussians, "Hard cap on the Gaussian count");
   cli.add_option("--sh-degree", train.max_sh_degree, "Highest SH degree (0-3)");
   cli.add_option("--sh-increase-every", train.sh_increase_every, "Raise the SH degree every N iterations");
@@ -391,22 +392,39 @@ int main(int argc, char** argv) {
     nlohmann::ordered_json j;
     j["tool"] = "pugs_reconstruct " + VersionString();
     j["scene"] = scene_path;
-    j["options"] = {{"iterations", train.iterations}, {"max_minutes", opt.max_minutes}, {"downscale", opt.downscale},
+    j["options"] = {{"iterations", train.iterations},
+                    {"max_minutes", opt.max_minutes},
+                    {"downscale", opt.downscale},
                     {"background", {train.background[0], train.background[1], train.background[2]}},
-                    {"seed", train.seed}, {"threads", train.threads}, {"init", init.method}, {"init_points", init.num_points}, {"init_shell_px", init.shell_px},
-                    {"max_gaussians", train.max_gaussians}, {"max_sh_degree", train.max_sh_degree},
-                    {"sh_increase_every", train.sh_increase_every}, {"densify_from", train.densify_from},
-                    {"densify_until", train.densify_until}, {"densify_every", train.densify_every},
+                    {"seed", train.seed},
+                    {"threads", train.threads},
+                    {"init", init.method},
+                    {"init_points", init.num_points},
+                    {"init_shell_px", init.shell_px},
+                    {"max_gaussians", train.max_gaussians},
+                    {"max_sh_degree", train.max_sh_degree},
+                    {"sh_increase_every", train.sh_increase_every},
+                    {"densify_from", train.densify_from},
+                    {"densify_until", train.densify_until},
+                    {"densify_every", train.densify_every},
                     {"densify_grad_threshold", train.densify_grad_threshold},
                     {"densify_abs_grad_threshold", train.densify_abs_grad_threshold},
-                    {"opacity_reset_every", train.opacity_reset_every}, {"max_radius_from", opt.max_radius_from},
+                    {"opacity_reset_every", train.opacity_reset_every},
+                    {"max_radius_from", opt.max_radius_from},
                     {"prune_max_screen_radius", train.prune_max_screen_radius},
                     {"prune_max_world_scale", train.prune_max_world_scale},
-                    {"floater_prune_from", train.floater_prune_from}, {"floater_prune_every", train.floater_prune_every},
-                    {"floater_tolerance", train.floater_tolerance}, {"floater_free_fraction", train.floater_free_fraction}, {"geometry_loss", train.geometry_loss},
-                    {"geometry_weight", train.geometry_weight}, {"geometry_from", train.geometry_from},
-                    {"geometry_weight_form", opt.geometry_weight_form}, {"alpha_loss", train.alpha_loss},
-                    {"alpha_weight", train.alpha_weight}, {"alpha_loss_form", opt.alpha_loss_form}, {"eval", opt.eval}};
+                    {"floater_prune_from", train.floater_prune_from},
+                    {"floater_prune_every", train.floater_prune_every},
+                    {"floater_tolerance", train.floater_tolerance},
+                    {"floater_free_fraction", train.floater_free_fraction},
+                    {"geometry_loss", train.geometry_loss},
+                    {"geometry_weight", train.geometry_weight},
+                    {"geometry_from", train.geometry_from},
+                    {"geometry_weight_form", opt.geometry_weight_form},
+                    {"alpha_loss", train.alpha_loss},
+                    {"alpha_weight", train.alpha_weight},
+                    {"alpha_loss_form", opt.alpha_loss_form},
+                    {"eval", opt.eval}};
     j["init_method"] = init_used;
     j["initial_points"] = xyz.size() / 3;
     j["scene_extent"] = extent;

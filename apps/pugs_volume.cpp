@@ -31,6 +31,7 @@ struct VolumeAppOptions {
   std::string material_maps;    ///< Folder with material_map_*.png to embed in report.html.
   std::string id;               ///< Scene id in report.json; "" = scene folder or input folder name.
   std::string cap_up = "none";  ///< Capping of open vessels: the up axis (+z, -y, ...).
+  std::string support_plane = "none";  ///< The side of the support plane the object is on.
   std::string metric = "auto";  ///< Is the cloud in metres: auto, yes, no.
   std::string occupancy_mode = "ellipsoid";  ///< ellipsoid | density.
   double occupancy_opacity = 0.5;  ///< Gaussians above this opacity make the geometry.
@@ -127,6 +128,14 @@ int main(int argc, char** argv) {
   cli.add_option("--cap-up", options.cap_up,
                  "Cap open vessels: the axis pointing up out of the opening (+x, -y, +z, ...; none = off)")
       ->capture_default_str();
+  cli.add_option(
+         "--support-plane", options.support_plane,
+         "The object stands on the plane {axis = --support-offset} on this side of it (+z = above; none = "
+         "off): beyond it is a wall for the enclosed volume, closing a bottom no camera sees")
+      ->capture_default_str();
+  cli.add_option("--support-offset", options.occupancy.support_offset,
+                 "Position of the support plane along its axis, m")
+      ->capture_default_str();
   cli.add_option("--carve-resolution", options.carving.resolution, "Carving voxels along the box's longest side")
       ->capture_default_str();
   cli.add_option("--thickness-cell", options.thickness.cell_fraction,
@@ -165,6 +174,9 @@ int main(int argc, char** argv) {
       throw pugs::OptionError("--occupancy-mode must be ellipsoid or density, not \"" + options.occupancy_mode + "\"");
     if (!pugs::volume::ParseCapDirection(options.cap_up, &options.occupancy))
       throw pugs::OptionError("--cap-up must be none or an axis such as +z, -y, x (got \"" + options.cap_up + "\")");
+    if (!pugs::volume::ParseSupportDirection(options.support_plane, &options.occupancy))
+      throw pugs::OptionError("--support-plane must be none or an axis such as +z, -y, x (got \"" +
+                              options.support_plane + "\")");
     if (!options.material_maps.empty() && !std::filesystem::is_directory(options.material_maps))
       throw pugs::DataError(options.material_maps, "--material-maps is not a folder");
     const std::filesystem::path out(outdir);

@@ -29,6 +29,10 @@
 #                          (the paper's per-Gaussian form; docs/reconstruct.md measures both)
 #   --cap-up AXIS          up axis for capping open vessels in the enclosed volume: +z (default,
 #                          the samples and ABO-500), -y, ... or none
+#   --support-plane SIDE   the object stands on a plane through the origin, on this side of it
+#                          (+z, ...; none): the enclosed volume closes the bottom no camera
+#                          sees. Default auto: +z for a capture whose capture.json puts the
+#                          table at z = 0 (scripts/capture_to_scene.sh), else none
 #   --threads N            worker threads per stage (default: all cores)
 #   --force                rerun every stage
 #   -h, --help             this text
@@ -40,7 +44,7 @@ die_usage() { echo "pugs_run.sh: $1 (see --help)" >&2; exit 2; }
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin="$root/build/bin"
-answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" alpha_form="" threads="" force=0 cap_up="+z"
+answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" alpha_form="" threads="" force=0 cap_up="+z" support=auto
 clip_args=()
 prompt_args=() grasp_args=()
 positionals=()
@@ -62,6 +66,7 @@ while [ $# -gt 0 ]; do
     --iterations) iterations="${2:?}"; shift ;;
     --alpha-loss-form) alpha_form="${2:?}"; shift ;;
     --cap-up) cap_up="${2:?}"; shift ;;
+    --support-plane) support="${2:?}"; shift ;;
     --threads) threads="${2:?}"; shift ;;
     --force) force=1 ;;
     --*) die_usage "unknown option '$1'" ;;
@@ -76,6 +81,7 @@ case "$method" in softmax|argmax|knn|local) ;; *) die_usage "--method must be so
 [ $region = 1 ] || method=knn
 [ -z "$iterations" ] || [[ "$iterations" =~ ^[0-9]+$ ]] || die_usage "--iterations must be a number"
 case "$alpha_form" in ""|image|opacity) ;; *) die_usage "--alpha-loss-form must be image or opacity" ;; esac
+case "$support" in auto|none|[+-][xyz]|[xyz]) ;; *) die_usage "--support-plane must be auto, none or an axis such as +z" ;; esac
 [ -z "$threads" ] || [[ "$threads" =~ ^[0-9]+$ ]] || die_usage "--threads must be a number"
 [ -d "$scene" ] || { echo "pugs_run.sh: $scene: no such scene folder" >&2; exit 1; }
 if [ $use_vlm = 0 ] && [ -z "$answer" ]; then
@@ -166,6 +172,16 @@ run_stage propagate "$out/propagate/gaussians.pcd" "$gaussians" "$out/clip/sourc
 
 volume_args=()
 [ "$cap_up" = none ] || volume_args+=(--cap-up "$cap_up")
+if [ "$support" = auto ]; then
+  # scripts/capture_to_scene.sh writes the table plane it fitted (the output frame's z = 0).
+  support=none
+  if [ -f "$scene/capture.json" ] && python3 -c 'import json, sys
+plane = json.load(open(sys.argv[1])).get("table", {}).get("plane_out", "")
+sys.exit(0 if plane == "z = 0, normal +z" else 1)' "$scene/capture.json" 2>/dev/null; then
+    support=+z
+  fi
+fi
+[ "$support" = none ] || volume_args+=(--support-plane "$support")
 run_stage volume "$out/volume/report.json" "$out/propagate/gaussians.pcd" "$materials" "$bin/pugs_volume" -- \
   "$bin/pugs_volume" "$out/propagate/gaussians.pcd" "$out/volume" --materials "$materials" --scene "$scene" \
   --material-maps "$out/propagate" "${volume_args[@]}" "${grasp_args[@]}" "${common[@]}"

@@ -108,7 +108,7 @@ TEST(PugsRun, RefusesBadOptionsWithExitTwo) {
   for (const std::string& args :
        {std::string(""), scene, "--method nearest " + scene + " " + out,
         "--iterations many " + scene + " " + out, "--alpha-loss-form soft " + scene + " " + out,
-        "--frobnicate " + scene + " " + out}) {
+        "--support-plane down " + scene + " " + out, "--frobnicate " + scene + " " + out}) {
     const Result r = RunShell(RunScript(args), dir);
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
     EXPECT_NE(r.output.find("pugs_run.sh: "), std::string::npos) << r.output;

@@ -87,8 +87,9 @@ TEST(CaptureColmap, RenderedCaptureGivesMasksMetricScaleAndAFullReport) {
   EXPECT_NEAR(report["mass_kg"][0].get<double>(), 7.5e-4 * 550, 0.01 * 7.5e-4 * 550);
   EXPECT_NEAR(report["mass_kg"][1].get<double>(), 7.5e-4 * 750, 0.01 * 7.5e-4 * 750);
   // The geometric estimate comes from the reconstruction in metres: the object's true volume
-  // (7.71e-4 m^3) x the same densities, within 30 % (measured: -13 % here, the enclosed volume
-  // -19 % on the AVX-512 machine).
+  // (7.71e-4 m^3) x the same densities, within 30 % (measured 2026-12-18: -8 %, the unseen
+  // bottom closed by the table, which pugs_run.sh passes as the support plane).
+  EXPECT_EQ(report["occupancy"]["support_plane"]["side"], "+z");
   const double geometric_mid = report["estimates"]["geometric"]["mid_kg"].get<double>();
   EXPECT_GT(geometric_mid, 0.7 * 7.71e-4 * 650);
   EXPECT_LT(geometric_mid, 1.3 * 7.71e-4 * 650);

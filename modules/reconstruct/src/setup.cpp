@@ -111,8 +111,8 @@ bool Survives(const std::vector<TrainingView>& views, bool use_masks, int min_se
 
 // Whether a point projects within shell_px pixels of some view's mask boundary: distance[v]
 // holds each mask pixel's distance to the nearest pixel outside the mask.
-bool NearHullSurface(const std::vector<TrainingView>& views, const std::vector<cv::Mat>& distance, double shell_px,
-                     const float* p) {
+bool NearHullSurface(const std::vector<TrainingView>& views, const std::vector<cv::Mat>& distance,
+                     double shell_px, const float* p) {
   for (size_t v = 0; v < views.size(); ++v) {
     const long i = Project(views[v].camera, p);
     if (i >= 0 && distance[v].ptr<float>()[i] <= shell_px) return true;

@@ -121,7 +121,8 @@ TEST_F(ReconstructSetup, HullShellKeepsOnlyPointsNearTheSurface) {
     EXPECT_EQ(InitialPoints(scene_, views, options, &xyz, &rgb), "hull");
     EXPECT_EQ(xyz.size(), 1500u);
     std::vector<double> r;
-    for (size_t i = 0; i < xyz.size(); i += 3) r.push_back(Eigen::Vector3f(xyz[i], xyz[i + 1], xyz[i + 2]).norm());
+    for (size_t i = 0; i < xyz.size(); i += 3)
+      r.push_back(Eigen::Vector3f(xyz[i], xyz[i + 1], xyz[i + 2]).norm());
     std::sort(r.begin(), r.end());
     return r;
   };

@@ -352,6 +352,12 @@ std::string MassReportToJson(const MassReport& report) {
                         {"cap_up", v.occupancy->capped ? json(std::string(v.occupancy->cap_up_negative ? "-" : "+") +
                                                               AxisName(v.occupancy->cap_up_axis))
                                                        : json(nullptr)}};
+    doc["occupancy"]["support_plane"] =
+        v.occupancy->support_axis >= 0
+            ? json{{"side", std::string(v.occupancy->support_negative ? "-" : "+") +
+                                AxisName(v.occupancy->support_axis)},
+                   {"offset_m", v.occupancy->support_offset}}
+            : json(nullptr);
     doc["occupancy"]["mode"] = OccupancyModeName(v.occupancy->mode);
     doc["occupancy"]["density_threshold"] =
         v.occupancy->mode == OccupancyMode::kDensity ? json(v.occupancy->density_threshold) : json(nullptr);

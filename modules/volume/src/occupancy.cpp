@@ -40,6 +40,8 @@ bool OccupancyOptions::Check() const {
   PUGS_CHECK_OPTION_LE(min_semi_axis_voxels, 2.0);
   PUGS_CHECK_OPTION(std::isfinite(voxel_size) && std::isfinite(closing_distance), "sizes must be finite");
   PUGS_CHECK_OPTION(cap_up_axis >= -1 && cap_up_axis <= 2, "cap_up_axis must be -1 (none), 0, 1 or 2");
+  PUGS_CHECK_OPTION(support_axis >= -1 && support_axis <= 2, "support_axis must be -1 (none), 0, 1 or 2");
+  PUGS_CHECK_OPTION(std::isfinite(support_offset), "support_offset must be finite");
   PUGS_CHECK_OPTION_GT(density_threshold, 0.0);
   PUGS_CHECK_OPTION(std::isfinite(density_threshold), "density_threshold must be finite");
   PUGS_CHECK_OPTION_GE(density_truncation_k, 1.0);
@@ -73,6 +75,14 @@ bool ParseCapDirection(const std::string& text, OccupancyOptions* options) {
   if (t.size() != 1 || t[0] < 'x' || t[0] > 'z') return false;
   options->cap_up_axis = t[0] - 'x';
   options->cap_up_negative = negative;
+  return true;
+}
+
+bool ParseSupportDirection(const std::string& text, OccupancyOptions* options) {
+  OccupancyOptions parsed;
+  if (!ParseCapDirection(text, &parsed)) return false;
+  options->support_axis = parsed.cap_up_axis;
+  options->support_negative = parsed.cap_up_negative;
   return true;
 }
 
@@ -259,7 +269,7 @@ openvdb::FloatGrid::Ptr RasteriseDensity(const GaussianCloud& cloud, const Occup
   return density;
 }
 
-enum : std::uint8_t { kFree = 0, kShell = 1, kExterior = 2, kCavity = 3, kSliceEnclosed = 4 };
+enum : std::uint8_t { kFree = 0, kShell = 1, kExterior = 2, kCavity = 3, kSliceEnclosed = 4, kSupport = 5 };
 
 // Capping (OccupancyOptions::cap_up_axis): exterior voxels enclosed within their slice normal
 // to the up axis (2-D flood fill from the slice border, 4-neighbours) that have shell or
@@ -389,9 +399,41 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
           state[index(x - origin.x(), y - origin.y(), z - origin.z())] = kShell;
   }
   dilated.reset();
+  // The support: every voxel whose centre lies beyond the plane (index range [lo, hi] along its
+  // axis) is a wall. The flood fill then starts from every free voxel of the padded boundary,
+  // since a corner may lie beyond the plane.
+  const bool support = options.support_axis >= 0;
+  std::int64_t support_lo = 0, support_hi = -1;  // dense indices along the axis beyond the plane
+  if (support) {
+    const int a = options.support_axis;
+    const std::int64_t n_axis = a == 0 ? nx : (a == 1 ? ny : nz);
+    // Centre of dense index d: (origin[a] + d) * voxel_size; the object side keeps centres on
+    // or above the plane (below for a negative support).
+    const double plane = options.support_offset / voxel_size - origin[a];
+    if (!options.support_negative) {
+      support_lo = 0;
+      support_hi = std::min<std::int64_t>(n_axis - 1, static_cast<std::int64_t>(std::ceil(plane)) - 1);
+    } else {
+      support_lo = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor(plane)) + 1);
+      support_hi = n_axis - 1;
+    }
+    for (std::int64_t x = 0; x < nx; ++x)
+      for (std::int64_t y = 0; y < ny; ++y)
+        for (std::int64_t z = 0; z < nz; ++z) {
+          const std::int64_t d = a == 0 ? x : (a == 1 ? y : z);
+          if (d >= support_lo && d <= support_hi) state[index(x, y, z)] = kSupport;
+        }
+  }
   std::vector<std::uint32_t> stack;
-  stack.push_back(0);
-  state[0] = kExterior;
+  for (std::int64_t x = 0; x < nx; ++x)
+    for (std::int64_t y = 0; y < ny; ++y)
+      for (std::int64_t z = 0; z < nz; ++z) {
+        if (x != 0 && x != nx - 1 && y != 0 && y != ny - 1 && z != 0 && z != nz - 1) continue;
+        const std::int64_t v = index(x, y, z);
+        if (state[v] != kFree) continue;
+        state[v] = kExterior;
+        stack.push_back(static_cast<std::uint32_t>(v));
+      }
   while (!stack.empty()) {
     const std::int64_t v = stack.back();
     stack.pop_back();
@@ -431,18 +473,37 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
         for (std::int64_t z = 0; z < nz; ++z) {
           const std::uint8_t v = state[index(x, y, z)];
           const Coord ijk(origin.x() + x, origin.y() + y, origin.z() + z);
-          if (v == kFree || v == kShell) accessor.setValueOn(ijk, true);
+          // The support is on during the erosion (so it does not eat the resting face) and
+          // clipped off after it.
+          if (v == kFree || v == kShell || v == kSupport) accessor.setValueOn(ijk, true);
           if (capping && v != kExterior) capped_accessor->setValueOn(ijk, true);
         }
   }
   std::vector<std::uint8_t>().swap(state);
   openvdb::tools::erodeActiveValues(enclosed->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
                                     openvdb::tools::IGNORE_TILES);
+  // Beyond the plane nothing counts: clip both grids to the object's side.
+  auto clip_support = [&](openvdb::BoolGrid& grid) {
+    if (!support) return;
+    openvdb::CoordBBox keep(origin, origin + Coord(int(nx) - 1, int(ny) - 1, int(nz) - 1));
+    const int a = options.support_axis;
+    if (!options.support_negative)
+      keep.min()[a] = std::max(keep.min()[a], origin[a] + int(support_hi) + 1);
+    else
+      keep.max()[a] = std::min(keep.max()[a], origin[a] + int(support_lo) - 1);
+    if (keep.min()[a] > keep.max()[a]) {
+      grid.clear();
+      return;
+    }
+    grid.clip(keep);
+  };
+  clip_support(*enclosed);
   enclosed->tree().prune();
   level.enclosed_voxels = enclosed->activeVoxelCount();
   if (capping) {
     openvdb::tools::erodeActiveValues(capped->tree(), level.closing_iterations, openvdb::tools::NN_FACE,
                                       openvdb::tools::IGNORE_TILES);
+    clip_support(*capped);
     capped->tree().prune();
     level.capped_voxels = capped->activeVoxelCount();
   }
@@ -565,6 +626,9 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
   result.capped = options.cap_up_axis >= 0;
   result.cap_up_axis = options.cap_up_axis;
   result.cap_up_negative = options.cap_up_negative;
+  result.support_axis = options.support_axis;
+  result.support_negative = options.support_negative;
+  result.support_offset = options.support_offset;
   if (!(result.voxel_size > 0.0) || !std::isfinite(result.voxel_size))
     throw DataError("occupancy: the automatic voxel size is not positive (all scales zero?)");
 

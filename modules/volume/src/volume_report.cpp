@@ -104,12 +104,21 @@ std::string VolumeReportToJson(const VolumeReport& report) {
                        {"method", "OpenVDB: occupied voxels after closing (dilate, erode; face neighbours)"},
                        {"volume_m3", finest.closed_volume_m3},
                        {"parameters", parameters}});
-    volumes.push_back({{"name", "enclosed"},
-                       {"method", "OpenVDB: voxels the exterior flood fill cannot reach (closed shell included)"},
-                       {"volume_m3", finest.enclosed_volume_m3},
-                       {"parameters", parameters}});
+    json enclosed_parameters = parameters;
+    if (o.support_axis >= 0)
+      enclosed_parameters["support_plane"] = {
+          {"side", std::string(o.support_negative ? "-" : "+") + char('x' + o.support_axis)},
+          {"offset_m", o.support_offset}};
+    volumes.push_back(
+        {{"name", "enclosed"},
+         {"method", o.support_axis >= 0
+                        ? "OpenVDB: voxels the exterior flood fill cannot reach (closed shell "
+                          "included), the support plane a wall"
+                        : "OpenVDB: voxels the exterior flood fill cannot reach (closed shell included)"},
+         {"volume_m3", finest.enclosed_volume_m3},
+         {"parameters", enclosed_parameters}});
     if (o.capped) {
-      json capped_parameters = parameters;
+      json capped_parameters = enclosed_parameters;
       capped_parameters["cap_up"] = std::string(o.cap_up_negative ? "-" : "+") + char('x' + o.cap_up_axis);
       volumes.push_back({{"name", "enclosed_capped"},
                          {"method", "OpenVDB: enclosed, plus open cavities capped at their rim (exterior voxels "

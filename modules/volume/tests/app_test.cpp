@@ -165,8 +165,11 @@ TEST_F(VolumeApp, RefusesWithoutLeavingOutputs) {
   EXPECT_EQ(RunVolume(Path("missing.pcd") + " " + Path("e")), 1);
   EXPECT_FALSE(std::filesystem::exists(dir_ / "d"));
   EXPECT_FALSE(std::filesystem::exists(dir_ / "e"));
-  // Bad capping axis, bad --metric: exit 2; a missing scene or material-map folder: exit 1.
+  // Bad capping axis or support side, bad --metric: exit 2; a missing scene or material-map
+  // folder: exit 1.
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --cap-up up"), 2);
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --support-plane below"), 2);
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --support-plane +z --support-offset nan"), 2);
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --metric maybe"), 2);
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --scene " + Path("no_scene")), 1);
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --material-maps " + Path("no_maps")), 1);

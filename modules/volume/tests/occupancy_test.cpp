@@ -280,6 +280,43 @@ GaussianCloud OpenCup(double sigma, bool upside_down = false) {
   return cloud;
 }
 
+TEST(Occupancy, SupportPlaneClosesABottomThatRestsOnIt) {
+  // The cup upside down: its opening at z = -0.07 rests on a table there, as a captured
+  // object's unseen bottom does. Without the support the flood fill enters the opening.
+  const double sigma = 0.0025, r = 2 * sigma, pi = std::numbers::pi, a = 0.1 - 2 * r, H = 0.07;
+  const GaussianCloud down = OpenCup(sigma, true);
+  OccupancyOptions options;
+  options.voxel_size = 0.00125;
+  options.convergence_levels = 1;
+  options.particle_level_set = false;
+  const OccupancyLevel open = ComputeOccupancy(down, options).levels.back();
+  ASSERT_TRUE(ParseSupportDirection("+z", &options));
+  options.support_offset = -H;
+  const OccupancyResult result = ComputeOccupancy(down, options);
+  const OccupancyLevel& rest = result.levels.back();
+  // Truth: the filled cup on the object's side of the plane, i.e. the capped truth of
+  // CappingFillsAnOpenCupToItsRim without the part beyond the rim.
+  const double truth =
+      a * a * H + a * a * r + 4 * a * H * r + (4 * a + 4 * H) * pi * r * r / 4 + 2.0 / 3.0 * pi * r * r * r;
+  const double wall_truth = (0.09 * 0.09 + 4 * 0.09 * 0.07) * 2 * r;
+  std::printf("cup on a table: enclosed %.6g without the support, %.6g with it (truth %.6g, %+.2f%%)\n",
+              open.enclosed_volume_m3, rest.enclosed_volume_m3, truth,
+              100 * (rest.enclosed_volume_m3 / truth - 1));
+  EXPECT_LT(RelativeError(open.enclosed_volume_m3, wall_truth), 0.1);
+  EXPECT_LT(RelativeError(rest.enclosed_volume_m3, truth), 0.03);  // the capped cup: +1.9% at this size
+  EXPECT_EQ(result.support_axis, 2);
+  EXPECT_FALSE(result.support_negative);
+  // The other side of the same plane (the object below it) keeps only the rim's voxel layer
+  // whose centres lie on the plane.
+  ASSERT_TRUE(ParseSupportDirection("-z", &options));
+  EXPECT_LT(ComputeOccupancy(down, options).levels.back().enclosed_volume_m3, 0.05 * open.enclosed_volume_m3);
+  // A plane below everything changes nothing.
+  ASSERT_TRUE(ParseSupportDirection("+z", &options));
+  options.support_offset = -1.0;
+  EXPECT_EQ(ComputeOccupancy(down, options).levels.back().enclosed_voxels, open.enclosed_voxels);
+  EXPECT_FALSE(ParseSupportDirection("down", &options));
+}
+
 TEST(Occupancy, CappingFillsAnOpenCupToItsRim) {
   const double sigma = 0.0025, r = 2 * sigma;
   const GaussianCloud cup = OpenCup(sigma);

@@ -35,10 +35,8 @@ struct InitOptions {
   /// many pixels of the mask's boundary in at least one view (0 = the whole hull). Masks cannot
   /// carve a concavity, so points spread through the whole hull seed a vessel's interior with
   /// Gaussians that the photometric loss keeps (docs/reconstruct.md, "Initialising near the
-  /// hull's surface"). Off by default: on a solid standing on a table the interior Gaussians
-  /// of the whole-hull start are what keeps the occupancy's flood fill out through the unseen
-  /// bottom.
-  double shell_px = 0.0;
+  /// hull's surface").
+  double shell_px = 3.0;
   uint64_t seed = 0;
 
   bool Check() const;

@@ -99,11 +99,22 @@ struct OccupancyOptions {
   /// lying flat, the space between a stool's legs) are not.
   int cap_up_axis = -1;
   bool cap_up_negative = false;  ///< The opening faces -axis instead of +axis.
+  /// A support the object stands on (a capture's table): the plane {axis coordinate =
+  /// support_offset}, the object on its +axis side (-axis with support_negative); -1 = none.
+  /// Voxels whose centres lie beyond the plane are a wall for the exterior flood fill and are
+  /// never counted, so a bottom no camera sees (it rests on the table) is closed by the plane
+  /// instead of letting the exterior in.
+  int support_axis = -1;
+  bool support_negative = false;
+  double support_offset = 0.0;  ///< Metres.
   bool Check() const;
 };
 
 /// \brief Parses "+z", "z", "-y", "none" into cap_up_axis / cap_up_negative; false if not one.
 bool ParseCapDirection(const std::string& text, OccupancyOptions* options);
+/// \brief Parses the same forms into support_axis / support_negative (the side the object is
+/// on: "+z" = it stands on the plane, above it); false if not one.
+bool ParseSupportDirection(const std::string& text, OccupancyOptions* options);
 
 /// \brief One voxel size of the convergence table.
 struct OccupancyLevel {
@@ -169,6 +180,9 @@ struct OccupancyResult {
   bool capped = false;                 ///< Capping was on (levels carry capped volumes).
   int cap_up_axis = -1;
   bool cap_up_negative = false;
+  int support_axis = -1;  ///< The support plane (OccupancyOptions), -1 = none.
+  bool support_negative = false;
+  double support_offset = 0.0;
   std::vector<OccupancySlice> slices;  ///< Finest level: normal to x, y and z.
   /// Finest level: centres (metres) of the enclosed (uncapped) voxels with a face neighbour
   /// outside it, i.e. the solid's surface layer (for surface-weighted estimates).
