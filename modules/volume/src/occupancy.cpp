@@ -409,7 +409,9 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
     const std::int64_t n_axis = a == 0 ? nx : (a == 1 ? ny : nz);
     // Centre of dense index d: (origin[a] + d) * voxel_size; the object side keeps centres on
     // or above the plane (below for a negative support).
-    const double plane = options.support_offset / voxel_size - origin[a];
+    // Clamped so that a plane far outside the grid cannot overflow the integer conversions.
+    const double plane =
+        std::clamp(options.support_offset / voxel_size - origin[a], -2.0, double(n_axis) + 2.0);
     if (!options.support_negative) {
       support_lo = 0;
       support_hi = std::min<std::int64_t>(n_axis - 1, static_cast<std::int64_t>(std::ceil(plane)) - 1);

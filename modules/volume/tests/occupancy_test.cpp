@@ -314,6 +314,10 @@ TEST(Occupancy, SupportPlaneClosesABottomThatRestsOnIt) {
   ASSERT_TRUE(ParseSupportDirection("+z", &options));
   options.support_offset = -1.0;
   EXPECT_EQ(ComputeOccupancy(down, options).levels.back().enclosed_voxels, open.enclosed_voxels);
+  options.support_offset = -1e300;  // far away: no overflow, nothing changes
+  EXPECT_EQ(ComputeOccupancy(down, options).levels.back().enclosed_voxels, open.enclosed_voxels);
+  options.support_offset = 1e300;  // everything beyond the plane
+  EXPECT_EQ(ComputeOccupancy(down, options).levels.back().enclosed_voxels, 0u);
   EXPECT_FALSE(ParseSupportDirection("down", &options));
 }
 
