@@ -349,13 +349,12 @@ std::string MassReportToJson(const MassReport& report) {
                         {"sigma_k", v.occupancy->sigma_k},
                         {"voxel_size_m", v.occupancy->voxel_size},
                         {"closing_distance_m", v.occupancy->closing_distance},
-                        {"cap_up", v.occupancy->capped ? json(std::string(v.occupancy->cap_up_negative ? "-" : "+") +
-                                                              AxisName(v.occupancy->cap_up_axis))
+                        {"cap_up", v.occupancy->capped ? json(DirectionName(v.occupancy->cap_up_axis,
+                                                                            v.occupancy->cap_up_negative))
                                                        : json(nullptr)}};
     doc["occupancy"]["support_plane"] =
         v.occupancy->support_axis >= 0
-            ? json{{"side", std::string(v.occupancy->support_negative ? "-" : "+") +
-                                AxisName(v.occupancy->support_axis)},
+            ? json{{"side", DirectionName(v.occupancy->support_axis, v.occupancy->support_negative)},
                    {"offset_m", v.occupancy->support_offset}}
             : json(nullptr);
     doc["occupancy"]["mode"] = OccupancyModeName(v.occupancy->mode);

@@ -86,6 +86,10 @@ bool ParseSupportDirection(const std::string& text, OccupancyOptions* options) {
   return true;
 }
 
+std::string DirectionName(int axis, bool negative) {
+  return std::string(negative ? "-" : "+") + char('x' + axis);
+}
+
 namespace {
 
 std::vector<double> SigmaRadii(const GaussianCloud& cloud, double sigma_k) {

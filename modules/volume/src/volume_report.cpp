@@ -106,9 +106,8 @@ std::string VolumeReportToJson(const VolumeReport& report) {
                        {"parameters", parameters}});
     json enclosed_parameters = parameters;
     if (o.support_axis >= 0)
-      enclosed_parameters["support_plane"] = {
-          {"side", std::string(o.support_negative ? "-" : "+") + char('x' + o.support_axis)},
-          {"offset_m", o.support_offset}};
+      enclosed_parameters["support_plane"] = {{"side", DirectionName(o.support_axis, o.support_negative)},
+                                              {"offset_m", o.support_offset}};
     volumes.push_back(
         {{"name", "enclosed"},
          {"method", o.support_axis >= 0
@@ -119,7 +118,7 @@ std::string VolumeReportToJson(const VolumeReport& report) {
          {"parameters", enclosed_parameters}});
     if (o.capped) {
       json capped_parameters = enclosed_parameters;
-      capped_parameters["cap_up"] = std::string(o.cap_up_negative ? "-" : "+") + char('x' + o.cap_up_axis);
+      capped_parameters["cap_up"] = DirectionName(o.cap_up_axis, o.cap_up_negative);
       volumes.push_back({{"name", "enclosed_capped"},
                          {"method", "OpenVDB: enclosed, plus open cavities capped at their rim (exterior voxels "
                                     "enclosed in their slice normal to the up axis, with the object below)"},

@@ -115,6 +115,8 @@ bool ParseCapDirection(const std::string& text, OccupancyOptions* options);
 /// \brief Parses the same forms into support_axis / support_negative (the side the object is
 /// on: "+z" = it stands on the plane, above it); false if not one.
 bool ParseSupportDirection(const std::string& text, OccupancyOptions* options);
+/// \brief The inverse of the two parsers: "+z", "-y", ... for (axis, negative).
+std::string DirectionName(int axis, bool negative);
 
 /// \brief One voxel size of the convergence table.
 struct OccupancyLevel {
