@@ -6,15 +6,17 @@
 #include <algorithm>
 #include <filesystem>
 
-#include "pugs/core/format.h"
 #include "pugs/core/app.h"
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
+#include "pugs/core/format.h"
 #include "pugs/core/log.h"
 #include "pugs/core/options.h"
 #include "pugs/io/gaussian_io.h"
 #include "pugs/io/scene.h"
+#include "pugs/volume/carving.h"
 #include "pugs/volume/mass_report.h"
+#include "pugs/volume/occupancy.h"
 #include "pugs/volume/volume_report.h"
 
 namespace {
@@ -37,14 +39,17 @@ struct VolumeAppOptions {
   double occupancy_opacity = 0.5;  ///< Gaussians above this opacity make the geometry.
   bool no_report = false;
   pugs::volume::CarvingOptions carving;
+  /// With --scene, the exterior flood fill enters only space the views saw empty.
+  bool no_free_space = false;
+  pugs::volume::FreeSpaceOptions free_space_options;  ///< tolerance 0 = the closing distance.
   pugs::volume::ThicknessOptions thickness;
   pugs::volume::ReportOptions report;
   pugs::volume::GraspOptions grasp;  ///< The report's grasp section (gripper).
   bool no_grasp = false;
 
   bool Check() const {
-    if (!integration.Check() || !occupancy.Check() || !carving.Check() || !thickness.Check() || !report.Check() ||
-        !grasp.Check())
+    if (!integration.Check() || !occupancy.Check() || !carving.Check() || !free_space_options.Check() ||
+        !thickness.Check() || !report.Check() || !grasp.Check())
       return false;
     PUGS_CHECK_OPTION_GE(alpha_radius, 0.0);
     PUGS_CHECK_OPTION_GE(occupancy_opacity, 0.0);
@@ -135,6 +140,14 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--support-offset", options.occupancy.support_offset,
                  "Position of the support plane along its axis, m")
+      ->capture_default_str();
+  cli.add_flag(
+      "--no-free-space", options.no_free_space,
+      "With --scene, let the enclosed volume's exterior flood fill enter any empty voxel (default: only "
+      "space some view saw empty, outside the mask or in front of the rendered surface, so a hole in the "
+      "Gaussians where no view looked, such as an unseen bottom, lets nothing in)");
+  cli.add_option("--free-space-tolerance", options.free_space_options.tolerance,
+                 "Seen empty only if this far in front of the rendered surface, m (0 = the closing distance)")
       ->capture_default_str();
   cli.add_option("--carve-resolution", options.carving.resolution, "Carving voxels along the box's longest side")
       ->capture_default_str();
@@ -244,7 +257,28 @@ int main(int argc, char** argv) {
         // Density mode sums every Gaussian: a per-Gaussian opacity cut would remove exactly the
         // semi-transparent layers whose sum is opaque.
         const bool density = options.occupancy.mode == pugs::volume::OccupancyMode::kDensity;
-        report.occupancy = pugs::volume::ComputeOccupancy(density ? cloud : solid, options.occupancy, vdb_staged);
+        const pugs::GaussianCloud& rasterised = density ? cloud : solid;
+        std::optional<pugs::volume::ObservedFreeSpace> free_space;
+        pugs::volume::SeenFree seen_free;
+        if (scene && !options.no_free_space) {
+          pugs::volume::FreeSpaceOptions free_options = options.free_space_options;
+          if (free_options.tolerance == 0.0)
+            free_options.tolerance =
+                options.occupancy.closing_distance > 0.0
+                    ? options.occupancy.closing_distance
+                    : pugs::volume::MedianSigmaRadius(rasterised, options.occupancy.sigma_k);
+          free_options.threads = app.threads();
+          free_space.emplace(cloud, *scene, free_options);
+          seen_free = [&free_space](const Eigen::Vector3d& x) { return free_space->SeenFree(x); };
+          pugs::LogInfo("  free space seen by " + std::to_string(free_space->views()) + " views (tolerance " +
+                        Fmt(free_space->tolerance()) + " m)");
+        }
+        report.occupancy =
+            pugs::volume::ComputeOccupancy(rasterised, options.occupancy, vdb_staged, seen_free);
+        if (free_space) {
+          report.occupancy->free_space_tolerance = free_space->tolerance();
+          report.occupancy->free_space_views = free_space->views();
+        }
       } catch (...) {
         clean_up();
         throw;

@@ -2,15 +2,17 @@
 # cross-check and CGAL hull references (issue 9). OpenVDB lives only in occupancy.cpp and CGAL
 # only in hull.cpp (the two slow TUs, listed first so they start first).
 # The report (mass_report.cpp) uses pugs::vlm's SHA-256 and base64 and OpenCV's PNG encoder.
-if(NOT TARGET OpenVDB::openvdb OR NOT TARGET CGAL::CGAL OR NOT TARGET pugs::vlm)
-  message(WARNING "pugs: skipping pugs_volume: needs OpenVDB, CGAL (libopenvdb-dev, libcgal-dev) and the vlm module")
+# The observed free space renders depth through pugs::filters, which the top level adds after
+# the modules; its own requirements (raster_pcl, vlm) are checked here instead.
+if(NOT TARGET OpenVDB::openvdb OR NOT TARGET CGAL::CGAL OR NOT TARGET pugs::vlm OR NOT TARGET pugs::raster_pcl)
+  message(WARNING "pugs: skipping pugs_volume: needs OpenVDB, CGAL (libopenvdb-dev, libcgal-dev) and the vlm and raster modules")
   return()
 endif()
 pugs_add_module(NAME volume
   SRCS src/occupancy.cpp src/hull.cpp src/mass_report.cpp src/gaussian_integration.cpp src/volume_report.cpp
        src/carving.cpp src/thickness.cpp src/grasp.cpp
   PUBLIC_LINK pugs::io
-  PRIVATE_LINK OpenVDB::openvdb CGAL::CGAL nlohmann_json::nlohmann_json TBB::tbb pugs::vlm opencv_imgcodecs
+  PRIVATE_LINK OpenVDB::openvdb CGAL::CGAL nlohmann_json::nlohmann_json TBB::tbb pugs::vlm pugs::filters opencv_imgcodecs
                opencv_imgproc)
 
 pugs_add_test(NAME volume_test

@@ -93,6 +93,20 @@ TEST(CaptureColmap, RenderedCaptureGivesMasksMetricScaleAndAFullReport) {
   const double geometric_mid = report["estimates"]["geometric"]["mid_kg"].get<double>();
   EXPECT_GT(geometric_mid, 0.7 * 7.71e-4 * 650);
   EXPECT_LT(geometric_mid, 1.3 * 7.71e-4 * 650);
+  EXPECT_GT(report["occupancy"]["free_space"]["views"].get<int>(), 0);
+  // Without the table plane the views' free space alone keeps the exterior out of the unseen
+  // bottom (measured 2026-12-18: -6.5 %; -38 % with neither).
+  const std::string volume = (binary.parent_path() / "pugs_volume").string() + " " +
+                             (dir / "results/reconstruct/gaussians.pcd").string() + " " +
+                             (dir / "volume_no_table").string() + " --scene " + (dir / "scene").string() +
+                             " --no-report --no-vdb -q > " + (dir / "volume.txt").string() + " 2>&1";
+  ASSERT_EQ(std::system(volume.c_str()), 0) << ReadTextFile(dir / "volume.txt");
+  const auto no_table = nlohmann::json::parse(ReadTextFile(dir / "volume_no_table/volume.json"));
+  double enclosed = 0.0;
+  for (const auto& v : no_table["volumes"])
+    if (v["name"] == "enclosed") enclosed = v["volume_m3"].get<double>();
+  EXPECT_GT(enclosed, 0.8 * 7.71e-4);
+  EXPECT_LT(enclosed, 1.2 * 7.71e-4);
   ASSERT_TRUE(report["grasp"]["available"].get<bool>()) << report["grasp"].dump();
   EXPECT_TRUE(report["grasp"]["fits"].get<bool>());
   std::cout << "report: mass " << report["mass_kg"].dump() << " kg, geometric mid " << geometric_mid << " kg, grasp "

@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "pugs/core/error.h"
 #include "pugs/core/log.h"
 #include "pugs/core/options.h"
+#include "pugs/filters/rendered_depth.h"
 #include "pugs/io/image.h"
 
 namespace pugs::volume {
@@ -36,6 +38,37 @@ struct MaskView {
   Rigid3d cam_from_world;
   double fx, fy, cx, cy;
 };
+
+// The view's mask (alpha above `alpha_threshold`) and pinhole at `downscale`; `camera` gets the
+// loaded camera. `purpose` names who needs the mask in the error for a view without alpha.
+MaskView LoadMaskView(const io::View& view, int downscale, double alpha_threshold, const char* purpose,
+                      io::Camera* camera) {
+  const io::Image image = io::LoadViewImage(view, downscale, camera);
+  if (!image.has_alpha())
+    throw DataError(view.image_path,
+                    std::string("has no alpha channel: ") + purpose + " needs the object mask as alpha");
+  MaskView m;
+  m.mask = image.alpha > alpha_threshold;  // 255 where object
+  m.cam_from_world = view.cam_from_world;
+  m.fx = camera->fx();
+  m.fy = camera->fy();
+  m.cx = camera->cx();
+  m.cy = camera->cy();
+  return m;
+}
+
+// The pixel (u, w) of the mask that world point x projects into, with its camera point c;
+// false when the view has no evidence on x (behind the camera or outside the image).
+bool PixelOf(const MaskView& v, const Eigen::Vector3d& x, Eigen::Vector3d* c, int* u, int* w) {
+  *c = v.cam_from_world * x;
+  if (!(c->z() > 0.0)) return false;
+  const Eigen::Vector2d uv = ProjectPinhole(*c, v.fx, v.fy, v.cx, v.cy);
+  // Compared as doubles first, so that a point near the camera plane cannot overflow the casts.
+  if (!(uv.x() >= 0.0 && uv.y() >= 0.0 && uv.x() < v.mask.cols && uv.y() < v.mask.rows)) return false;
+  *u = static_cast<int>(uv.x());
+  *w = static_cast<int>(uv.y());
+  return true;
+}
 
 }  // namespace
 
@@ -69,18 +102,7 @@ CarvingResult CarveVisualHull(const GaussianCloud& centres, const io::Scene& sce
   std::vector<MaskView> views;
   for (const auto& view : scene.views) {
     io::Camera camera;
-    const io::Image image = io::LoadViewImage(view, options.downscale, &camera);
-    if (!image.has_alpha())
-      throw DataError(view.image_path, "has no alpha channel: carving needs the object mask as alpha");
-    MaskView m;
-    cv::Mat binary = image.alpha > options.alpha_threshold;  // 255 where object
-    m.mask = binary;
-    m.cam_from_world = view.cam_from_world;
-    m.fx = camera.fx();
-    m.fy = camera.fy();
-    m.cx = camera.cx();
-    m.cy = camera.cy();
-    views.push_back(std::move(m));
+    views.push_back(LoadMaskView(view, options.downscale, options.alpha_threshold, "carving", &camera));
   }
   result.views = views.size();
 
@@ -93,11 +115,9 @@ CarvingResult CarveVisualHull(const GaussianCloud& centres, const io::Scene& sce
         const Eigen::Vector3d x = result.box_min + result.voxel_size * Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5);
         bool inside = true;
         for (const MaskView& v : views) {
-          const Eigen::Vector3d c = v.cam_from_world * x;
-          if (!(c.z() > 0.0)) continue;  // behind the camera: no evidence
-          const Eigen::Vector2d uv = ProjectPinhole(c, v.fx, v.fy, v.cx, v.cy);
-          const int u = static_cast<int>(std::floor(uv.x())), w = static_cast<int>(std::floor(uv.y()));
-          if (u < 0 || w < 0 || u >= v.mask.cols || w >= v.mask.rows) continue;  // outside: no evidence
+          Eigen::Vector3d c;
+          int u, w;
+          if (!PixelOf(v, x, &c, &u, &w)) continue;  // no evidence
           if (!v.mask.at<std::uint8_t>(w, u)) {
             inside = false;
             break;
@@ -111,6 +131,58 @@ CarvingResult CarveVisualHull(const GaussianCloud& centres, const io::Scene& sce
   result.touches_box = touches;
   result.volume_m3 = kept * result.voxel_size * result.voxel_size * result.voxel_size;
   return result;
+}
+
+bool FreeSpaceOptions::Check() const {
+  PUGS_CHECK_OPTION_GE(alpha_threshold, 0.0);
+  PUGS_CHECK_OPTION_LT(alpha_threshold, 1.0);
+  PUGS_CHECK_OPTION_GE(tolerance, 0.0);
+  PUGS_CHECK_OPTION(std::isfinite(tolerance), "tolerance must be finite");
+  PUGS_CHECK_OPTION_GE(downscale, 1);
+  PUGS_CHECK_OPTION_GE(threads, 0);
+  return true;
+}
+
+struct ObservedFreeSpace::View {
+  MaskView mask;
+  filters::DepthMap depth;  // median depth, NaN where the pixel never reaches opacity 0.5
+};
+
+ObservedFreeSpace::ObservedFreeSpace(const GaussianCloud& cloud, const io::Scene& scene,
+                                     const FreeSpaceOptions& options) {
+  CheckOptions(options);
+  if (scene.views.empty()) throw DataError(scene.root, "the scene has no views to see free space with");
+  tolerance_ = options.tolerance;
+  filters::DepthRenderOptions depth_options;
+  depth_options.estimator = filters::DepthEstimator::kMedian;
+  depth_options.threads = options.threads;
+  for (const auto& view : scene.views) {
+    io::Camera camera;
+    View v;
+    v.mask = LoadMaskView(view, options.downscale, options.alpha_threshold, "the free space", &camera);
+    v.depth = filters::RenderDepth(cloud, camera, view.cam_from_world, depth_options);
+    if (v.depth.width != v.mask.mask.cols || v.depth.height != v.mask.mask.rows)
+      throw DataError(view.image_path, "the rendered depth and the mask differ in size");
+    views_.push_back(std::move(v));
+  }
+}
+
+ObservedFreeSpace::~ObservedFreeSpace() = default;
+ObservedFreeSpace::ObservedFreeSpace(ObservedFreeSpace&&) noexcept = default;
+ObservedFreeSpace& ObservedFreeSpace::operator=(ObservedFreeSpace&&) noexcept = default;
+
+std::size_t ObservedFreeSpace::views() const { return views_.size(); }
+
+bool ObservedFreeSpace::SeenFree(const Eigen::Vector3d& x) const {
+  for (const View& v : views_) {
+    Eigen::Vector3d c;
+    int u, w;
+    if (!PixelOf(v.mask, x, &c, &u, &w)) continue;         // no evidence
+    if (!v.mask.mask.at<std::uint8_t>(w, u)) return true;  // outside the silhouette
+    const float surface = v.depth.At(u, w);
+    if (std::isfinite(surface) && c.z() < surface - tolerance_) return true;  // in front of the surface
+  }
+  return false;
 }
 
 }  // namespace pugs::volume

@@ -357,6 +357,10 @@ std::string MassReportToJson(const MassReport& report) {
             ? json{{"side", DirectionName(v.occupancy->support_axis, v.occupancy->support_negative)},
                    {"offset_m", v.occupancy->support_offset}}
             : json(nullptr);
+    doc["occupancy"]["free_space"] = v.occupancy->free_space
+                                         ? json{{"tolerance_m", v.occupancy->free_space_tolerance},
+                                                {"views", v.occupancy->free_space_views}}
+                                         : json(nullptr);
     doc["occupancy"]["mode"] = OccupancyModeName(v.occupancy->mode);
     doc["occupancy"]["density_threshold"] =
         v.occupancy->mode == OccupancyMode::kDensity ? json(v.occupancy->density_threshold) : json(nullptr);

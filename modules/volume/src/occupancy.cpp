@@ -273,7 +273,16 @@ openvdb::FloatGrid::Ptr RasteriseDensity(const GaussianCloud& cloud, const Occup
   return density;
 }
 
-enum : std::uint8_t { kFree = 0, kShell = 1, kExterior = 2, kCavity = 3, kSliceEnclosed = 4, kSupport = 5 };
+// kUnseen: empty, reached by the exterior flood fill, but not seen free (inside, like kFree).
+enum : std::uint8_t {
+  kFree = 0,
+  kShell = 1,
+  kExterior = 2,
+  kCavity = 3,
+  kSliceEnclosed = 4,
+  kSupport = 5,
+  kUnseen = 6
+};
 
 // Capping (OccupancyOptions::cap_up_axis): exterior voxels enclosed within their slice normal
 // to the up axis (2-D flood fill from the slice border, 4-neighbours) that have shell or
@@ -326,14 +335,15 @@ void CapOpenCavities(std::vector<std::uint8_t>& state, const std::int64_t n[3], 
       for (std::int64_t step = 0; step < n[axis]; ++step) {
         const std::int64_t i = up_negative ? n[axis] - 1 - step : step;
         std::uint8_t& v = state[index(i, j, k)];
-        if (v == kShell || v == kFree) object_below = true;
+        if (v == kShell || v == kFree || v == kUnseen) object_below = true;
         if (v == kSliceEnclosed) v = object_below ? kCavity : kExterior;
       }
     }
 }
 
 OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions& options, double voxel_size,
-                              double closing_distance, bool keep_enclosed, LevelGrids* grids) {
+                              double closing_distance, bool keep_enclosed, LevelGrids* grids,
+                              const SeenFree& seen_free) {
   TicToc timer;
   OccupancyLevel level;
   level.voxel_size = voxel_size;
@@ -431,25 +441,35 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
         }
   }
   std::vector<std::uint32_t> stack;
+  // An empty voxel joins the exterior only if it is seen free (when there is a predicate);
+  // otherwise it is marked once and stays inside.
+  auto enter = [&](std::int64_t w) {
+    if (state[w] != kFree) return;
+    if (seen_free) {
+      const std::int64_t wz = w % nz, wy = (w / nz) % ny, wx = w / (ny * nz);
+      const Eigen::Vector3d centre =
+          voxel_size *
+          Eigen::Vector3d(double(origin.x() + wx), double(origin.y() + wy), double(origin.z() + wz));
+      if (!seen_free(centre)) {
+        state[w] = kUnseen;
+        ++level.unseen_voxels;
+        return;
+      }
+    }
+    state[w] = kExterior;
+    stack.push_back(static_cast<std::uint32_t>(w));
+  };
   for (std::int64_t x = 0; x < nx; ++x)
     for (std::int64_t y = 0; y < ny; ++y)
       for (std::int64_t z = 0; z < nz; ++z) {
         if (x != 0 && x != nx - 1 && y != 0 && y != ny - 1 && z != 0 && z != nz - 1) continue;
-        const std::int64_t v = index(x, y, z);
-        if (state[v] != kFree) continue;
-        state[v] = kExterior;
-        stack.push_back(static_cast<std::uint32_t>(v));
+        enter(index(x, y, z));
       }
   while (!stack.empty()) {
     const std::int64_t v = stack.back();
     stack.pop_back();
     const std::int64_t z = v % nz, y = (v / nz) % ny, x = v / (ny * nz);
-    auto visit = [&](std::int64_t w) {
-      if (state[w] == kFree) {
-        state[w] = kExterior;
-        stack.push_back(static_cast<std::uint32_t>(w));
-      }
-    };
+    auto visit = [&](std::int64_t w) { enter(w); };
     if (x > 0) visit(v - ny * nz);
     if (x + 1 < nx) visit(v + ny * nz);
     if (y > 0) visit(v - nz);
@@ -481,7 +501,7 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
           const Coord ijk(origin.x() + x, origin.y() + y, origin.z() + z);
           // The support is on during the erosion (so it does not eat the resting face) and
           // clipped off after it.
-          if (v == kFree || v == kShell || v == kSupport) accessor.setValueOn(ijk, true);
+          if (v == kFree || v == kShell || v == kSupport || v == kUnseen) accessor.setValueOn(ijk, true);
           if (capping && v != kExterior) capped_accessor->setValueOn(ijk, true);
         }
   }
@@ -610,7 +630,7 @@ double EstimateOccupancyMemoryMb(const GaussianCloud& cloud, double sigma_k, dou
 }
 
 OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOptions& options,
-                                 const std::filesystem::path& vdb_path) {
+                                 const std::filesystem::path& vdb_path, const SeenFree& seen_free) {
   CheckOptions(options);
   if (cloud.empty()) throw DataError("occupancy: no Gaussians to rasterise (none is opaque?)");
   for (const auto& p : cloud)
@@ -635,6 +655,7 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
   result.support_axis = options.support_axis;
   result.support_negative = options.support_negative;
   result.support_offset = options.support_offset;
+  result.free_space = static_cast<bool>(seen_free);
   if (!(result.voxel_size > 0.0) || !std::isfinite(result.voxel_size))
     throw DataError("occupancy: the automatic voxel size is not positive (all scales zero?)");
 
@@ -653,7 +674,8 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
     auto it = computed.find(e);
     if (it != computed.end()) return it->second;
     const double h = result.initial_voxel_size * std::ldexp(1.0, -e);
-    OccupancyLevel level = RasteriseLevel(cloud, options, h, result.closing_distance, keep, &grids);
+    OccupancyLevel level =
+        RasteriseLevel(cloud, options, h, result.closing_distance, keep, &grids, seen_free);
     LogVerbose("  voxel " + std::to_string(h) + " m: enclosed " + std::to_string(level.enclosed_volume_m3) +
                " m^3 in " + std::to_string(level.seconds) + " s");
     return computed.emplace(e, std::move(level)).first->second;

@@ -108,14 +108,17 @@ std::string VolumeReportToJson(const VolumeReport& report) {
     if (o.support_axis >= 0)
       enclosed_parameters["support_plane"] = {{"side", DirectionName(o.support_axis, o.support_negative)},
                                               {"offset_m", o.support_offset}};
-    volumes.push_back(
-        {{"name", "enclosed"},
-         {"method", o.support_axis >= 0
-                        ? "OpenVDB: voxels the exterior flood fill cannot reach (closed shell "
-                          "included), the support plane a wall"
-                        : "OpenVDB: voxels the exterior flood fill cannot reach (closed shell included)"},
-         {"volume_m3", finest.enclosed_volume_m3},
-         {"parameters", enclosed_parameters}});
+    if (o.free_space)
+      enclosed_parameters["free_space"] = {{"tolerance_m", o.free_space_tolerance},
+                                           {"views", o.free_space_views}};
+    std::string enclosed_method =
+        "OpenVDB: voxels the exterior flood fill cannot reach (closed shell included)";
+    if (o.support_axis >= 0) enclosed_method += ", the support plane a wall";
+    if (o.free_space) enclosed_method += ", entering only space some view saw empty";
+    volumes.push_back({{"name", "enclosed"},
+                       {"method", enclosed_method},
+                       {"volume_m3", finest.enclosed_volume_m3},
+                       {"parameters", enclosed_parameters}});
     if (o.capped) {
       json capped_parameters = enclosed_parameters;
       capped_parameters["cap_up"] = DirectionName(o.cap_up_axis, o.cap_up_negative);
@@ -140,6 +143,7 @@ std::string VolumeReportToJson(const VolumeReport& report) {
                        {"occupied_voxels", l.occupied_voxels},
                        {"closed_voxels", l.closed_voxels},
                        {"enclosed_voxels", l.enclosed_voxels},
+                       {"unseen_voxels", l.unseen_voxels},
                        {"occupied_volume_m3", l.occupied_volume_m3},
                        {"closed_volume_m3", l.closed_volume_m3},
                        {"enclosed_volume_m3", l.enclosed_volume_m3},

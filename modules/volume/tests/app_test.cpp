@@ -170,6 +170,8 @@ TEST_F(VolumeApp, RefusesWithoutLeavingOutputs) {
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --cap-up up"), 2);
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --support-plane below"), 2);
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --support-plane +z --support-offset nan"), 2);
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --free-space-tolerance -0.01"), 2);
+  EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --free-space-tolerance inf"), 2);
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --metric maybe"), 2);
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --scene " + Path("no_scene")), 1);
   EXPECT_EQ(RunVolume(Path("sphere.pcd") + " " + Path("f") + " --material-maps " + Path("no_maps")), 1);

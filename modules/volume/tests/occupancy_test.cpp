@@ -280,24 +280,37 @@ GaussianCloud OpenCup(double sigma, bool upside_down = false) {
   return cloud;
 }
 
-TEST(Occupancy, SupportPlaneClosesABottomThatRestsOnIt) {
-  // The cup upside down: its opening at z = -0.07 rests on a table there, as a captured
-  // object's unseen bottom does. Without the support the flood fill enters the opening.
-  const double sigma = 0.0025, r = 2 * sigma, pi = std::numbers::pi, a = 0.1 - 2 * r, H = 0.07;
-  const GaussianCloud down = OpenCup(sigma, true);
+// The filled cup below its rim (the capped truth of CappingFillsAnOpenCupToItsRim without the
+// part beyond the rim): the Minkowski sum of the a x a x H box with the ball of radius r, top face
+// excluded.
+double FilledCupVolume(double r, double H) {
+  const double pi = std::numbers::pi, a = 0.1 - 2 * r;
+  return a * a * H + a * a * r + 4 * a * H * r + (4 * a + 4 * H) * pi * r * r / 4 +
+         2.0 / 3.0 * pi * r * r * r;
+}
+
+// One level at 1.25 mm, no particle level set: the cup tests' grid.
+OccupancyOptions CupOptions() {
   OccupancyOptions options;
   options.voxel_size = 0.00125;
   options.convergence_levels = 1;
   options.particle_level_set = false;
+  return options;
+}
+
+TEST(Occupancy, SupportPlaneClosesABottomThatRestsOnIt) {
+  // The cup upside down: its opening at z = -0.07 rests on a table there, as a captured
+  // object's unseen bottom does. Without the support the flood fill enters the opening.
+  const double sigma = 0.0025, r = 2 * sigma, H = 0.07;
+  const GaussianCloud down = OpenCup(sigma, true);
+  OccupancyOptions options = CupOptions();
   const OccupancyLevel open = ComputeOccupancy(down, options).levels.back();
   ASSERT_TRUE(ParseSupportDirection("+z", &options));
   options.support_offset = -H;
   const OccupancyResult result = ComputeOccupancy(down, options);
   const OccupancyLevel& rest = result.levels.back();
-  // Truth: the filled cup on the object's side of the plane, i.e. the capped truth of
-  // CappingFillsAnOpenCupToItsRim without the part beyond the rim.
-  const double truth =
-      a * a * H + a * a * r + 4 * a * H * r + (4 * a + 4 * H) * pi * r * r / 4 + 2.0 / 3.0 * pi * r * r * r;
+  // Truth: the filled cup on the object's side of the plane.
+  const double truth = FilledCupVolume(r, H);
   const double wall_truth = (0.09 * 0.09 + 4 * 0.09 * 0.07) * 2 * r;
   std::printf("cup on a table: enclosed %.6g without the support, %.6g with it (truth %.6g, %+.2f%%)\n",
               open.enclosed_volume_m3, rest.enclosed_volume_m3, truth,
@@ -319,6 +332,41 @@ TEST(Occupancy, SupportPlaneClosesABottomThatRestsOnIt) {
   options.support_offset = 1e300;  // everything beyond the plane
   EXPECT_EQ(ComputeOccupancy(down, options).levels.back().enclosed_voxels, 0u);
   EXPECT_FALSE(ParseSupportDirection("down", &options));
+}
+
+TEST(Occupancy, SeenFreeSpaceClosesABottomNoViewSaw) {
+  // The cup upside down, its opening at z = -H unseen (as a captured object's bottom): the
+  // predicate sees free everything outside the cup's footprint and below the opening's plane,
+  // nothing inside. The exterior cannot come in through the opening, so the enclosed volume is
+  // the filled cup, as with a support plane at the opening.
+  const double sigma = 0.0025, r = 2 * sigma, H = 0.07;
+  const GaussianCloud down = OpenCup(sigma, true);
+  OccupancyOptions options = CupOptions();
+  const OccupancyLevel open = ComputeOccupancy(down, options).levels.back();
+  std::size_t calls = 0;
+  const SeenFree seen_free = [&](const Eigen::Vector3d& x) {
+    ++calls;
+    const double half = 0.05 + r;  // the cup's outer footprint
+    return std::abs(x.x()) > half || std::abs(x.y()) > half || x.z() < -H;
+  };
+  const OccupancyResult result = ComputeOccupancy(down, options, {}, seen_free);
+  const OccupancyLevel& closed = result.levels.back();
+  const double truth = FilledCupVolume(r, H);
+  std::printf(
+      "cup with an unseen opening: enclosed %.6g without the free space, %.6g with it (truth %.6g, "
+      "%+.2f%%)\n",
+      open.enclosed_volume_m3, closed.enclosed_volume_m3, truth,
+      100 * (closed.enclosed_volume_m3 / truth - 1));
+  EXPECT_TRUE(result.free_space);
+  EXPECT_LT(RelativeError(closed.enclosed_volume_m3, truth), 0.03);
+  EXPECT_GT(closed.unseen_voxels, 0u);
+  EXPECT_GE(calls, closed.unseen_voxels);
+  // A predicate that sees everything free changes nothing.
+  const OccupancyResult all_free =
+      ComputeOccupancy(down, options, {}, [](const Eigen::Vector3d&) { return true; });
+  EXPECT_EQ(all_free.levels.back().enclosed_voxels, open.enclosed_voxels);
+  EXPECT_EQ(all_free.levels.back().unseen_voxels, 0u);
+  EXPECT_FALSE(ComputeOccupancy(down, options).free_space);
 }
 
 TEST(Occupancy, CappingFillsAnOpenCupToItsRim) {

@@ -109,7 +109,8 @@ class Carving : public ::testing::Test {
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
 
-  io::Scene BallScene(double radius, int views, bool with_alpha = true) {
+  // full_masks: every pixel is object (only the rendered depth can then see space free).
+  io::Scene BallScene(double radius, int views, bool with_alpha = true, bool full_masks = false) {
     io::Scene scene;
     scene.root = dir_;
     scene.source_format = "transforms-blender";
@@ -143,7 +144,7 @@ class Carving : public ::testing::Test {
           // Distance of the ball centre (origin) from the ray.
           const double along = -centre.dot(ray);
           const bool hit = (centre + along * ray).norm() <= radius + 0.71 * along / f;
-          if (with_alpha) image.at<cv::Vec4b>(row, col)[3] = hit ? 255 : 0;
+          if (with_alpha) image.at<cv::Vec4b>(row, col)[3] = hit || full_masks ? 255 : 0;
         }
       cv::imwrite(view.image_path.string(), image);
       scene.views.push_back(view);
@@ -179,6 +180,45 @@ TEST_F(Carving, RefusesViewsWithoutAlpha) {
   const GaussianCloud ball = test::SolidSphere(0.05, 0.005);
   EXPECT_THROW(CarveVisualHull(ball, BallScene(0.05, 3, false), {}), DataError);
   EXPECT_THROW(CarveVisualHull(ball, io::Scene(), {}), DataError);
+}
+
+TEST_F(Carving, ObservedFreeSpaceIsOutsideTheMaskOrInFrontOfTheRenderedSurface) {
+  const double radius = 0.05;
+  const GaussianCloud ball = test::SolidSphere(radius, 0.005);
+  FreeSpaceOptions options;
+  options.tolerance = 0.02;
+  options.threads = 1;
+  {
+    // Masks drawn around the ball: far points are outside the silhouette, the ball is not.
+    const ObservedFreeSpace seen(ball, BallScene(radius, 24), options);
+    EXPECT_EQ(seen.views(), 24u);
+    EXPECT_DOUBLE_EQ(seen.tolerance(), 0.02);
+    EXPECT_TRUE(seen.SeenFree({0.0, 0.0, 0.2}));
+    EXPECT_TRUE(seen.SeenFree({0.09, -0.09, 0.0}));
+    EXPECT_FALSE(seen.SeenFree({0.0, 0.0, 0.0}));
+    EXPECT_FALSE(seen.SeenFree({0.02, 0.01, -0.03}));
+  }
+  // Every pixel object: only the depth rendered from the Gaussians can see space free.
+  const io::Scene full = BallScene(radius, 24, true, true);
+  const ObservedFreeSpace seen(ball, full, options);
+  // On the rays from two cameras to the ball's centre, 0.15 and 0.05 in front of its surface.
+  for (int v : {0, 7}) {
+    const Eigen::Vector3d camera_centre = full.views[v].cam_from_world.inverse().translation();
+    EXPECT_TRUE(seen.SeenFree(camera_centre.normalized() * 0.2)) << "view " << v;
+    EXPECT_TRUE(seen.SeenFree(camera_centre.normalized() * 0.1)) << "view " << v;
+  }
+  EXPECT_FALSE(seen.SeenFree({0.0, 0.0, 0.0}));  // behind the surface in every view
+  EXPECT_FALSE(seen.SeenFree({0.0, 0.0, -0.045}));
+  // In front of the surface by less than the tolerance in the views facing it, and past the
+  // ball's edge (no surface: no evidence) in the views at right angles.
+  EXPECT_FALSE(seen.SeenFree({0.0, radius + 0.005, 0.0}));
+  // Seen by no view, or only past the ball where no pixel reaches opacity 0.5: no evidence.
+  EXPECT_FALSE(seen.SeenFree({5.0, 0.0, 0.0}));
+  options.tolerance = -1.0;
+  EXPECT_THROW(ObservedFreeSpace(ball, full, options), OptionError);
+  options.tolerance = 0.02;
+  EXPECT_THROW(ObservedFreeSpace(ball, BallScene(radius, 3, false), options), DataError);
+  EXPECT_THROW(ObservedFreeSpace(ball, io::Scene(), options), DataError);
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 #pragma once
 
 #include <cstddef>
+#include <vector>
 
 #include "pugs/core/gaussian_point.h"
 #include "pugs/io/scene.h"
@@ -47,5 +48,47 @@ struct CarvingResult {
 /// Throws DataError when the scene has no views or a view's image has no alpha channel
 /// (naming the image), OptionError for bad options.
 CarvingResult CarveVisualHull(const GaussianCloud& centres, const io::Scene& scene, const CarvingOptions& options);
+
+/// \brief Options of ObservedFreeSpace.
+struct FreeSpaceOptions {
+  double alpha_threshold = 0.5;  ///< A pixel is object if its alpha is above this (as carving).
+  /// A point counts as seen free in front of the rendered surface only if it lies more than
+  /// this far (metres, along the camera's z) in front of it, so that the surface's own voxels,
+  /// which the rendered depth places up to a splat's depth in front of the Gaussians, are not.
+  double tolerance = 0.0;
+  int downscale = 1;  ///< Load the views (and render) downscaled by this factor.
+  int threads = 0;    ///< Rasterizer threads (0 = all).
+  bool Check() const;
+};
+
+/// \brief The space the views have seen to be empty, for the occupancy's exterior flood fill
+/// (OccupancyOptions has no say; ComputeOccupancy takes it as a predicate). A point is seen
+/// free when some view that sees it finds it outside the object's mask (silhouette carving, as
+/// CarveVisualHull), or inside the mask but more than `tolerance` in front of the surface the
+/// Gaussians render there (median depth: where the pixel's opacity reaches 0.5; a pixel that
+/// never reaches it gives no evidence). This is the reference's rendered-depth carving
+/// (`N2P:carving.py`) with our rasterizer's depth. A point no view sees, or that every view
+/// sees behind (or within the tolerance of) the surface, is not seen free: a gap in the
+/// Gaussians there (a barely seen underside) is a gap in the evidence, not a way in.
+class ObservedFreeSpace {
+ public:
+  /// Renders `cloud` (all Gaussians: what the cameras see) from every view of `scene` and
+  /// loads the views' masks. Throws DataError when the scene has no views, a view has no alpha
+  /// channel (naming the image) or a camera is not a pinhole; OptionError for bad options.
+  ObservedFreeSpace(const GaussianCloud& cloud, const io::Scene& scene, const FreeSpaceOptions& options);
+  ~ObservedFreeSpace();
+  ObservedFreeSpace(ObservedFreeSpace&&) noexcept;
+  ObservedFreeSpace& operator=(ObservedFreeSpace&&) noexcept;
+
+  /// \brief Is the world point `x` seen free by some view? Thread-safe (read-only).
+  bool SeenFree(const Eigen::Vector3d& x) const;
+  std::size_t views() const;
+  double tolerance() const { return tolerance_; }
+
+ private:
+  struct View;
+  std::vector<View> views_;
+  double tolerance_ = 0.0;
+};
 
 }  // namespace pugs::volume

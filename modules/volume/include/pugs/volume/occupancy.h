@@ -17,6 +17,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -126,6 +127,9 @@ struct OccupancyLevel {
   std::size_t closed_voxels = 0;        ///< After the closing.
   std::size_t enclosed_voxels = 0;      ///< Not reachable from outside (shell included).
   std::size_t capped_voxels = 0;        ///< Enclosed with open cavities capped (0 = no capping).
+  /// With a free-space predicate: empty voxels the exterior flood fill reached but could not
+  /// enter because no view saw them free (they count as inside).
+  std::size_t unseen_voxels = 0;
   double occupied_volume_m3 = 0.0;      ///< Shell volume.
   double closed_volume_m3 = 0.0;
   double enclosed_volume_m3 = 0.0;
@@ -185,6 +189,11 @@ struct OccupancyResult {
   int support_axis = -1;  ///< The support plane (OccupancyOptions), -1 = none.
   bool support_negative = false;
   double support_offset = 0.0;
+  bool free_space = false;  ///< The exterior flood fill was gated by a SeenFree predicate.
+  /// What the predicate was, for the reports; set by whoever built it (pugs_volume: the
+  /// ObservedFreeSpace's tolerance and view count).
+  double free_space_tolerance = 0.0;
+  std::size_t free_space_views = 0;
   std::vector<OccupancySlice> slices;  ///< Finest level: normal to x, y and z.
   /// Finest level: centres (metres) of the enclosed (uncapped) voxels with a face neighbour
   /// outside it, i.e. the solid's surface layer (for surface-weighted estimates).
@@ -208,8 +217,14 @@ double EstimateOccupancyMemoryMb(const GaussianCloud& cloud, double sigma_k, dou
 /// FloatGrid "density" of the summed field) are written there atomically. Throws OptionError when a
 /// level would need more than max_memory_mb (naming the need and the smallest voxel size
 /// that fits), DataError on an empty cloud or a non-finite Gaussian.
+///
+/// With `seen_free` (for example ObservedFreeSpace::SeenFree, carving.h), the exterior flood
+/// fill enters an empty voxel only if the predicate holds at its centre: the exterior is what
+/// is both connected to the outside and seen empty, so a hole in the Gaussians where no view
+/// looked lets nothing in. The predicate is called at most once per voxel, from one thread.
+using SeenFree = std::function<bool(const Eigen::Vector3d& world)>;
 OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOptions& options,
-                                 const std::filesystem::path& vdb_path = {});
+                                 const std::filesystem::path& vdb_path = {}, const SeenFree& seen_free = {});
 
 /// \brief Density mode's summed field sum_i alpha_i exp(-d_i^2 / 2) at the centres (i, j, k) h
 /// of `voxels`, exactly as ComputeOccupancy rasterises it at voxel size h (same widening and
