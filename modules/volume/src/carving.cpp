@@ -138,14 +138,14 @@ bool FreeSpaceOptions::Check() const {
   PUGS_CHECK_OPTION_LT(alpha_threshold, 1.0);
   PUGS_CHECK_OPTION_GE(tolerance, 0.0);
   PUGS_CHECK_OPTION(std::isfinite(tolerance), "tolerance must be finite");
-  PUGS_CHECK_OPTION_GE(downscale, 1);
+  PUGS_CHECK_OPTION_GE(max_image_side, 16);
   PUGS_CHECK_OPTION_GE(threads, 0);
   return true;
 }
 
 struct ObservedFreeSpace::View {
   MaskView mask;
-  filters::DepthMap depth;  // median depth, NaN where the pixel never reaches opacity 0.5
+  filters::DepthMap depth;  // median depth, NaN where the pixel never reaches opacity 0.5 (no alpha kept)
 };
 
 ObservedFreeSpace::ObservedFreeSpace(const GaussianCloud& cloud, const io::Scene& scene,
@@ -157,12 +157,15 @@ ObservedFreeSpace::ObservedFreeSpace(const GaussianCloud& cloud, const io::Scene
   depth_options.estimator = filters::DepthEstimator::kMedian;
   depth_options.threads = options.threads;
   for (const auto& view : scene.views) {
+    const int side = std::max(view.camera.width, view.camera.height);
+    const int downscale = std::max(1, (side + options.max_image_side - 1) / options.max_image_side);
     io::Camera camera;
     View v;
-    v.mask = LoadMaskView(view, options.downscale, options.alpha_threshold, "the free space", &camera);
+    v.mask = LoadMaskView(view, downscale, options.alpha_threshold, "the free space", &camera);
     v.depth = filters::RenderDepth(cloud, camera, view.cam_from_world, depth_options);
     if (v.depth.width != v.mask.mask.cols || v.depth.height != v.mask.mask.rows)
       throw DataError(view.image_path, "the rendered depth and the mask differ in size");
+    std::vector<float>().swap(v.depth.alpha);
     views_.push_back(std::move(v));
   }
 }

@@ -214,6 +214,17 @@ TEST_F(Carving, ObservedFreeSpaceIsOutsideTheMaskOrInFrontOfTheRenderedSurface) 
   EXPECT_FALSE(seen.SeenFree({0.0, radius + 0.005, 0.0}));
   // Seen by no view, or only past the ball where no pixel reaches opacity 0.5: no evidence.
   EXPECT_FALSE(seen.SeenFree({5.0, 0.0, 0.0}));
+  {
+    // Views loaded at half size (96 px images, at most 48 px): the same answers.
+    FreeSpaceOptions half = options;
+    half.max_image_side = 48;
+    const ObservedFreeSpace coarse(ball, full, half);
+    const Eigen::Vector3d camera_centre = full.views[0].cam_from_world.inverse().translation();
+    EXPECT_TRUE(coarse.SeenFree(camera_centre.normalized() * 0.2));
+    EXPECT_FALSE(coarse.SeenFree({0.0, 0.0, 0.0}));
+    half.max_image_side = 8;
+    EXPECT_THROW(ObservedFreeSpace(ball, full, half), OptionError);
+  }
   options.tolerance = -1.0;
   EXPECT_THROW(ObservedFreeSpace(ball, full, options), OptionError);
   options.tolerance = 0.02;

@@ -56,8 +56,10 @@ struct FreeSpaceOptions {
   /// this far (metres, along the camera's z) in front of it, so that the surface's own voxels,
   /// which the rendered depth places up to a splat's depth in front of the Gaussians, are not.
   double tolerance = 0.0;
-  int downscale = 1;  ///< Load the views (and render) downscaled by this factor.
-  int threads = 0;    ///< Rasterizer threads (0 = all).
+  /// Load the views (and render) downscaled by the smallest integer factor that brings the
+  /// longer image side to at most this many pixels (memory: 5 bytes per pixel and view).
+  int max_image_side = 1024;
+  int threads = 0;  ///< Rasterizer threads (0 = all).
   bool Check() const;
 };
 
