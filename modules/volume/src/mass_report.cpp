@@ -606,6 +606,23 @@ std::string MassReportToHtml(const MassReport& report) {
       h << "<td class=\"n\">" << Num(key + "too_small_gaussians", static_cast<double>(l.too_small_count), 10) << "</td></tr>\n";
     }
     h << "</table>\n";
+    // How the enclosed volume was closed, so a reader can judge what it holds.
+    const OccupancyResult& o = *v.occupancy;
+    h << "<p>Enclosed: the space the exterior flood fill cannot reach, gaps up to "
+      << Num("/occupancy/closing_distance_m", o.closing_distance) << " m bridged";
+    if (o.free_space)
+      h << "; the exterior entered only space one of "
+        << Num("/occupancy/free_space/views", double(o.free_space_views), 10)
+        << " views saw empty (outside its mask, or more than "
+        << Num("/occupancy/free_space/tolerance_m", o.free_space_tolerance)
+        << " m in front of the rendered surface)";
+    if (o.support_axis >= 0)
+      h << "; the support plane " << Escape(DirectionName(o.support_axis, o.support_negative)) << " at "
+        << Num("/occupancy/support_plane/offset_m", o.support_offset) << " m a wall";
+    if (o.capped)
+      h << "; open cavities capped with the opening facing "
+        << Escape(DirectionName(o.cap_up_axis, o.cap_up_negative));
+    h << ".</p>\n";
   }
   if (!report.slices.empty()) {
     h << "<h2>Occupancy slices (finest voxel size)</h2>\n<p class=\"legend\"><span style=\"background:#87cEEB\"></span>"

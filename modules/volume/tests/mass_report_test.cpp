@@ -180,7 +180,14 @@ TEST(MassReport, WarnsOnDisagreementAndMissingScale) {
 }
 
 TEST(MassReport, EveryNumberOnThePageEqualsReportJson) {
-  const MassReport report = SphereReport(5e-4);
+  MassReport report = SphereReport(5e-4);
+  // As pugs_volume records a free space and a support plane (the sphere's grids are not
+  // recomputed: only the report's words and numbers are under test here).
+  report.volume.occupancy->free_space = true;
+  report.volume.occupancy->free_space_views = 24;
+  report.volume.occupancy->free_space_tolerance = 0.0125;
+  report.volume.occupancy->support_axis = 2;
+  report.volume.occupancy->support_offset = -0.05;
   const auto doc = nlohmann::json::parse(MassReportToJson(report));
   const std::string html = MassReportToHtml(report);
   const std::regex tagged("data-key=\"([^\"]+)\">([^<]*)<");
@@ -197,12 +204,29 @@ TEST(MassReport, EveryNumberOnThePageEqualsReportJson) {
     ++checked;
   }
   EXPECT_GT(checked, 30u);
-  for (const char* key : {"/mass_mid_kg", "/estimates/paper/low_kg", "/estimates/paper_surface_thickness/mid_kg",
+  for (const char* key : {"/mass_mid_kg",
+                          "/estimates/paper/low_kg",
+                          "/estimates/paper_surface_thickness/mid_kg",
                           "/estimates/geometric/high_kg",
-                          "/estimates/thickness/mid_kg", "/volumes/enclosed", "/convergence/1/enclosed_m3",
-                          "/fill_factor", "/scale/relative_uncertainty", "/grasp/opening_m", "/grasp/force_min_n",
-                          "/grasp/force_max_n", "/grasp/young_gpa/0", "/grasp/young_gpa/1", "/grasp/friction/0",
-                          "/grasp/mass_kg/1", "/grasp/object_width_m", "/grasp/gripper/width_m", "/grasp/young_known_fraction"})
+                          "/estimates/thickness/mid_kg",
+                          "/volumes/enclosed",
+                          "/convergence/1/enclosed_m3",
+                          "/fill_factor",
+                          "/scale/relative_uncertainty",
+                          "/grasp/opening_m",
+                          "/grasp/force_min_n",
+                          "/grasp/force_max_n",
+                          "/grasp/young_gpa/0",
+                          "/grasp/young_gpa/1",
+                          "/grasp/friction/0",
+                          "/grasp/mass_kg/1",
+                          "/grasp/object_width_m",
+                          "/grasp/gripper/width_m",
+                          "/grasp/young_known_fraction",
+                          "/occupancy/closing_distance_m",
+                          "/occupancy/free_space/views",
+                          "/occupancy/free_space/tolerance_m",
+                          "/occupancy/support_plane/offset_m"})
     EXPECT_TRUE(keys.count(key)) << key;
   // Self-contained: no scripts, no external resources; the slices are inline PNGs.
   EXPECT_EQ(html.find("<script"), std::string::npos);
@@ -212,6 +236,8 @@ TEST(MassReport, EveryNumberOnThePageEqualsReportJson) {
   EXPECT_NE(html.find("data:image/png;base64,"), std::string::npos);
   EXPECT_NE(html.find("<svg"), std::string::npos);
   EXPECT_NE(html.find("a &lt;wooden&gt; ball"), std::string::npos);  // escaped
+  EXPECT_NE(html.find("views saw empty"), std::string::npos);
+  EXPECT_NE(html.find("the support plane +z at"), std::string::npos);
   EXPECT_EQ(report.slices.size(), 3u);
 }
 
