@@ -469,13 +469,12 @@ OccupancyLevel RasteriseLevel(const GaussianCloud& cloud, const OccupancyOptions
     const std::int64_t v = stack.back();
     stack.pop_back();
     const std::int64_t z = v % nz, y = (v / nz) % ny, x = v / (ny * nz);
-    auto visit = [&](std::int64_t w) { enter(w); };
-    if (x > 0) visit(v - ny * nz);
-    if (x + 1 < nx) visit(v + ny * nz);
-    if (y > 0) visit(v - nz);
-    if (y + 1 < ny) visit(v + nz);
-    if (z > 0) visit(v - 1);
-    if (z + 1 < nz) visit(v + 1);
+    if (x > 0) enter(v - ny * nz);
+    if (x + 1 < nx) enter(v + ny * nz);
+    if (y > 0) enter(v - nz);
+    if (y + 1 < ny) enter(v + nz);
+    if (z > 0) enter(v - 1);
+    if (z + 1 < nz) enter(v + 1);
   }
   std::vector<std::uint32_t>().swap(stack);
   const bool capping = options.cap_up_axis >= 0;
