@@ -14,7 +14,7 @@ pugs_add_simd_sources(TARGET pugs_raster LEVEL avx512 SRCS src/tile_kernels_avx5
 pugs_add_test(NAME raster_test
   SRCS tests/reference_renderer.cpp tests/raster_forward_test.cpp
        tests/raster_gradient_test.cpp tests/raster_robustness_test.cpp
-       tests/image_loss_test.cpp
+       tests/image_loss_test.cpp tests/raster_pixel_weights_test.cpp
   LINK pugs::raster)
 
 

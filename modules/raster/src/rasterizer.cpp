@@ -13,6 +13,7 @@
 #include <ctime>
 #include <limits>
 #include <thread>
+#include <utility>
 
 #include "preprocess.h"
 #include "pugs/core/parallel.h"
@@ -193,15 +194,19 @@ struct BasicRasterizer<T>::Impl {
     return a;
   }
 
+  // blend = false stops after the binning (PixelWeights): no images, no Backward state.
   RasterStatus Forward(const RasterCamera& camera, const BasicGaussians<T>& g, const RenderOptions& ro,
-                       BasicRenderImages<T>* images);
+                       BasicRenderImages<T>* images, bool blend = true);
+  RasterStatus PixelWeights(const RasterCamera& camera, const BasicGaussians<T>& g,
+                            const std::vector<int64_t>& pixels, BasicPixelWeights<T>* out);
   RasterStatus Backward(const RasterCamera& camera, const BasicGaussians<T>& g,
                         const BasicRenderImages<T>& grads, BasicGaussianGradients<T>* out);
 };
 
 template <typename T>
 RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const BasicGaussians<T>& g,
-                                               const RenderOptions& ro, BasicRenderImages<T>* images) {
+                                               const RenderOptions& ro, BasicRenderImages<T>* images,
+                                               bool blend) {
   have_forward = false;
   if (images == nullptr) return RasterStatus::Error("Forward: images is null");
   if (!options.Check())
@@ -443,6 +448,7 @@ RasterStatus BasicRasterizer<T>::Impl::Forward(const RasterCamera& camera, const
   });
 
   stats.binning_ms = MsSince(t0);
+  if (!blend) return RasterStatus::Ok();
   t0 = PUGS_STAGE_CLOCK::now();
   // 5. Blend tiles in parallel; each tile writes only its own pixels.
   out_planes.resize(size_t(C) * HW);
@@ -676,6 +682,58 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
 }
 
 template <typename T>
+RasterStatus BasicRasterizer<T>::Impl::PixelWeights(const RasterCamera& camera, const BasicGaussians<T>& g,
+                                                    const std::vector<int64_t>& pixels,
+                                                    BasicPixelWeights<T>* out) {
+  if (out == nullptr) return RasterStatus::Error("PixelWeights: weights is null");
+  const int64_t HW = int64_t(camera.width) * camera.height;
+  for (int64_t p : pixels)
+    if (p < 0 || p >= HW) return RasterStatus::Error("PixelWeights: pixel index outside the image");
+  RenderOptions ro;
+  ro.rgb = false;
+  BasicRenderImages<T> unused;
+  RasterStatus status = Forward(camera, g, ro, &unused, false);
+  if (!status.ok()) return status;
+  // One list per pixel in parallel, then concatenated in pixel order: independent of threads.
+  const size_t P = pixels.size();
+  std::vector<std::vector<std::pair<uint32_t, T>>> lists(P);
+  out->transmittance.assign(P, T(1));
+  if (HW > 0) {
+    arena.Execute([&] {
+      ParallelFor(size_t(0), P, [&](size_t j) {
+        const int x = int(pixels[j] % camera.width), y = int(pixels[j] / camera.width);
+        const int tile = (y / kTileSize) * tiles_x + x / kTileSize;
+        const T X = T(x) + T(0.5), Y = T(y) + T(0.5);
+        T trans = 1;
+        for (uint32_t k = tile_start[size_t(tile)]; k < tile_start[size_t(tile) + 1]; ++k) {
+          const uint32_t rank = list_rank[k];
+          const T* gk = &geo[size_t(rank) * kGeoStride];
+          const T dx = X - gk[0], dy = Y - gk[1];
+          const T power = gk[2] * dx * dx + gk[3] * dx * dy + gk[4] * dy * dy;
+          const T alpha = std::min(T(0.99), gk[5] * std::exp(power));
+          if (alpha < T(1) / T(255)) continue;
+          const T test_T = trans * (1 - alpha);
+          if (test_T < T(1e-4)) break;
+          lists[j].emplace_back(rank_gid[rank], alpha * trans);
+          trans = test_T;
+        }
+        out->transmittance[j] = trans;
+      });
+    });
+  }
+  out->begin.assign(P + 1, 0);
+  for (size_t j = 0; j < P; ++j) out->begin[j + 1] = out->begin[j] + uint32_t(lists[j].size());
+  out->gaussian.resize(out->begin[P]);
+  out->weight.resize(out->begin[P]);
+  for (size_t j = 0; j < P; ++j)
+    for (size_t i = 0; i < lists[j].size(); ++i) {
+      out->gaussian[out->begin[j] + i] = lists[j][i].first;
+      out->weight[out->begin[j] + i] = lists[j][i].second;
+    }
+  return RasterStatus::Ok();
+}
+
+template <typename T>
 BasicRasterizer<T>::BasicRasterizer(const RasterizerOptions& options)
     : impl_(std::make_unique<Impl>(options)) {}
 
@@ -693,6 +751,13 @@ RasterStatus BasicRasterizer<T>::Backward(const RasterCamera& camera, const Basi
                                           const BasicRenderImages<T>& image_gradients,
                                           BasicGaussianGradients<T>* gradients) {
   return impl_->Backward(camera, gaussians, image_gradients, gradients);
+}
+
+template <typename T>
+RasterStatus BasicRasterizer<T>::PixelWeights(const RasterCamera& camera, const BasicGaussians<T>& gaussians,
+                                              const std::vector<int64_t>& pixels,
+                                              BasicPixelWeights<T>* weights) {
+  return impl_->PixelWeights(camera, gaussians, pixels, weights);
 }
 
 template <typename T>

@@ -242,12 +242,9 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
   LogInfo("  " + std::to_string(prepared.size()) + " views, " + std::to_string(report.masks_used) + " of " +
           std::to_string(report.masks_total) + " masks with a 3D scale, setup " + std::to_string(report.setup_s) + " s");
 
-  raster::RenderOptions feature_options;
-  feature_options.rgb = false;
-  feature_options.features = true;
-  raster::RenderImages grads_image;
-  raster::GaussianGradients grads;
-  std::vector<float> smoothed, d_features;
+  raster::PixelWeights weights;
+  std::vector<std::int64_t> sampled_pixels;
+  std::vector<float> smoothed, d_smoothed, d_features;
   std::vector<int> order;
   TicToc train_timer;
   ProgressReporter progress("Training region features", static_cast<std::size_t>(options.iterations));
@@ -264,17 +261,12 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
     const PreparedView& pv = prepared[order.back()];
     order.pop_back();
     const FeatureView& view = *pv.view;
-    const int W = view.camera.width, H = view.camera.height;
+    const int W = view.camera.width;
 
     TicToc timer;
     const int subset = std::min(options.dropout_neighbours, k);
     smoothing.Forward(features, subset, true, rng(), &smoothed);
-    gaussians.features = smoothed;
     report.smoothing_ms += timer.TocMs();
-
-    timer.Tic();
-    CheckRaster(rasterizer.Forward(view.camera, gaussians, feature_options, &images), "features of " + view.name);
-    report.render_ms += timer.TocMs();
 
     // Sample pixels covered by masks.
     timer.Tic();
@@ -285,6 +277,22 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
       std::swap(pixels[i], pixels[pick(rng)]);
     }
     pixels.resize(P);
+    report.loss_ms += timer.TocMs();
+
+    // Geometry is frozen, so a sampled pixel's feature is sum_i w_i f_i with the rasterizer's
+    // blend weights: only the sampled pixels are rendered, and the gradient is the transpose.
+    timer.Tic();
+    sampled_pixels.assign(pixels.begin(), pixels.end());
+    CheckRaster(rasterizer.PixelWeights(view.camera, gaussians, sampled_pixels, &weights),
+                "features of " + view.name);
+    RowMatrixF F = RowMatrixF::Zero(P, D);
+    for (int p = 0; p < P; ++p)
+      for (std::uint32_t i = weights.begin[p]; i < weights.begin[p + 1]; ++i)
+        F.row(p) += weights.weight[i] *
+                    Eigen::Map<const Eigen::RowVectorXf>(&smoothed[std::size_t(weights.gaussian[i]) * D], D);
+    report.render_ms += timer.TocMs();
+
+    timer.Tic();
     SampledMasks sampled;
     sampled.Resize(P, static_cast<int>(pv.masks.size()));
     for (std::size_t m = 0; m < pv.masks.size(); ++m) {
@@ -294,10 +302,6 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
       for (int p = 0; p < P; ++p)
         if (mask(pixels[p] / W, pixels[p] % W)) sampled.Set(p, static_cast<int>(m));
     }
-    RowMatrixF F(P, D);
-    const std::size_t plane = static_cast<std::size_t>(W) * H;
-    for (int p = 0; p < P; ++p)
-      for (int d = 0; d < D; ++d) F(p, d) = images.features[d * plane + pixels[p]];
     // Scales: random masks' scales jittered towards the next smaller one, the smallest, and one
     // above every mask (all masks merge).
     std::vector<SampledScale> scales;
@@ -321,17 +325,15 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
     report.loss_ms += timer.TocMs();
 
     timer.Tic();
-    grads_image.width = W;
-    grads_image.height = H;
-    grads_image.feature_dim = D;
-    grads_image.features.assign(plane * D, 0.f);
+    d_smoothed.assign(N * D, 0.f);
     for (int p = 0; p < P; ++p)
-      for (int d = 0; d < D; ++d) grads_image.features[d * plane + pixels[p]] = loss.d_features(p, d);
-    CheckRaster(rasterizer.Backward(view.camera, gaussians, grads_image, &grads), "backward of " + view.name);
+      for (std::uint32_t i = weights.begin[p]; i < weights.begin[p + 1]; ++i)
+        Eigen::Map<Eigen::RowVectorXf>(&d_smoothed[std::size_t(weights.gaussian[i]) * D], D) +=
+            weights.weight[i] * loss.d_features.row(p);
     report.backward_ms += timer.TocMs();
 
     timer.Tic();
-    smoothing.Backward(grads.params.features, &d_features);
+    smoothing.Backward(d_smoothed, &d_features);
     raster::AdamStep(adam, static_cast<float>(options.learning_rate), d_features.data(), d_features.size(),
                      features.data(), &m_features);
     if (options.loss.form == LossForm::kSaga) {

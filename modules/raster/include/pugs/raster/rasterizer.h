@@ -45,6 +45,17 @@ class BasicRasterizer {
   RasterStatus Backward(const RasterCamera& camera, const BasicGaussians<T>& gaussians,
                         const BasicRenderImages<T>& image_gradients, BasicGaussianGradients<T>* gradients);
 
+  /// \brief The blend weights of the pixels `pixels` (each y * width + x) as Forward would
+  /// blend them: every channel of such a pixel is sum_i w_i c_i (+ T background), so with the
+  /// geometry fixed a channel and its gradient follow from the weights alone, without rendering
+  /// or back-propagating whole images (what training features on sampled pixels needs). Same
+  /// rules as Forward (alpha = min(0.99, o exp(power)), alpha < 1/255 skipped, a pixel stops
+  /// before its transmittance falls below 1e-4), evaluated per pixel in scalar code, so in
+  /// float the weights agree with Forward's SIMD blending to about 1e-6. Pixels outside the
+  /// image are an error. It replaces the last Forward's state: call Forward again before a Backward.
+  RasterStatus PixelWeights(const RasterCamera& camera, const BasicGaussians<T>& gaussians,
+                            const std::vector<int64_t>& pixels, BasicPixelWeights<T>* weights);
+
   const RenderStats& stats() const;
   /// \brief Kernel instruction set in use ("avx512", "avx2" or "scalar").
   const char* isa() const;

@@ -112,6 +112,17 @@ struct BasicGaussianGradients {
 };
 using GaussianGradients = BasicGaussianGradients<float>;
 
+/// \brief Blend weights of chosen pixels (BasicRasterizer::PixelWeights): the contributors of
+/// pixel j are gaussian[begin[j] .. begin[j + 1]), front to back, with weights T_i alpha_i.
+template <typename T>
+struct BasicPixelWeights {
+  std::vector<uint32_t> begin;     ///< Pixels + 1 offsets into gaussian / weight.
+  std::vector<uint32_t> gaussian;  ///< Index of the contributing Gaussian.
+  std::vector<T> weight;           ///< Its weight T_i alpha_i in that pixel.
+  std::vector<T> transmittance;    ///< Per pixel, the final transmittance (1 - accumulated alpha).
+};
+using PixelWeights = BasicPixelWeights<float>;
+
 /// \brief Counters of the last Forward (for logging and benchmarks).
 struct RenderStats {
   size_t num_visible = 0;               ///< Gaussians that reach at least one tile.
