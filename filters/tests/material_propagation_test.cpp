@@ -285,6 +285,50 @@ TEST_F(Propagation, RefusesWhatCannotGiveAnAnswer) {
   EXPECT_THROW(no_sources.filter(out), OptionError);
 }
 
+// Two parts on a line (wood x < 0, steel x > 0, one region feature each), sources every 0.1 with
+// 30 % of their labels wrong, as a CLIP run's may be: k-NN copies the nearest source's mistake,
+// the feature softmax averages a whole region's sources and outvotes it (docs/filters.md,
+// "label noise").
+TEST(PropagationNoise, RegionSoftmaxOutvotesWrongSourceLabelsThatKnnCopies) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  GaussianCloud::Ptr sources(new GaussianCloud), targets(new GaussianCloud);
+  int wrong = 0;
+  for (int i = -50; i < 50; ++i) {
+    const float x = 0.1f * float(i) + 0.05f;
+    const bool steel = x > 0, flip = unit(rng) < 0.3;
+    wrong += flip;
+    const bool label = steel != flip;
+    sources->push_back(
+        Source(x, {steel ? 0.f : 1.f, steel ? 1.f : 0.f}, label ? 0.f : 1.f, label ? 1.f : 0.f));
+  }
+  for (int i = -200; i < 200; ++i) {
+    const float x = 0.025f * float(i) + 0.0125f;
+    targets->push_back(Point(x, 0.99f, {x > 0 ? 0.f : 1.f, x > 0 ? 1.f : 0.f}));
+  }
+  ASSERT_GT(wrong, 20);
+  auto accuracy = [&](PropagationMethod method) {
+    MaterialPropagation propagation;
+    propagation.setInputCloud(targets);
+    propagation.setSources(sources);
+    propagation.setMaterials(TwoMaterials());
+    propagation.setMethod(method);
+    GaussianCloud out;
+    propagation.filter(out);
+    int right = 0;
+    for (const auto& p : out) right += p.material == (p.x > 0 ? 1u : 0u);
+    return double(right) / double(out.size());
+  };
+  const double knn = accuracy(PropagationMethod::kKnn);
+  EXPECT_NEAR(knn, 1.0 - double(wrong) / 100.0, 0.05);  // each wrong source owns its cell
+  EXPECT_EQ(accuracy(PropagationMethod::kSoftmax), 1.0);
+  // The paper's argmax takes the single most similar source: with identical features within a
+  // part, the first source of the part (ties keep the lowest index), right or wrong.
+  const double first_wood_right = (*sources)[0].mat_prob[0] > 0.5f ? 0.5 : 0.0;
+  const double first_steel_right = (*sources)[50].mat_prob[1] > 0.5f ? 0.5 : 0.0;
+  EXPECT_EQ(accuracy(PropagationMethod::kArgmax), first_wood_right + first_steel_right);
+}
+
 TEST(PropagationReference, BlockedSoftmaxMatchesBruteForce) {
   // 700 targets (three blocks), 50 sources, 3 materials, random features and probabilities.
   std::mt19937 rng(11);

@@ -16,6 +16,12 @@
 //
 //   filters_measure --accuracy SAMPLE_DIR PROPAGATED_GAUSSIANS MATERIALS_JSON
 //
+//   filters_measure ... --label-noise F1,F2,...
+//
+//    also repeats 2 with each fraction F of the labelled sources given a wrong label instead
+//    (one-hot on a uniformly drawn other material of the object, fixed seed): the noisy source
+//    labels of a real CLIP run, which propagation has to outvote.
+//
 // 3. The same per-Gaussian accuracy of any propagated cloud (pugs_propagate's gaussians.pcd,
 //    e.g. after pugs_clip --part-labels), over the Gaussians that have a material.
 #include <nlohmann/json.hpp>
@@ -26,6 +32,8 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <random>
+#include <sstream>
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
@@ -85,6 +93,15 @@ int Accuracy(const fs::path& sample, const fs::path& propagated, const fs::path&
 }
 
 int main(int argc, char** argv) {
+  std::vector<double> label_noise;
+  for (int i = 1; i + 1 < argc; ++i)
+    if (std::string(argv[i]) == "--label-noise") {
+      std::stringstream list(argv[i + 1]);
+      for (std::string f; std::getline(list, f, ',');) label_noise.push_back(std::stod(f));
+      for (int j = i; j + 2 < argc; ++j) argv[j] = argv[j + 2];
+      argc -= 2;
+      break;
+    }
   if (argc == 5 && std::string(argv[1]) == "--accuracy") {
     try {
       return Accuracy(argv[2], argv[3], argv[4]);
@@ -337,38 +354,66 @@ int main(int argc, char** argv) {
                                    {pf::PropagationMethod::kLocal, 0.1, "local k=16", 16},
                                    {pf::PropagationMethod::kLocal, 0.1, "local k=32", 32},
                                    {pf::PropagationMethod::kLocal, 0.1, "local k=64", 64}};
-    for (const Run& run : runs) {
-      const auto method = run.method;
-      if (method != pf::PropagationMethod::kKnn && !has_features) continue;
-      pf::MaterialPropagation propagation;
-      propagation.setTemperature(run.temperature);
-      propagation.setLocalNeighbours(run.local_k);
-      propagation.setInputCloud(cloud);
-      propagation.setSources(labelled);
-      propagation.setMaterials(candidates);
-      propagation.setMethod(method);
-      pugs::GaussianCloud result;
-      propagation.filter(result);
-      std::size_t correct = 0;
-      std::vector<std::size_t> per_total(k, 0), per_correct(k, 0);
-      for (const auto t : propagation.getTargetIndices()) {
-        const int want = candidate_of_part.count(parts[t]) ? candidate_of_part[parts[t]] : -1;
-        if (want >= 0) ++per_total[want];
-        if (want >= 0 && result[t].material == static_cast<std::uint32_t>(want)) {
-          ++correct;
-          ++per_correct[want];
-        }
+    std::vector<int> object_candidates;
+    for (const auto& [part, c] : candidate_of_part)
+      if (std::find(object_candidates.begin(), object_candidates.end(), c) == object_candidates.end())
+        object_candidates.push_back(c);
+    std::vector<std::pair<double, pugs::GaussianCloud::Ptr>> label_sets = {{0.0, labelled}};
+    for (const double f : label_noise) {
+      if (object_candidates.size() < 2) break;
+      const pugs::GaussianCloud::Ptr noisy(new pugs::GaussianCloud(*labelled));
+      std::mt19937 rng(1);
+      std::uniform_real_distribution<double> unit(0.0, 1.0);
+      for (auto& src : *noisy) {
+        const auto top = std::max_element(src.mat_prob, src.mat_prob + k);
+        if (*top <= 0.f || unit(rng) >= f) continue;
+        std::vector<int> others;
+        for (const int c : object_candidates)
+          if (c != static_cast<int>(top - src.mat_prob)) others.push_back(c);
+        const int wrong = others[std::uniform_int_distribution<std::size_t>(0, others.size() - 1)(rng)];
+        for (int c = 0; c < k; ++c) src.mat_prob[c] = c == wrong ? 1.f : 0.f;
       }
-      const std::size_t targets = propagation.getTargetIndices().size();
-      json per = json::object();
-      for (int c = 0; c < k; ++c)
-        per[candidates[c].name] = {{"targets", per_total[c]},
-                                   {"accuracy", per_total[c] ? double(per_correct[c]) / per_total[c] : 0.0}};
-      report["accuracy"][run.name] = {
-          {"accuracy", double(correct) / targets}, {"targets", targets}, {"per_material", per},
-          {"knn_fallback_targets", propagation.getStats().knn_fallback_targets}};
-      std::printf("| %s | %s | %.2f%% | %zu targets |\n", sample.filename().c_str(), run.name.c_str(),
-                  100.0 * correct / targets, targets);
+      label_sets.emplace_back(f, noisy);
+    }
+    for (const auto& [noise, sources_used] : label_sets) {
+      for (const Run& run_base : runs) {
+        Run run = run_base;
+        if (noise > 0) run.name += " noise=" + std::to_string(noise).substr(0, 4);
+        const auto method = run.method;
+        if (method != pf::PropagationMethod::kKnn && !has_features) continue;
+        pf::MaterialPropagation propagation;
+        propagation.setTemperature(run.temperature);
+        propagation.setLocalNeighbours(run.local_k);
+        propagation.setInputCloud(cloud);
+        propagation.setSources(sources_used);
+        propagation.setMaterials(candidates);
+        propagation.setMethod(method);
+        pugs::GaussianCloud result;
+        propagation.filter(result);
+        std::size_t correct = 0;
+        std::vector<std::size_t> per_total(k, 0), per_correct(k, 0);
+        for (const auto t : propagation.getTargetIndices()) {
+          const int want = candidate_of_part.count(parts[t]) ? candidate_of_part[parts[t]] : -1;
+          if (want >= 0) ++per_total[want];
+          if (want >= 0 && result[t].material == static_cast<std::uint32_t>(want)) {
+            ++correct;
+            ++per_correct[want];
+          }
+        }
+        const std::size_t targets = propagation.getTargetIndices().size();
+        json per = json::object();
+        for (int c = 0; c < k; ++c)
+          per[candidates[c].name] = {
+              {"targets", per_total[c]},
+              {"accuracy", per_total[c] ? double(per_correct[c]) / per_total[c] : 0.0}};
+        report["accuracy"][run.name] = {
+            {"accuracy", double(correct) / targets},
+            {"targets", targets},
+            {"per_material", per},
+            {"knn_fallback_targets", propagation.getStats().knn_fallback_targets}};
+        std::printf("| %s | %s | %.2f%% | %zu targets |\n", sample.filename().c_str(), run.name.c_str(),
+                    100.0 * correct / targets, targets);
+      }
     }
     if (!out_path.empty()) pugs::WriteTextAtomically(out_path, report.dump(2) + "\n");
     return 0;
