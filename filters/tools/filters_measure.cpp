@@ -29,6 +29,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -97,7 +98,16 @@ int main(int argc, char** argv) {
   for (int i = 1; i + 1 < argc; ++i)
     if (std::string(argv[i]) == "--label-noise") {
       std::stringstream list(argv[i + 1]);
-      for (std::string f; std::getline(list, f, ',');) label_noise.push_back(std::stod(f));
+      for (std::string f; std::getline(list, f, ',');) {
+        char* end = nullptr;
+        const double v = std::strtod(f.c_str(), &end);
+        if (f.empty() || *end != '\0' || !(v >= 0.0 && v <= 1.0)) {
+          std::cerr << "filters_measure: --label-noise wants fractions in [0, 1] separated by commas, not '"
+                    << argv[i + 1] << "'\n";
+          return 2;
+        }
+        label_noise.push_back(v);
+      }
       for (int j = i; j + 2 < argc; ++j) argv[j] = argv[j + 2];
       argc -= 2;
       break;

@@ -707,10 +707,7 @@ RasterStatus BasicRasterizer<T>::Impl::PixelWeights(const RasterCamera& camera, 
         T trans = 1;
         for (uint32_t k = tile_start[size_t(tile)]; k < tile_start[size_t(tile) + 1]; ++k) {
           const uint32_t rank = list_rank[k];
-          const T* gk = &geo[size_t(rank) * kGeoStride];
-          const T dx = X - gk[0], dy = Y - gk[1];
-          const T power = gk[2] * dx * dx + gk[3] * dx * dy + gk[4] * dy * dy;
-          const T alpha = std::min(T(0.99), gk[5] * std::exp(power));
+          const T alpha = internal::PixelAlpha(&geo[size_t(rank) * kGeoStride], X, Y);
           if (alpha < T(1) / T(255)) continue;
           const T test_T = trans * (1 - alpha);
           if (test_T < T(1e-4)) break;

@@ -11,6 +11,15 @@
 
 namespace pugs::raster::internal {
 
+/// Alpha of the Gaussian of record g (see kGeoStride) at the pixel centre (X, Y): the
+/// blending rule every forward path follows (a pair below 1/255 is skipped by the caller).
+template <typename T>
+inline T PixelAlpha(const T* g, T X, T Y) {
+  const T dx = X - g[0], dy = Y - g[1];
+  const T power = g[2] * dx * dx + g[3] * dx * dy + g[4] * dy * dy;
+  return std::min(T(0.99), g[5] * std::exp(power));
+}
+
 template <typename T>
 void ForwardTileScalar(TileArgs<T>& a) {
   const int C = a.num_channels;
@@ -23,11 +32,8 @@ void ForwardTileScalar(TileArgs<T>& a) {
       T trans = 1, median = 0;
       uint32_t last = 0;
       for (int k = 0; k < a.count; ++k) {
-        const T* g = a.geo + size_t(a.ranks[k]) * kGeoStride;
-        const T dx = X - g[0], dy = Y - g[1];
         ++evaluations;
-        const T power = g[2] * dx * dx + g[3] * dx * dy + g[4] * dy * dy;
-        const T alpha = std::min(T(0.99), g[5] * std::exp(power));
+        const T alpha = PixelAlpha(a.geo + size_t(a.ranks[k]) * kGeoStride, X, Y);
         if (alpha < T(1) / T(255)) continue;
         const T test_T = trans * (1 - alpha);
         if (test_T < T(1e-4)) break;

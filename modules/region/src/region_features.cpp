@@ -169,7 +169,7 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
   raster::RasterizerOptions ro_options;
   ro_options.num_threads = options.num_threads;
   raster::Rasterizer rasterizer(ro_options);
-  raster::Gaussians gaussians = raster::ToRasterGaussians(cloud, 0, true);
+  raster::Gaussians gaussians = raster::ToRasterGaussians(cloud, 0, false);  // features never rendered
   gaussians.sh_rest.clear();
 
   // Mask scales from rendered depth (reference get_scale).
