@@ -151,8 +151,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--carve-resolution", options.carving.resolution, "Carving voxels along the box's longest side")
       ->capture_default_str();
-  cli.add_option("--thickness-cell", options.thickness.cell_fraction,
-                 "Thickness baseline cell side as a fraction of the centres' bbox diagonal")
+  cli.add_option(
+         "--thickness-cell", options.thickness.cell_fraction,
+         "Thickness baseline cell side as a fraction of the bbox diagonal of its points (the occupancy's "
+         "surface voxels; with --no-occupancy the opaque centres)")
       ->capture_default_str();
   cli.add_option("--correction-factor", options.thickness.correction_factor,
                  "Thickness baseline final factor (NeRF2Physics)")
@@ -334,7 +336,15 @@ int main(int argc, char** argv) {
       if (report.materials && report.materials->HasAllThicknesses()) {
         std::optional<double> cap;
         if (report.carving) cap = report.carving->volume_m3;
-        report.thickness = pugs::volume::ThicknessBaseline(opaque, *report.materials, options.thickness, cap, input);
+        // A dense surface when there is one (NeRF2Physics feeds its baseline a dense NeRF
+        // cloud); the few opaque centres cover a few percent of a reconstruction's surface.
+        if (report.occupancy && !report.occupancy->surface_voxels.empty())
+          report.thickness = pugs::volume::ThicknessBaselineOnSurface(
+              report.occupancy->surface_voxels, report.occupancy->voxel_size, solid, *report.materials,
+              options.thickness, cap, input);
+        else
+          report.thickness =
+              pugs::volume::ThicknessBaseline(opaque, *report.materials, options.thickness, cap, input);
       }
       // Plate-weighted densities beside the paper's (docs/volume.md): the occupancy's surface
       // voxels labelled by their nearest Gaussian above the occupancy opacity.

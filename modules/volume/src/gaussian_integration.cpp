@@ -149,31 +149,46 @@ GaussianIntegral IntegrateGaussians(const GaussianCloud& cloud, const GaussianIn
   return out;
 }
 
-std::optional<SurfaceThicknessDensity> SurfaceThicknessWeightedDensity(
-    const std::vector<Eigen::Vector3f>& surface_voxels, const GaussianCloud& cloud, const MaterialCandidates& materials) {
-  if (surface_voxels.empty() || !materials.HasAllThicknesses() || materials.names.empty()) return std::nullopt;
-  const std::size_t k_count = materials.names.size();
+std::vector<std::array<double, kMaxMaterials>> NearestMaterialProbabilities(
+    const std::vector<Eigen::Vector3f>& points, const GaussianCloud& cloud, std::size_t material_count) {
+  material_count = std::min<std::size_t>(material_count, kMaxMaterials);
   auto labelled = std::make_shared<GaussianCloud>();
   for (const auto& p : cloud) {
     float sum = 0.0f;
-    for (std::size_t k = 0; k < k_count; ++k) sum += p.mat_prob[k];
+    for (std::size_t k = 0; k < material_count; ++k) sum += p.mat_prob[k];
     if (sum > 0.0f) labelled->push_back(p);
   }
-  if (labelled->empty()) return std::nullopt;
+  std::vector<std::array<double, kMaxMaterials>> out;
+  if (labelled->empty() || points.empty()) return out;
   pcl::KdTreeFLANN<GaussianPoint> tree;
   tree.setInputCloud(labelled);
-  std::vector<double> weight(k_count, 0.0);
+  out.resize(points.size());
   pcl::Indices index(1);
   std::vector<float> distance(1);
   GaussianPoint query;
-  for (const auto& v : surface_voxels) {
-    query.x = v.x(), query.y = v.y(), query.z = v.z();
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    out[i].fill(0.0);
+    query.x = points[i].x(), query.y = points[i].y(), query.z = points[i].z();
     if (tree.nearestKSearch(query, 1, index, distance) < 1) continue;
     const GaussianPoint& p = (*labelled)[index[0]];
-    float sum = 0.0f;
-    for (std::size_t k = 0; k < k_count; ++k) sum += p.mat_prob[k];
-    for (std::size_t k = 0; k < k_count; ++k) weight[k] += p.mat_prob[k] / sum * materials.thickness_m[k]->Mid();
+    double sum = 0.0;
+    for (std::size_t k = 0; k < material_count; ++k) sum += p.mat_prob[k];
+    for (std::size_t k = 0; k < material_count; ++k) out[i][k] = p.mat_prob[k] / sum;
   }
+  return out;
+}
+
+std::optional<SurfaceThicknessDensity> SurfaceThicknessWeightedDensity(
+    const std::vector<Eigen::Vector3f>& surface_voxels, const GaussianCloud& cloud,
+    const MaterialCandidates& materials) {
+  if (surface_voxels.empty() || !materials.HasAllThicknesses() || materials.names.empty())
+    return std::nullopt;
+  const std::size_t k_count = materials.names.size();
+  const auto probabilities = NearestMaterialProbabilities(surface_voxels, cloud, k_count);
+  if (probabilities.empty()) return std::nullopt;
+  std::vector<double> weight(k_count, 0.0);
+  for (const auto& p : probabilities)
+    for (std::size_t k = 0; k < k_count; ++k) weight[k] += p[k] * materials.thickness_m[k]->Mid();
   double total = 0.0;
   for (const double w : weight) total += w;
   if (!(total > 0.0)) return std::nullopt;

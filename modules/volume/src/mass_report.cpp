@@ -296,6 +296,7 @@ std::string MassReportToJson(const MassReport& report) {
   if (estimates.contains("thickness")) {
     const ThicknessEstimate& t = *v.thickness;
     json& j = estimates["thickness"];
+    j["points_from"] = t.points_from;
     j["cell_m"] = t.cell_m;
     j["points"] = t.points;
     j["plate_low_kg"] = t.plate_mass_kg.low;
@@ -552,7 +553,8 @@ std::string MassReportToHtml(const MassReport& report) {
   if (v.thickness) {
     const ThicknessEstimate& t = *v.thickness;
     h << "<p>Thickness baseline: cell " << Num("/estimates/thickness/cell_m", t.cell_m) << " m, "
-      << Num("/estimates/thickness/points", static_cast<double>(t.points), 10) << " surface cells, plate volume "
+      << Num("/estimates/thickness/points", static_cast<double>(t.points), 10) << " surface cells ("
+      << Escape(t.points_from) << "), plate volume "
       << Num("/estimates/thickness/plate_volume_m3", t.plate_volume_m3) << " m&sup3;";
     if (t.cap_volume_m3)
       h << ", carved volume " << Num("/estimates/thickness/cap_volume_m3", *t.cap_volume_m3) << " m&sup3;, cap scale "

@@ -215,7 +215,8 @@ std::string VolumeReportToJson(const VolumeReport& report) {
   doc["mass"] = masses;
   if (report.thickness) {
     const ThicknessEstimate& t = *report.thickness;
-    doc["thickness"] = {{"diag_m", t.diag_m},
+    doc["thickness"] = {{"points_from", t.points_from},
+                        {"diag_m", t.diag_m},
                         {"cell_m", t.cell_m},
                         {"points", t.points},
                         {"plate_mass_kg", RangeJson(t.plate_mass_kg)},

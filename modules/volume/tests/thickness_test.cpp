@@ -98,6 +98,86 @@ TEST(ThicknessBaseline, RefusesWithoutThicknessOrProbabilities) {
   EXPECT_FALSE(bad.Check());
 }
 
+// Surface voxel centres of a square of side L in the z = 0 plane, every `spacing`.
+std::vector<Eigen::Vector3f> SurfaceSquare(double side, double spacing) {
+  std::vector<Eigen::Vector3f> points;
+  const int n = static_cast<int>(std::round(side / spacing));
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j)
+      points.emplace_back(static_cast<float>((i + 0.5) * spacing), static_cast<float>((j + 0.5) * spacing),
+                          0.0f);
+  return points;
+}
+
+TEST(ThicknessBaselineOnSurface, DenseSurfaceGivesAreaTimesDensityTimesThicknessAndNearestLabels) {
+  // Two labelled Gaussians: steel on the left half of the square, wood on the right; a third
+  // in the middle carries no probabilities and labels nothing.
+  const double side = 0.1;
+  GaussianCloud labels;
+  labels.push_back(test::Isotropic({0.25 * side, 0.5 * side, 0.0}, 0.001));
+  labels.push_back(test::Isotropic({0.75 * side, 0.5 * side, 0.0}, 0.001));
+  labels.push_back(test::Isotropic({0.5 * side, 0.5 * side, 0.0}, 0.001));
+  labels[0].mat_prob[0] = 1.0f;
+  labels[1].mat_prob[1] = 2.0f;  // normalised
+  MaterialCandidates materials = OneMaterial({7500, 8100}, Interval{0.001, 0.002});
+  materials.names.push_back("wood");
+  materials.density_kg_m3.push_back({600, 900});
+  materials.thickness_m.push_back(Interval{0.02, 0.03});
+  const ThicknessEstimate t =
+      ThicknessBaselineOnSurface(SurfaceSquare(side, 0.00025), 0.00025, labels, materials, {}, std::nullopt);
+  EXPECT_EQ(t.points_from, "occupancy surface voxels");
+  EXPECT_NEAR(t.diag_m, (side - 0.00025) * std::sqrt(2.0), 1e-6);
+  EXPECT_NEAR(t.cell_m, 0.005 * t.diag_m, 1e-9);
+  // The cells cover the square plus at most one cell per edge; the labels split it in halves.
+  const double area = t.points * t.cell_m * t.cell_m;
+  EXPECT_NEAR(area / (side * side), 1.0, 4 * t.cell_m / side);
+  const double half = side * side / 2;
+  EXPECT_NEAR(t.plate_mass_kg.low / (half * (7500 * 0.001 + 600 * 0.02)), 1.0, 4 * t.cell_m / side);
+  EXPECT_NEAR(t.plate_mass_kg.high / (half * (8100 * 0.002 + 900 * 0.03)), 1.0, 4 * t.cell_m / side);
+  EXPECT_NEAR(t.plate_volume_m3 / (half * (0.002 + 0.03)), 1.0, 4 * t.cell_m / side);
+  EXPECT_NEAR(t.mass_kg.low, 0.6 * t.plate_mass_kg.low, 1e-12);
+  // Capped by a carved volume as the centres' baseline is.
+  const ThicknessEstimate capped = ThicknessBaselineOnSurface(SurfaceSquare(side, 0.00025), 0.00025, labels,
+                                                              materials, {}, 0.5 * t.plate_volume_m3);
+  EXPECT_NEAR(capped.cap_scale, 0.5, 1e-12);
+  EXPECT_NEAR(capped.mass_kg.high, 0.5 * t.mass_kg.high, 1e-12);
+}
+
+TEST(ThicknessBaselineOnSurface, CellIsNeverFinerThanThePointSpacing) {
+  // Points 4 mm apart, c = 0.005 x diag = 0.7 mm: cells of c would leave holes (area x 1/32);
+  // cells of the spacing hold one point each and give the area.
+  const double side = 0.1, spacing = 0.004;
+  GaussianCloud labels;
+  labels.push_back(test::Isotropic({0.05, 0.05, 0.0}, 0.001));
+  labels[0].mat_prob[0] = 1.0f;
+  const MaterialCandidates materials = OneMaterial({1000, 2000}, Interval{0.01, 0.02});
+  const ThicknessEstimate t =
+      ThicknessBaselineOnSurface(SurfaceSquare(side, spacing), spacing, labels, materials, {}, std::nullopt);
+  EXPECT_DOUBLE_EQ(t.cell_m, spacing);
+  EXPECT_EQ(t.points, 25u * 25u);
+  EXPECT_NEAR(t.plate_mass_kg.low, side * side * 1000 * 0.01, 1e-9);
+  EXPECT_NEAR(t.plate_mass_kg.high, side * side * 2000 * 0.02, 1e-9);
+}
+
+TEST(ThicknessBaselineOnSurface, RefusesWithoutPointsLabelsOrThickness) {
+  GaussianCloud labels;
+  labels.push_back(test::Isotropic({0.05, 0.05, 0.0}, 0.001));
+  labels[0].mat_prob[0] = 1.0f;
+  const auto square = SurfaceSquare(0.1, 0.002);
+  const MaterialCandidates materials = OneMaterial({1000, 2000}, Interval{0.01, 0.02});
+  EXPECT_THROW(ThicknessBaselineOnSurface({}, 0.002, labels, materials, {}, std::nullopt), DataError);
+  EXPECT_THROW(ThicknessBaselineOnSurface(square, 0.002, labels, OneMaterial({1000, 2000}, std::nullopt), {},
+                                          std::nullopt),
+               DataError);
+  GaussianCloud unlabelled = labels;
+  unlabelled[0].mat_prob[0] = 0.0f;
+  EXPECT_THROW(ThicknessBaselineOnSurface(square, 0.002, unlabelled, materials, {}, std::nullopt), DataError);
+  EXPECT_THROW(ThicknessBaselineOnSurface(square, -1.0, labels, materials, {}, std::nullopt), OptionError);
+  // The centres' baseline says where its points came from too.
+  EXPECT_EQ(ThicknessBaseline(Plate(0.1, 0.002), materials, {}, std::nullopt).points_from,
+            "opaque Gaussian centres");
+}
+
 // Views on a sphere around a ball of radius R at the origin, their alpha masks drawn
 // conservatively (a pixel is object if its centre ray passes within R plus half a pixel
 // diagonal of the ball's centre), so the carved hull bounds the ball from above.

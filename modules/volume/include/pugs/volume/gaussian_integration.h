@@ -9,6 +9,7 @@
 /// density); the paper uses V = the language model's pure volume (reference-pipeline.md 1.8).
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <filesystem>
 #include <optional>
@@ -98,6 +99,12 @@ struct SurfaceThicknessDensity {
   std::vector<double> fraction;       ///< f_k per material (sums to 1).
   Interval mean_density_kg_m3;
 };
+
+/// \brief Per point, the material probabilities (normalised to sum 1, the first
+/// `material_count` slots) of its nearest Gaussian of `cloud` that carries any (mat_prob not
+/// all zero): NeRF2Physics' 1-nearest-neighbour labelling. Empty when no Gaussian carries any.
+std::vector<std::array<double, kMaxMaterials>> NearestMaterialProbabilities(
+    const std::vector<Eigen::Vector3f>& points, const GaussianCloud& cloud, std::size_t material_count);
 
 /// \brief nullopt when some material has no thickness, there are no surface voxels, or no
 /// Gaussian of `cloud` carries probabilities (all-zero mat_prob are skipped).

@@ -7,14 +7,23 @@
 /// exceeds the carved volume, both ends are scaled by carved / that; finally x 0.6 (the
 /// reference's `correction_factor`).
 ///
-/// Points: the opaque Gaussian centres downsampled on a grid of c = 0.005 x diag (diag = the
-/// bounding-box diagonal of the centres, as PUGS' thickness mode does), one point per occupied
-/// cell with the mean material probabilities of the Gaussians in it (PUGS propagates
-/// probabilities; NeRF2Physics takes the nearest source point's).
+/// Points, two ways:
+/// - ThicknessBaselineOnSurface (what pugs_volume uses when it has an occupancy): a dense
+///   surface, as NeRF2Physics feeds it its NeRF point cloud (100k points): the occupancy's
+///   surface voxels, downsampled on a grid of c = 0.005 x diag (diag = their bounding-box
+///   diagonal), one point per occupied cell, labelled by its nearest Gaussian carrying
+///   probabilities (NeRF2Physics' 1-NN). The cell is never finer than the points' spacing,
+///   which would leave holes between occupied cells and undercount the area.
+/// - ThicknessBaseline: the opaque Gaussian centres on the same grid (diag = theirs, as PUGS'
+///   thickness mode does), one point per occupied cell with the mean probabilities of the
+///   Gaussians in it. Reconstructed clouds have few opaque Gaussians, which cover a few
+///   percent of the surface, so this undercounts there (docs/volume.md).
 #pragma once
 
 #include <cstddef>
 #include <optional>
+#include <string>
+#include <vector>
 
 #include "pugs/volume/gaussian_integration.h"
 
@@ -27,7 +36,8 @@ struct ThicknessOptions {
 };
 
 struct ThicknessEstimate {
-  double diag_m = 0.0;               ///< Bounding-box diagonal of the opaque centres.
+  std::string points_from;           ///< "occupancy surface voxels" or "opaque Gaussian centres".
+  double diag_m = 0.0;               ///< Bounding-box diagonal of those points.
   double cell_m = 0.0;               ///< c.
   std::size_t points = 0;            ///< Occupied cells.
   Interval plate_mass_kg;            ///< sum P rho c^2 t, before the cap and the factor.
@@ -43,5 +53,17 @@ struct ThicknessEstimate {
 ThicknessEstimate ThicknessBaseline(const GaussianCloud& opaque, const MaterialCandidates& materials,
                                     const ThicknessOptions& options, std::optional<double> cap_volume_m3,
                                     const std::string& cloud_name = "cloud");
+
+/// \brief The baseline on a dense surface: `surface_points` (metres; pugs_volume passes
+/// OccupancyResult::surface_voxels) spaced about `point_spacing_m` apart (the voxel size; the
+/// cell is at least that), each cell's point labelled by the nearest Gaussian of `labels` that
+/// carries probabilities. Throws DataError (prefixed with `cloud_name`) when there are no
+/// points, no Gaussian of `labels` carries probabilities, or a material has no thickness.
+ThicknessEstimate ThicknessBaselineOnSurface(const std::vector<Eigen::Vector3f>& surface_points,
+                                             double point_spacing_m, const GaussianCloud& labels,
+                                             const MaterialCandidates& materials,
+                                             const ThicknessOptions& options,
+                                             std::optional<double> cap_volume_m3,
+                                             const std::string& cloud_name = "cloud");
 
 }  // namespace pugs::volume
