@@ -132,7 +132,9 @@ TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
   for (std::size_t i = 0; i < want_official.size(); ++i)
     worst = std::max(worst, std::abs(official_embedding.ptr<float>()[i] - want_official[i]));
   std::printf("OpenCV %s, SAM's LayerNorm2d pattern: largest deviation from ONNX semantics %.4f\n", CV_VERSION, worst);
-  if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) EXPECT_GT(worst, 1e-2);
+  if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+    EXPECT_GT(worst, 1e-2);
+  }
 
   cv::dnn::Net decoder = cv::dnn::readNetFromONNX((kData / "tiny_sam_decoder.onnx").string());
   cv::Mat reference_embedding(4, embedding.size.p, CV_32F);
