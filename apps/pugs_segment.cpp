@@ -78,6 +78,10 @@ int main(int argc, char** argv) {
   cli.add_option("--min-clusters", options.min_clusters, "Smallest number of parts tried by auto")->capture_default_str();
   cli.add_option("--max-clusters", options.max_clusters, "Largest number of parts tried by auto")->capture_default_str();
   cli.add_flag("--position-only", options.position_only, "Cluster the centres instead of the features (baseline)");
+  cli.add_option(
+         "--position-weight", options.position_weight,
+         "Features are clustered with the centres, scaled to this robust diagonal (0 = features alone)")
+      ->capture_default_str();
   cli.add_option("--fit-min-opacity", options.fit_min_opacity,
                  "Fit the clusters on Gaussians at least this opaque; all are then labelled")
       ->capture_default_str();
@@ -134,6 +138,7 @@ int main(int argc, char** argv) {
                            {{"clusters", clusters},
                             {"min_clusters", options.min_clusters},
                             {"max_clusters", options.max_clusters},
+                            {"position_weight", options.position_weight},
                             {"fit_min_opacity", options.fit_min_opacity},
                             {"vote", options.vote_neighbours},
                             {"merge_colour", options.merge_colour},

@@ -9,6 +9,7 @@
 
 #include "pugs/core/error.h"
 #include "pugs/core/options.h"
+#include "pugs/filters/robust_bounds.h"
 #include "pugs/region/feature_smoothing.h"
 
 namespace pugs::region {
@@ -23,6 +24,7 @@ bool SegmentOptions::Check() const {
   PUGS_CHECK_OPTION_GE(max_iterations, 1);
   PUGS_CHECK_OPTION_GE(vote_neighbours, 0);
   PUGS_CHECK_OPTION_GE(merge_colour, 0.0);
+  PUGS_CHECK_OPTION_GE(position_weight, 0.0);
   return true;
 }
 
@@ -170,7 +172,25 @@ Segmentation SegmentGaussians(const GaussianCloud& cloud, const SegmentOptions& 
   CheckOptions(options);
   const std::size_t n = cloud.size();
   if (n == 0) throw DataError("the Gaussian cloud is empty");
-  const int dim = options.position_only ? 3 : kFeatureDim;
+  // Fit on the opaque Gaussians (transparent ones carry little of the images' signal).
+  std::vector<std::size_t> fit;
+  for (std::size_t i = 0; i < n; ++i)
+    if (ActivatedOpacity(cloud[i]) >= options.fit_min_opacity) fit.push_back(i);
+  if (fit.size() < 2) {
+    fit.resize(n);
+    std::iota(fit.begin(), fit.end(), std::size_t{0});
+  }
+  const bool with_position = !options.position_only && options.position_weight > 0;
+  const int dim = options.position_only ? 3 : kFeatureDim + (with_position ? 3 : 0);
+  // Centres scaled so that the fitted Gaussians' robust diagonal is position_weight long.
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  double position_scale = 0;
+  if (with_position) {
+    const pcl::Indices fit_indices(fit.begin(), fit.end());
+    const filters::RobustBounds bounds = filters::ComputeRobustBounds(cloud, &fit_indices);
+    origin = bounds.min;
+    if (bounds.Diagonal() > 0) position_scale = options.position_weight / bounds.Diagonal();
+  }
   std::vector<float> space(n * dim);
   std::size_t nonzero = 0;
   for (std::size_t i = 0; i < n; ++i) {
@@ -183,17 +203,13 @@ Segmentation SegmentGaussians(const GaussianCloud& cloud, const SegmentOptions& 
     const double norm = std::sqrt(s);
     if (norm > 0) ++nonzero;
     for (int d = 0; d < kFeatureDim; ++d) space[i * dim + d] = norm > 0 ? static_cast<float>(cloud[i].feat[d] / norm) : 0.f;
+    if (with_position)
+      for (int d = 0; d < 3; ++d)
+        space[i * dim + kFeatureDim + d] =
+            static_cast<float>(position_scale * (double(cloud[i].getVector3fMap()[d]) - origin[d]));
   }
   if (!options.position_only && nonzero == 0)
     throw DataError("no Gaussian has a region feature (feat is all zero): run pugs_region_features first");
-  // Fit on the opaque Gaussians (transparent ones carry little of the images' signal).
-  std::vector<std::size_t> fit;
-  for (std::size_t i = 0; i < n; ++i)
-    if (ActivatedOpacity(cloud[i]) >= options.fit_min_opacity) fit.push_back(i);
-  if (fit.size() < 2) {
-    fit.resize(n);
-    std::iota(fit.begin(), fit.end(), std::size_t{0});
-  }
   std::vector<float> fit_points(fit.size() * dim);
   for (std::size_t r = 0; r < fit.size(); ++r) std::copy_n(&space[fit[r] * dim], dim, &fit_points[r * dim]);
   // Silhouette sample (fixed by the seed).

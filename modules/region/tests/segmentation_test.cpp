@@ -95,6 +95,39 @@ TEST(SegmentGaussians, FeaturesAndPositionsFindThreeParts) {
   EXPECT_EQ(two.labels, SegmentGaussians(cloud, options).labels);
 }
 
+TEST(SegmentGaussians, PositionsSplitARegionThatSpillsOntoAnotherPart) {
+  // Part A at x = 0 with feature e0; part B at x = 1, half of it with e1 and half with a blend
+  // 0.6 e0 + 0.4 e1 (the masks blurred A's region onto it). By features alone the blend is
+  // nearer A (0.58 against 0.94); with the centres appended it is nearer the rest of B.
+  std::mt19937 rng(5);
+  std::normal_distribution<float> g(0.f, 1.f);
+  GaussianCloud cloud;
+  std::vector<int> truth;
+  for (int part = 0; part < 2; ++part)
+    for (int i = 0; i < 200; ++i) {
+      GaussianPoint p;
+      p.x = part + 0.05f * g(rng), p.y = 0.05f * g(rng), p.z = 0.05f * g(rng);
+      p.opacity = 3;
+      for (int d = 0; d < kFeatureDim; ++d) p.feat[d] = 0.01f * g(rng);
+      if (part == 0)
+        p.feat[0] += 1;
+      else if (i % 2)
+        p.feat[1] += 1;
+      else
+        p.feat[0] += 0.6f, p.feat[1] += 0.4f;
+      cloud.push_back(p);
+      truth.push_back(part);
+    }
+  SegmentOptions options;
+  options.clusters = 2;
+  options.position_weight = 0;
+  EXPECT_LT(eval::AdjustedRandIndex(truth, SegmentGaussians(cloud, options).labels), 0.5);
+  options.position_weight = SegmentOptions().position_weight;
+  EXPECT_DOUBLE_EQ(eval::AdjustedRandIndex(truth, SegmentGaussians(cloud, options).labels), 1.0);
+  options.position_weight = -1;
+  EXPECT_THROW(SegmentGaussians(cloud, options), OptionError);
+}
+
 TEST(SegmentGaussians, MergesSameColouredRegions) {
   // Four feature regions; regions 0 and 2 red, 1 and 3 green: two parts by colour.
   std::mt19937 rng(4);

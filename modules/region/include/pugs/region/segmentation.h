@@ -1,7 +1,8 @@
 /// \file segmentation.h
-/// \brief Parts from region features: k-means++ on the L2-normalised Gaussian features (or on
-/// the centres alone, the baseline), the number of parts chosen by the silhouette when not
-/// given, then an optional majority vote over each Gaussian's nearest neighbours in space.
+/// \brief Parts from region features: k-means++ on the L2-normalised Gaussian features with
+/// the scaled centres appended (or on the centres alone, the baseline), the number of parts
+/// chosen by the silhouette when not given, then an optional majority vote over each
+/// Gaussian's nearest neighbours in space.
 /// Deterministic for a given seed.
 #pragma once
 
@@ -18,6 +19,13 @@ struct SegmentOptions {
   int min_clusters = 2;            ///< Range searched when clusters = 0.
   int max_clusters = 8;
   bool position_only = false;      ///< Cluster the centres (x, y, z) instead of the features.
+  /// Feature clustering also sees each centre, scaled so that the robust diagonal (1st-99th
+  /// percentile box) of the fitted centres is this long; 0 = features alone. Unit features
+  /// differ by at most 2, so at 1.5 the object's extent weighs about as much as the features:
+  /// a region that the masks blur onto a neighbouring part (a pan's handle region spilling onto
+  /// its body) is split where it is far from the rest. 1.5 was chosen on the samples
+  /// (docs/region.md).
+  double position_weight = 1.5;
   double fit_min_opacity = 0.5;    ///< Clusters are fitted on these Gaussians; all are then labelled.
   int silhouette_samples = 2000;   ///< Random Gaussians the silhouette is computed on.
   int restarts = 4;                ///< k-means++ seeds tried; the lowest inertia wins.
