@@ -9,7 +9,10 @@ endif()
 pugs_add_module(NAME region
   SRCS src/feature_smoothing.cpp src/region_features.cpp src/contrastive_loss.cpp src/segmentation.cpp
   PUBLIC_LINK pugs::masks pugs::raster_pcl pugs::raster pugs::io pugs::core opencv_core
-  PRIVATE_LINK pugs::filters opencv_imgproc TBB::tbb)
+  PRIVATE_LINK opencv_imgproc TBB::tbb)
+# pugs_segment scales centres by filters' robust bounds: a header-only template, so only its
+# include folder, not the filters library (which needs vlm, and is added after the modules).
+target_include_directories(pugs_region PRIVATE ${PROJECT_SOURCE_DIR}/filters/include)
 
 # Helper (not installed): label images (e.g. a sample's gt/part/) to a mask folder.
 add_executable(region_labels_to_masks tools/labels_to_masks.cpp)
