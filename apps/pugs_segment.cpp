@@ -87,6 +87,14 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--vote", options.vote_neighbours, "Majority vote of the part over this many nearest centres (0 = off)")
       ->capture_default_str();
+  cli.add_option(
+         "--merge-chromaticity", options.merge_chromaticity,
+         "Merge parts whose mean chromaticities (linear rgb / sum) differ by less than this: one colour "
+         "split by shading -> one part (0 = off)")
+      ->capture_default_str();
+  cli.add_option("--merge-min-saturation", options.merge_min_saturation,
+                 "Parts less saturated than this (greys, blacks) are never merged by chromaticity")
+      ->capture_default_str();
   cli.add_option("--merge-colour", options.merge_colour,
                  "Merge parts whose mean colours differ by less than this CIELAB Delta E (0 = off): regions -> material parts")
       ->capture_default_str();
@@ -141,6 +149,8 @@ int main(int argc, char** argv) {
                             {"position_weight", options.position_weight},
                             {"fit_min_opacity", options.fit_min_opacity},
                             {"vote", options.vote_neighbours},
+                            {"merge_chromaticity", options.merge_chromaticity},
+                            {"merge_min_saturation", options.merge_min_saturation},
                             {"merge_colour", options.merge_colour},
                             {"silhouette_samples", options.silhouette_samples},
                             {"seed", options.seed}}},

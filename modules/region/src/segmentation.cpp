@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <map>
 #include <numeric>
+#include <optional>
 #include <random>
 
 #include "pugs/core/error.h"
@@ -24,6 +26,9 @@ bool SegmentOptions::Check() const {
   PUGS_CHECK_OPTION_GE(max_iterations, 1);
   PUGS_CHECK_OPTION_GE(vote_neighbours, 0);
   PUGS_CHECK_OPTION_GE(merge_colour, 0.0);
+  PUGS_CHECK_OPTION_GE(merge_chromaticity, 0.0);
+  PUGS_CHECK_OPTION(merge_min_saturation >= 0 && merge_min_saturation <= 1,
+                    "merge_min_saturation must be in [0, 1]");
   PUGS_CHECK_OPTION_GE(position_weight, 0.0);
   return true;
 }
@@ -48,6 +53,44 @@ int Nearest(const float* p, const std::vector<float>& centroids, int dim, int k,
   }
   if (dist) *dist = best_d;
   return best;
+}
+
+// Centroid-linkage merging of clusters: the closest pair by `distance` (infinite: never) is
+// merged while closer than `threshold`; a merged cluster's value is the count-weighted mean of
+// the values, which the caller computes per Gaussian and averages per cluster (`value`).
+void MergeClosestClusters(
+    const GaussianCloud& cloud, const std::vector<std::size_t>& fit, int k,
+    const std::function<Eigen::Vector3d(const GaussianPoint&)>& value_of, double threshold,
+    const std::function<double(const Eigen::Vector3d&, const Eigen::Vector3d&)>& distance,
+    std::vector<int>& labels) {
+  std::vector<Eigen::Vector3d> value(k, Eigen::Vector3d::Zero());
+  std::vector<double> weight(k, 0.0);
+  for (std::size_t i : fit) {
+    value[labels[i]] += value_of(cloud[i]);
+    weight[labels[i]] += 1;
+  }
+  for (int c = 0; c < k; ++c)
+    if (weight[c] > 0) value[c] /= weight[c];
+  std::vector<int> group(k);
+  std::iota(group.begin(), group.end(), 0);
+  while (true) {
+    int best_a = -1, best_b = -1;
+    double best = threshold;
+    for (int a = 0; a < k; ++a)
+      for (int b = a + 1; b < k; ++b) {
+        if (group[a] != a || group[b] != b || weight[a] == 0 || weight[b] == 0) continue;
+        const double d = distance(value[a], value[b]);
+        if (d < best) best = d, best_a = a, best_b = b;
+      }
+    if (best_a < 0) break;
+    value[best_a] =
+        (weight[best_a] * value[best_a] + weight[best_b] * value[best_b]) / (weight[best_a] + weight[best_b]);
+    weight[best_a] += weight[best_b];
+    weight[best_b] = 0;
+    for (int c = 0; c < k; ++c)
+      if (group[c] == best_b) group[c] = best_a;
+  }
+  for (int& l : labels) l = group[l];
 }
 
 }  // namespace
@@ -129,12 +172,16 @@ std::vector<int> KMeans(const std::vector<float>& points, int dim, int k, int re
   return best_labels;
 }
 
-Eigen::Vector3d SrgbToLab(const Eigen::Vector3d& rgb) {
+Eigen::Vector3d SrgbToLinear(const Eigen::Vector3d& rgb) {
   auto linear = [](double c) {
     c = std::clamp(c, 0.0, 1.0);
     return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
   };
-  const Eigen::Vector3d l(linear(rgb[0]), linear(rgb[1]), linear(rgb[2]));
+  return {linear(rgb[0]), linear(rgb[1]), linear(rgb[2])};
+}
+
+Eigen::Vector3d SrgbToLab(const Eigen::Vector3d& rgb) {
+  const Eigen::Vector3d l = SrgbToLinear(rgb);
   Eigen::Matrix3d m;
   m << 0.4124564, 0.3575761, 0.1804375, 0.2126729, 0.7151522, 0.0721750, 0.0193339, 0.1191920, 0.9503041;
   const Eigen::Vector3d xyz = m * l;
@@ -250,36 +297,32 @@ Segmentation SegmentGaussians(const GaussianCloud& cloud, const SegmentOptions& 
   std::vector<int> labels(n);
   for (std::size_t i = 0; i < n; ++i) labels[i] = Nearest(&space[i * dim], centroids, dim, k);
   result.regions = k;
-  if (options.merge_colour > 0 && k > 1) {
-    // Mean colour of each cluster over the fitted (opaque) Gaussians, then centroid-linkage
-    // merging of the closest pair while it is closer than merge_colour.
-    std::vector<Eigen::Vector3d> lab(k, Eigen::Vector3d::Zero());
-    std::vector<double> weight(k, 0.0);
-    for (std::size_t i : fit) {
-      lab[labels[i]] += SrgbToLab(DcColour(cloud[i]).cast<double>());
-      weight[labels[i]] += 1;
-    }
-    std::vector<int> group(k);
-    std::iota(group.begin(), group.end(), 0);
-    for (int c = 0; c < k; ++c)
-      if (weight[c] > 0) lab[c] /= weight[c];
-    while (true) {
-      int best_a = -1, best_b = -1;
-      double best = options.merge_colour;
-      for (int a = 0; a < k; ++a)
-        for (int b = a + 1; b < k; ++b) {
-          if (group[a] != a || group[b] != b || weight[a] == 0 || weight[b] == 0) continue;
-          const double d = (lab[a] - lab[b]).norm();
-          if (d < best) best = d, best_a = a, best_b = b;
-        }
-      if (best_a < 0) break;
-      lab[best_a] = (weight[best_a] * lab[best_a] + weight[best_b] * lab[best_b]) / (weight[best_a] + weight[best_b]);
-      weight[best_a] += weight[best_b];
-      for (int c = 0; c < k; ++c)
-        if (group[c] == best_b) group[c] = best_a;
-    }
-    for (int& l : labels) l = group[l];
+  auto base_colour = [](const GaussianPoint& p) -> Eigen::Vector3d { return DcColour(p).cast<double>(); };
+  if (options.merge_chromaticity > 0 && k > 1) {
+    // On mean linear RGB: shading scales it, the chromaticity stays.
+    auto chromaticity = [](const Eigen::Vector3d& linear) -> std::optional<Eigen::Vector3d> {
+      const double sum = linear.sum();
+      if (sum <= 0) return std::nullopt;
+      return linear / sum;
+    };
+    const double min_saturation = options.merge_min_saturation;
+    MergeClosestClusters(
+        cloud, fit, k, [&](const GaussianPoint& p) { return SrgbToLinear(base_colour(p)); },
+        options.merge_chromaticity,
+        [&](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+          const auto ca = chromaticity(a), cb = chromaticity(b);
+          if (!ca || !cb || 1 - 3 * ca->minCoeff() < min_saturation ||
+              1 - 3 * cb->minCoeff() < min_saturation)
+            return std::numeric_limits<double>::infinity();
+          return (*ca - *cb).norm();
+        },
+        labels);
   }
+  if (options.merge_colour > 0 && k > 1)
+    MergeClosestClusters(
+        cloud, fit, k, [&](const GaussianPoint& p) { return SrgbToLab(base_colour(p)); },
+        options.merge_colour,
+        [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) { return (a - b).norm(); }, labels);
   if (options.vote_neighbours > 1) {
     const int kn = static_cast<int>(std::min<std::size_t>(options.vote_neighbours, n));
     const std::vector<int> nb = NearestNeighbours(cloud, kn);

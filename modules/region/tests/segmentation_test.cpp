@@ -1,5 +1,6 @@
 // Clustering: k-means++ on separated blobs, the silhouette against a direct evaluation and
-// its choice of k, segmentation of a cloud by features and by position, determinism.
+// its choice of k, segmentation of a cloud by features and by position, the colour merges,
+// determinism.
 #include "pugs/region/segmentation.h"
 
 #include <gtest/gtest.h>
@@ -146,6 +147,7 @@ TEST(SegmentGaussians, MergesSameColouredRegions) {
     }
   SegmentOptions options;
   options.clusters = 4;
+  options.merge_chromaticity = 0;  // the Delta E merge alone
   EXPECT_EQ(SegmentGaussians(cloud, options).clusters, 4);
   options.merge_colour = 10;
   const Segmentation merged = SegmentGaussians(cloud, options);
@@ -156,6 +158,62 @@ TEST(SegmentGaussians, MergesSameColouredRegions) {
   EXPECT_NEAR(SrgbToLab(Eigen::Vector3d(1, 1, 1))[0], 100.0, 1e-3);
   EXPECT_NEAR(SrgbToLab(Eigen::Vector3d(0.5, 0.5, 0.5))[0], 53.389, 1e-2);
   EXPECT_NEAR(SrgbToLab(Eigen::Vector3d(0.5, 0.5, 0.5))[1], 0.0, 1e-3);
+}
+
+TEST(SegmentGaussians, MergesOneColourSplitByShadingButNotGreys) {
+  // Six feature regions: one wood colour under three shadings (linear RGB scaled by 1, 0.55,
+  // 0.3: Delta E up to 30 apart), a blue of the middle one's brightness, and two dark greys
+  // (a pan's body and handle, Delta E 10 apart). Parts: wood, blue, each grey.
+  const Eigen::Vector3d wood_linear(0.70, 0.47, 0.28);
+  auto to_srgb = [](const Eigen::Vector3d& linear) {
+    Eigen::Vector3f srgb;
+    for (int c = 0; c < 3; ++c)
+      srgb[c] = static_cast<float>(linear[c] <= 0.0031308 ? 12.92 * linear[c]
+                                                          : 1.055 * std::pow(linear[c], 1 / 2.4) - 0.055);
+    return srgb;
+  };
+  const std::vector<Eigen::Vector3f> colours = {to_srgb(wood_linear),
+                                                to_srgb(0.55 * wood_linear),
+                                                to_srgb(0.3 * wood_linear),
+                                                to_srgb(Eigen::Vector3d(0.10, 0.20, 0.45)),
+                                                Eigen::Vector3f(0.38f, 0.38f, 0.39f),
+                                                Eigen::Vector3f(0.27f, 0.27f, 0.27f)};
+  const std::vector<int> part_of_region = {0, 0, 0, 1, 2, 3};
+  std::mt19937 rng(5);
+  std::normal_distribution<float> g(0.f, 1.f);
+  GaussianCloud cloud;
+  std::vector<int> truth, regions;
+  for (int region = 0; region < 6; ++region)
+    for (int i = 0; i < 100; ++i) {
+      GaussianPoint p;
+      p.x = region + 0.1f * g(rng);
+      p.opacity = 3;
+      for (int d = 0; d < kFeatureDim; ++d) p.feat[d] = (d % 6 == region ? 1.f : 0.f) + 0.1f * g(rng);
+      SetDcColour(p, colours[region]);
+      cloud.push_back(p);
+      truth.push_back(part_of_region[region]);
+      regions.push_back(region);
+    }
+  EXPECT_GT((SrgbToLab(colours[0].cast<double>()) - SrgbToLab(colours[2].cast<double>())).norm(), 30.0);
+  SegmentOptions options;
+  options.clusters = 6;
+  const Segmentation merged = SegmentGaussians(cloud, options);
+  EXPECT_EQ(merged.regions, 6);
+  EXPECT_EQ(merged.clusters, 4);
+  EXPECT_DOUBLE_EQ(eval::AdjustedRandIndex(truth, merged.labels), 1.0);
+  // Off: the regions stay.
+  options.merge_chromaticity = 0;
+  EXPECT_DOUBLE_EQ(eval::AdjustedRandIndex(regions, SegmentGaussians(cloud, options).labels), 1.0);
+  // Without the saturation gate the greys share a chromaticity and merge.
+  options.merge_chromaticity = SegmentOptions().merge_chromaticity;
+  options.merge_min_saturation = 0;
+  EXPECT_EQ(SegmentGaussians(cloud, options).clusters, 3);
+  options.merge_min_saturation = 1.5;
+  EXPECT_THROW(SegmentGaussians(cloud, options), OptionError);
+  options.merge_min_saturation = SegmentOptions().merge_min_saturation;
+  options.merge_chromaticity = -0.1;
+  EXPECT_THROW(SegmentGaussians(cloud, options), OptionError);
+  EXPECT_NEAR(SrgbToLinear(Eigen::Vector3d(0.5, 1.0, 0.0))[0], 0.21404, 1e-4);
 }
 
 TEST(SegmentGaussians, RefusesUntrainedFeaturesAndTooManyClusters) {

@@ -1,8 +1,9 @@
 /// \file segmentation.h
 /// \brief Parts from region features: k-means++ on the L2-normalised Gaussian features with
 /// the scaled centres appended (or on the centres alone, the baseline), the number of parts
-/// chosen by the silhouette when not given, then an optional majority vote over each
-/// Gaussian's nearest neighbours in space.
+/// chosen by the silhouette when not given; clusters of one chromatic colour (and, optionally,
+/// of close CIELAB colour) merged; then an optional majority vote over each Gaussian's nearest
+/// neighbours in space.
 /// Deterministic for a given seed.
 #pragma once
 
@@ -31,6 +32,17 @@ struct SegmentOptions {
   int restarts = 4;                ///< k-means++ seeds tried; the lowest inertia wins.
   int max_iterations = 100;        ///< Lloyd iterations per seed.
   int vote_neighbours = 0;         ///< Majority vote over this many nearest centres (0 = off).
+  /// Merge parts of one chromatic colour that differ only in brightness: their mean linear-RGB
+  /// chromaticities (rgb / (r + g + b)) closer than this, closest pair first (0 = off). Shading
+  /// scales a diffuse surface's linear colour and keeps its chromaticity, so a surface that the
+  /// masks split by shading (a stool's lit seat top and its darker rim) is one part again; two
+  /// materials of one hue that differ only in lightness are merged too. 0.04 was chosen on the
+  /// samples (the stool seat's shading regions lie 0.02 apart; docs/region.md).
+  double merge_chromaticity = 0.04;
+  /// Only parts at least this saturated (1 - 3 x the smallest chromaticity, as in HSI) take part
+  /// in the chromaticity merge: greys and blacks all share one chromaticity, which says nothing
+  /// about their material (a pan's black steel body and its black plastic handle).
+  double merge_min_saturation = 0.1;
   /// Merge parts whose mean base colours (CIELAB, D65) are closer than this Delta E (CIE76),
   /// closest pair first (0 = off). Regions are what the masks separate (each leg of a stool is
   /// its own region); merging same-looking regions gives material parts.
@@ -45,7 +57,7 @@ struct Segmentation {
   std::vector<int> counts;   ///< Gaussians per part.
   std::vector<std::pair<int, double>> silhouette;  ///< (k, mean silhouette) of each k tried.
   int fitted = 0;            ///< Gaussians the clusters were fitted on.
-  int regions = 0;           ///< Clusters before the colour merge (= clusters without it).
+  int regions = 0;           ///< Clusters before the colour merges (= clusters without them).
 };
 
 /// \brief Segments a cloud into parts. Throws DataError for an empty cloud, or (features) when no
@@ -56,6 +68,9 @@ Segmentation SegmentGaussians(const GaussianCloud& cloud, const SegmentOptions& 
 /// (n x dim); returns a label per point and, optionally, the centroids (k x dim) and inertia.
 std::vector<int> KMeans(const std::vector<float>& points, int dim, int k, int restarts, int max_iterations,
                         std::uint64_t seed, std::vector<float>* centroids = nullptr, double* inertia = nullptr);
+
+/// \brief Linear RGB of an sRGB colour in [0, 1] (IEC 61966-2-1; clamped to [0, 1]).
+Eigen::Vector3d SrgbToLinear(const Eigen::Vector3d& rgb);
 
 /// \brief CIELAB (D65) of an sRGB colour in [0, 1].
 Eigen::Vector3d SrgbToLab(const Eigen::Vector3d& rgb);
