@@ -299,22 +299,22 @@ Segmentation SegmentGaussians(const GaussianCloud& cloud, const SegmentOptions& 
   result.regions = k;
   auto base_colour = [](const GaussianPoint& p) -> Eigen::Vector3d { return DcColour(p).cast<double>(); };
   if (options.merge_chromaticity > 0 && k > 1) {
-    // On mean linear RGB: shading scales it, the chromaticity stays.
-    auto chromaticity = [](const Eigen::Vector3d& linear) -> std::optional<Eigen::Vector3d> {
+    // Mean of the Gaussians' chromaticities: shading scales a linear colour and keeps its
+    // chromaticity. (The chromaticity of the mean colour would let a cluster that mixes a
+    // dark part into a bright one pass for the bright one.)
+    auto chromaticity = [&](const GaussianPoint& p) -> Eigen::Vector3d {
+      const Eigen::Vector3d linear = SrgbToLinear(base_colour(p));
       const double sum = linear.sum();
-      if (sum <= 0) return std::nullopt;
-      return linear / sum;
+      return sum > 0 ? Eigen::Vector3d(linear / sum) : Eigen::Vector3d::Constant(1.0 / 3.0);
     };
     const double min_saturation = options.merge_min_saturation;
+    auto saturation = [](const Eigen::Vector3d& c) { return 1 - 3 * c.minCoeff(); };
     MergeClosestClusters(
-        cloud, fit, k, [&](const GaussianPoint& p) { return SrgbToLinear(base_colour(p)); },
-        options.merge_chromaticity,
+        cloud, fit, k, chromaticity, options.merge_chromaticity,
         [&](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-          const auto ca = chromaticity(a), cb = chromaticity(b);
-          if (!ca || !cb || 1 - 3 * ca->minCoeff() < min_saturation ||
-              1 - 3 * cb->minCoeff() < min_saturation)
+          if (saturation(a) < min_saturation || saturation(b) < min_saturation)
             return std::numeric_limits<double>::infinity();
-          return (*ca - *cb).norm();
+          return (a - b).norm();
         },
         labels);
   }

@@ -32,14 +32,15 @@ struct SegmentOptions {
   int restarts = 4;                ///< k-means++ seeds tried; the lowest inertia wins.
   int max_iterations = 100;        ///< Lloyd iterations per seed.
   int vote_neighbours = 0;         ///< Majority vote over this many nearest centres (0 = off).
-  /// Merge parts of one chromatic colour that differ only in brightness: their mean linear-RGB
-  /// chromaticities (rgb / (r + g + b)) closer than this, closest pair first (0 = off). Shading
+  /// Merge parts of one chromatic colour that differ only in brightness: their mean
+  /// chromaticities (each Gaussian's linear rgb / (r + g + b), averaged) closer than this,
+  /// closest pair first (0 = off). Shading
   /// scales a diffuse surface's linear colour and keeps its chromaticity, so a surface that the
   /// masks split by shading (a stool's lit seat top and its darker rim) is one part again; two
   /// materials of one hue that differ only in lightness are merged too. 0.04 was chosen on the
   /// samples (the stool seat's shading regions lie 0.02 apart; docs/region.md).
   double merge_chromaticity = 0.04;
-  /// Only parts at least this saturated (1 - 3 x the smallest chromaticity, as in HSI) take part
+  /// Only parts at least this saturated (1 - 3 x the smallest mean chromaticity, as in HSI) take part
   /// in the chromaticity merge: greys and blacks all share one chromaticity, which says nothing
   /// about their material (a pan's black steel body and its black plastic handle).
   double merge_min_saturation = 0.1;
