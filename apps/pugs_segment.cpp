@@ -89,8 +89,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--merge-chromaticity", options.merge_chromaticity,
                  "Merge parts whose mean chromaticities (linear rgb / sum per Gaussian) differ by less than "
-                 "this: one colour "
-                 "split by shading -> one part (0 = off)")
+                 "this: one colour split by shading -> one part (0 = off)")
       ->capture_default_str();
   cli.add_option("--merge-min-saturation", options.merge_min_saturation,
                  "Parts less saturated than this (greys, blacks) are never merged by chromaticity")

@@ -161,9 +161,11 @@ TEST(SegmentGaussians, MergesSameColouredRegions) {
 }
 
 TEST(SegmentGaussians, MergesOneColourSplitByShadingButNotGreys) {
-  // Six feature regions: one wood colour under three shadings (linear RGB scaled by 1, 0.55,
-  // 0.3: Delta E up to 30 apart), a blue of the middle one's brightness, and two dark greys
-  // (a pan's body and handle, Delta E 10 apart). Parts: wood, blue, each grey.
+  // Seven feature regions: one wood colour under three shadings (linear RGB scaled by 1, 0.55,
+  // 0.3: Delta E over 30 apart), a blue of the middle one's brightness, two dark greys (a pan's
+  // body and handle, Delta E about 11 apart), and a region mixing black and wood Gaussians
+  // half and half (its mean colour has the wood's chromaticity; its Gaussians do not). Parts:
+  // wood, blue, each grey, the mixture.
   const Eigen::Vector3d wood_linear(0.70, 0.47, 0.28);
   auto to_srgb = [](const Eigen::Vector3d& linear) {
     Eigen::Vector3f srgb;
@@ -178,28 +180,30 @@ TEST(SegmentGaussians, MergesOneColourSplitByShadingButNotGreys) {
                                                 to_srgb(Eigen::Vector3d(0.10, 0.20, 0.45)),
                                                 Eigen::Vector3f(0.38f, 0.38f, 0.39f),
                                                 Eigen::Vector3f(0.27f, 0.27f, 0.27f)};
-  const std::vector<int> part_of_region = {0, 0, 0, 1, 2, 3};
+  const std::vector<int> part_of_region = {0, 0, 0, 1, 2, 3, 4};
   std::mt19937 rng(5);
   std::normal_distribution<float> g(0.f, 1.f);
   GaussianCloud cloud;
   std::vector<int> truth, regions;
-  for (int region = 0; region < 6; ++region)
+  for (int region = 0; region < 7; ++region)
     for (int i = 0; i < 100; ++i) {
       GaussianPoint p;
       p.x = region + 0.1f * g(rng);
       p.opacity = 3;
-      for (int d = 0; d < kFeatureDim; ++d) p.feat[d] = (d % 6 == region ? 1.f : 0.f) + 0.1f * g(rng);
-      SetDcColour(p, colours[region]);
+      for (int d = 0; d < kFeatureDim; ++d) p.feat[d] = (d % 7 == region ? 1.f : 0.f) + 0.1f * g(rng);
+      SetDcColour(p, region < 6 ? colours[region]
+                     : i % 2    ? colours[0]
+                                : Eigen::Vector3f(0.02f, 0.02f, 0.02f));
       cloud.push_back(p);
       truth.push_back(part_of_region[region]);
       regions.push_back(region);
     }
   EXPECT_GT((SrgbToLab(colours[0].cast<double>()) - SrgbToLab(colours[2].cast<double>())).norm(), 30.0);
   SegmentOptions options;
-  options.clusters = 6;
+  options.clusters = 7;
   const Segmentation merged = SegmentGaussians(cloud, options);
-  EXPECT_EQ(merged.regions, 6);
-  EXPECT_EQ(merged.clusters, 4);
+  EXPECT_EQ(merged.regions, 7);
+  EXPECT_EQ(merged.clusters, 5);
   EXPECT_DOUBLE_EQ(eval::AdjustedRandIndex(truth, merged.labels), 1.0);
   // Off: the regions stay.
   options.merge_chromaticity = 0;
@@ -207,7 +211,7 @@ TEST(SegmentGaussians, MergesOneColourSplitByShadingButNotGreys) {
   // Without the saturation gate the greys share a chromaticity and merge.
   options.merge_chromaticity = SegmentOptions().merge_chromaticity;
   options.merge_min_saturation = 0;
-  EXPECT_EQ(SegmentGaussians(cloud, options).clusters, 3);
+  EXPECT_EQ(SegmentGaussians(cloud, options).clusters, 4);
   options.merge_min_saturation = 1.5;
   EXPECT_THROW(SegmentGaussians(cloud, options), OptionError);
   options.merge_min_saturation = SegmentOptions().merge_min_saturation;

@@ -34,10 +34,10 @@ struct SegmentOptions {
   int vote_neighbours = 0;         ///< Majority vote over this many nearest centres (0 = off).
   /// Merge parts of one chromatic colour that differ only in brightness: their mean
   /// chromaticities (each Gaussian's linear rgb / (r + g + b), averaged) closer than this,
-  /// closest pair first (0 = off). Shading
-  /// scales a diffuse surface's linear colour and keeps its chromaticity, so a surface that the
-  /// masks split by shading (a stool's lit seat top and its darker rim) is one part again; two
-  /// materials of one hue that differ only in lightness are merged too. 0.04 was chosen on the
+  /// closest pair first (0 = off). Shading scales a diffuse surface's linear colour and keeps
+  /// its chromaticity, so a surface that the masks split by shading (a stool's lit seat top and
+  /// its darker rim) is one part again; two materials of one hue that differ only in lightness
+  /// are merged too. 0.04 was chosen on the
   /// samples (the stool seat's shading regions lie 0.02 apart; docs/region.md).
   double merge_chromaticity = 0.04;
   /// Only parts at least this saturated (1 - 3 x the smallest mean chromaticity, as in HSI) take part
