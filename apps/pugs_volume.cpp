@@ -349,8 +349,9 @@ int main(int argc, char** argv) {
       // Plate-weighted densities beside the paper's (docs/volume.md): the occupancy's surface
       // voxels labelled by their nearest Gaussian above the occupancy opacity.
       if (report.materials && report.occupancy)
-        report.surface_thickness =
-            pugs::volume::SurfaceThicknessWeightedDensity(report.occupancy->surface_voxels, solid, *report.materials);
+        report.surface_thickness = pugs::volume::SurfaceThicknessWeightedDensity(
+            report.occupancy->surface_voxels, solid, *report.materials, report.occupancy->voxel_size,
+            &report.occupancy->enclosed_voxels, report.occupancy->enclosed_voxel_volume_m3);
     } catch (...) {
       clean_up();
       throw;

@@ -180,20 +180,35 @@ std::vector<std::array<double, kMaxMaterials>> NearestMaterialProbabilities(
 
 std::optional<SurfaceThicknessDensity> SurfaceThicknessWeightedDensity(
     const std::vector<Eigen::Vector3f>& surface_voxels, const GaussianCloud& cloud,
-    const MaterialCandidates& materials) {
+    const MaterialCandidates& materials, double voxel_size_m,
+    const std::vector<Eigen::Vector3f>* enclosed_voxels, double enclosed_voxel_volume_m3) {
   if (surface_voxels.empty() || !materials.HasAllThicknesses() || materials.names.empty())
     return std::nullopt;
   const std::size_t k_count = materials.names.size();
   const auto probabilities = NearestMaterialProbabilities(surface_voxels, cloud, k_count);
   if (probabilities.empty()) return std::nullopt;
+  // The voxel face area h^2 is common to all materials; without a voxel size it is left out.
+  const double face_m2 = voxel_size_m > 0.0 ? voxel_size_m * voxel_size_m : 1.0;
   std::vector<double> weight(k_count, 0.0);
   for (const auto& p : probabilities)
-    for (std::size_t k = 0; k < k_count; ++k) weight[k] += p[k] * materials.thickness_m[k]->Mid();
+    for (std::size_t k = 0; k < k_count; ++k) weight[k] += p[k] * face_m2 * materials.thickness_m[k]->Mid();
+  SurfaceThicknessDensity out;
+  out.surface_voxels = surface_voxels.size();
+  const bool bound = voxel_size_m > 0.0 && enclosed_voxels != nullptr && !enclosed_voxels->empty() &&
+                     enclosed_voxel_volume_m3 > 0.0;
+  if (bound) {
+    out.plate_volume_m3 = weight;
+    out.solid_volume_m3.assign(k_count, 0.0);
+    for (const auto& p : NearestMaterialProbabilities(*enclosed_voxels, cloud, k_count))
+      for (std::size_t k = 0; k < k_count; ++k) out.solid_volume_m3[k] += p[k] * enclosed_voxel_volume_m3;
+    for (std::size_t k = 0; k < k_count; ++k) {
+      out.bounded_by_solid.push_back(out.solid_volume_m3[k] < weight[k]);
+      weight[k] = std::min(weight[k], out.solid_volume_m3[k]);
+    }
+  }
   double total = 0.0;
   for (const double w : weight) total += w;
   if (!(total > 0.0)) return std::nullopt;
-  SurfaceThicknessDensity out;
-  out.surface_voxels = surface_voxels.size();
   for (std::size_t k = 0; k < k_count; ++k) {
     out.fraction.push_back(weight[k] / total);
     out.mean_density_kg_m3.low += weight[k] / total * materials.density_kg_m3[k].low;

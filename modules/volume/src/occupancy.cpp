@@ -732,6 +732,23 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
                                              static_cast<float>(ijk.z() * result.voxel_size));
       }
     }
+    constexpr double kMaxEnclosedSamples = double(1 << 21);
+    const double enclosed_count = static_cast<double>(grids.enclosed->activeVoxelCount());
+    int stride = 1;
+    while (enclosed_count / (double(stride) * stride * stride) > kMaxEnclosedSamples) ++stride;
+    result.enclosed_voxel_stride = stride;
+    result.enclosed_voxel_volume_m3 = std::pow(result.voxel_size * stride, 3);
+    auto on_stride = [stride](int v) { return ((v % stride) + stride) % stride == 0; };
+    for (auto it = grids.enclosed->cbeginValueOn(); it; ++it) {
+      const openvdb::CoordBBox b = it.getBoundingBox();
+      for (auto c = b.begin(); c; ++c) {
+        const Coord ijk = *c;
+        if (on_stride(ijk.x()) && on_stride(ijk.y()) && on_stride(ijk.z()))
+          result.enclosed_voxels.emplace_back(static_cast<float>(ijk.x() * result.voxel_size),
+                                              static_cast<float>(ijk.y() * result.voxel_size),
+                                              static_cast<float>(ijk.z() * result.voxel_size));
+      }
+    }
   }
   if (!vdb_path.empty()) {
     openvdb::GridPtrVec to_write;

@@ -204,6 +204,15 @@ std::string VolumeReportToJson(const VolumeReport& report) {
         density["surface_thickness_fraction"] = plate;
         density["surface_thickness_mean_kg_m3"] = RangeJson(report.surface_thickness->mean_density_kg_m3);
         density["surface_voxels"] = report.surface_thickness->surface_voxels;
+        const auto& st = *report.surface_thickness;
+        if (!st.solid_volume_m3.empty()) {
+          json bounds = json::object();
+          for (std::size_t k = 0; k < st.solid_volume_m3.size(); ++k)
+            bounds[report.materials->names[k]] = {{"plate_m3", st.plate_volume_m3[k]},
+                                                  {"solid_m3", st.solid_volume_m3[k]},
+                                                  {"bounded_by_solid", bool(st.bounded_by_solid[k])}};
+          density["surface_thickness_volumes"] = bounds;
+        }
       }
     }
   }

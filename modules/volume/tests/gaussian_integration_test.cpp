@@ -171,5 +171,58 @@ TEST(SurfaceThickness, WeightsSurfaceVoxelsByTheNearestGaussianAndTheThickness) 
   EXPECT_FALSE(SurfaceThicknessWeightedDensity(voxels, unlabelled, materials).has_value());
 }
 
+// With the enclosed voxels, a material weighs the smaller of its plate volume (surface voxels
+// x h^2 x thickness) and its labelled solid. A 3-voxel-thick wood slab has both faces on the
+// surface, so area x thickness counts it about twice: its solid bounds it. A closed steel box
+// (a tube's section) encloses far more air than its 2 mm walls: its plate volume stays.
+TEST(SurfaceThickness, ThePlateVolumeIsBoundedByTheLabelledSolid) {
+  const double h = 0.01;
+  std::vector<Eigen::Vector3f> surface, enclosed;
+  // Voxels [x0, x0 + nx) x [0, ny) x [0, nz) (in voxels); the surface ones have a face
+  // neighbour outside the block.
+  auto block = [&](int x0, int nx, int ny, int nz) {
+    for (int i = 0; i < nx; ++i)
+      for (int j = 0; j < ny; ++j)
+        for (int l = 0; l < nz; ++l) {
+          const Eigen::Vector3f c(float((x0 + i + 0.5) * h), float((j + 0.5) * h), float((l + 0.5) * h));
+          enclosed.push_back(c);
+          if (i == 0 || j == 0 || l == 0 || i == nx - 1 || j == ny - 1 || l == nz - 1) surface.push_back(c);
+        }
+  };
+  block(0, 20, 20, 3);  // wood slab 0.2 x 0.2 x 0.03 m: 1200 voxels, 800 + 76 on the surface
+  ASSERT_EQ(surface.size(), 876u);
+  block(50, 10, 10, 10);  // steel box 0.1 m: 1000 voxels, 1000 - 8^3 = 488 on the surface
+  ASSERT_EQ(surface.size(), 876u + 488u);
+  GaussianCloud cloud;
+  cloud.push_back(test::Isotropic({0.1, 0.1, 0.015}, 0.01));
+  cloud.push_back(test::Isotropic({0.55, 0.05, 0.05}, 0.01));
+  cloud[0].mat_prob[0] = 1.0f;
+  cloud[1].mat_prob[1] = 1.0f;
+  MaterialCandidates materials;
+  materials.names = {"wood", "steel"};
+  materials.density_kg_m3 = {{600, 800}, {7500, 8100}};
+  materials.thickness_m = {Interval{0.03, 0.03}, Interval{0.001, 0.003}};
+  const double voxel_m3 = h * h * h;
+  const auto plate = SurfaceThicknessWeightedDensity(surface, cloud, materials, h, &enclosed, voxel_m3);
+  ASSERT_TRUE(plate.has_value());
+  ASSERT_EQ(plate->plate_volume_m3.size(), 2u);
+  EXPECT_NEAR(plate->plate_volume_m3[0], 876 * h * h * 0.03, 1e-12);
+  EXPECT_NEAR(plate->plate_volume_m3[1], 488 * h * h * 0.002, 1e-12);
+  EXPECT_NEAR(plate->solid_volume_m3[0], 1200 * voxel_m3, 1e-12);
+  EXPECT_NEAR(plate->solid_volume_m3[1], 1000 * voxel_m3, 1e-12);
+  EXPECT_TRUE(plate->bounded_by_solid[0]);
+  EXPECT_FALSE(plate->bounded_by_solid[1]);
+  const double wood = 1200 * voxel_m3, steel = 488 * h * h * 0.002;
+  EXPECT_NEAR(plate->fraction[0], wood / (wood + steel), 1e-9);
+  EXPECT_NEAR(plate->mean_density_kg_m3.low, (wood * 600 + steel * 7500) / (wood + steel), 1e-6);
+  EXPECT_NEAR(plate->mean_density_kg_m3.high, (wood * 800 + steel * 8100) / (wood + steel), 1e-6);
+  // Without the solid the weights are the plate volumes, as before.
+  const auto unbounded = SurfaceThicknessWeightedDensity(surface, cloud, materials);
+  ASSERT_TRUE(unbounded.has_value());
+  EXPECT_TRUE(unbounded->solid_volume_m3.empty());
+  const double wood_plate = 876 * 0.03, steel_plate = 488 * 0.002;
+  EXPECT_NEAR(unbounded->fraction[0], wood_plate / (wood_plate + steel_plate), 1e-9);
+}
+
 }  // namespace
 }  // namespace pugs::volume

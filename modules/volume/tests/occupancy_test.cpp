@@ -63,6 +63,10 @@ TEST(Occupancy, SolidSphere) {
     EXPECT_GT(v.cast<double>().norm(), 0.1 - 3 * h);
     EXPECT_LT(v.cast<double>().norm(), 0.1 + 2 * h);
   }
+  // The enclosed voxels (few enough to keep every one) add up to the enclosed volume.
+  EXPECT_EQ(result.enclosed_voxel_stride, 1);
+  EXPECT_NEAR(result.enclosed_voxels.size() * result.enclosed_voxel_volume_m3,
+              result.levels.back().enclosed_volume_m3, 1e-9 * truth);
   // Isotropic Gaussians: the union of balls is the same shape.
   ASSERT_TRUE(result.particle_level_set.has_value());
   std::printf("  particle level set %.6g (%+.2f%%), below min radius %zu\n", result.particle_level_set->volume_m3,

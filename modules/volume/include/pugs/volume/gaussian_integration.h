@@ -89,15 +89,26 @@ GaussianIntegral IntegrateGaussians(const GaussianCloud& cloud, const GaussianIn
 
 /// \brief A plate model for the weights of the mean density, beside the paper's Gaussian-volume
 /// weights: every surface voxel of the occupancy (OccupancyResult::surface_voxels) takes the
-/// material probabilities of its nearest Gaussian in `cloud`; material k weighs
-/// sum over voxels of p_k x its thickness midpoint (the solid of plates of that area and
-/// thickness; the voxel-area factor is common and cancels); mean density = sum_k f_k [low_k,
-/// high_k]. Over surface Gaussians the paper's "volume" weights are area x Gaussian-thickness
-/// weights, which overweight thin-walled parts (docs/volume.md).
+/// material probabilities of its nearest Gaussian in `cloud`; material k's plate volume is
+/// sum over voxels of p_k x h^2 x its thickness midpoint (plates of that area and thickness);
+/// mean density = sum_k f_k [low_k, high_k], f_k = the weights normalised. Over surface
+/// Gaussians the paper's "volume" weights are area x Gaussian-thickness weights, which
+/// overweight thin-walled parts (docs/volume.md).
+///
+/// With the enclosed voxels (OccupancyResult::enclosed_voxels), labelled the same way, each
+/// material's weight is the smaller of its plate volume and its solid volume in the
+/// reconstruction: a plate whose two faces are both on the surface (a seat, a handle, a pan's
+/// wall) is counted twice by area x thickness, and no material can hold more than the solid
+/// that is labelled with it. Thin-walled closed parts (tubes) keep their plate volume, which
+/// is smaller than the air they enclose.
 struct SurfaceThicknessDensity {
   std::size_t surface_voxels = 0;
   std::vector<double> fraction;       ///< f_k per material (sums to 1).
   Interval mean_density_kg_m3;
+  /// With voxel size and enclosed voxels: per material, area x thickness and the labelled
+  /// solid volume (m^3), and whether the solid bounded the weight. Empty otherwise.
+  std::vector<double> plate_volume_m3, solid_volume_m3;
+  std::vector<bool> bounded_by_solid;
 };
 
 /// \brief Per point, the material probabilities (normalised to sum 1, the first
@@ -109,7 +120,9 @@ std::vector<std::array<double, kMaxMaterials>> NearestMaterialProbabilities(
 /// \brief nullopt when some material has no thickness, there are no surface voxels, or no
 /// Gaussian of `cloud` carries probabilities (all-zero mat_prob are skipped).
 std::optional<SurfaceThicknessDensity> SurfaceThicknessWeightedDensity(
-    const std::vector<Eigen::Vector3f>& surface_voxels, const GaussianCloud& cloud, const MaterialCandidates& materials);
+    const std::vector<Eigen::Vector3f>& surface_voxels, const GaussianCloud& cloud,
+    const MaterialCandidates& materials, double voxel_size_m = 0.0,
+    const std::vector<Eigen::Vector3f>* enclosed_voxels = nullptr, double enclosed_voxel_volume_m3 = 0.0);
 
 /// \brief The opaque Gaussians (opacity above the threshold), in input order.
 GaussianCloud OpaqueGaussians(const GaussianCloud& cloud, double opacity_threshold);

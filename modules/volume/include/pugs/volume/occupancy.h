@@ -198,6 +198,13 @@ struct OccupancyResult {
   /// Finest level: centres (metres) of the enclosed (uncapped) voxels with a face neighbour
   /// outside it, i.e. the solid's surface layer (for surface-weighted estimates).
   std::vector<Eigen::Vector3f> surface_voxels;
+  /// Finest level: centres (metres) of the enclosed (uncapped) voxels, every
+  /// `enclosed_voxel_stride`-th along each axis so that at most about 2^21 are kept; each
+  /// stands for `enclosed_voxel_volume_m3` (stride^3 voxels) of the solid (for per-material
+  /// solid volumes).
+  std::vector<Eigen::Vector3f> enclosed_voxels;
+  int enclosed_voxel_stride = 1;
+  double enclosed_voxel_volume_m3 = 0.0;
 };
 
 /// \brief Automatic voxel size: half the median k-sigma radius (largest axis) of the
