@@ -199,8 +199,16 @@ std::optional<SurfaceThicknessDensity> SurfaceThicknessWeightedDensity(
   if (bound) {
     out.plate_volume_m3 = weight;
     out.solid_volume_m3.assign(k_count, 0.0);
-    for (const auto& p : NearestMaterialProbabilities(*enclosed_voxels, cloud, k_count))
-      for (std::size_t k = 0; k < k_count; ++k) out.solid_volume_m3[k] += p[k] * enclosed_voxel_volume_m3;
+    // In chunks: up to 2^21 voxels, whose probabilities would take 128 MiB at once.
+    constexpr std::size_t kChunk = std::size_t(1) << 16;
+    std::vector<Eigen::Vector3f> chunk;
+    for (std::size_t begin = 0; begin < enclosed_voxels->size(); begin += kChunk) {
+      const std::size_t end = std::min(enclosed_voxels->size(), begin + kChunk);
+      chunk.assign(enclosed_voxels->begin() + std::ptrdiff_t(begin),
+                   enclosed_voxels->begin() + std::ptrdiff_t(end));
+      for (const auto& p : NearestMaterialProbabilities(chunk, cloud, k_count))
+        for (std::size_t k = 0; k < k_count; ++k) out.solid_volume_m3[k] += p[k] * enclosed_voxel_volume_m3;
+    }
     for (std::size_t k = 0; k < k_count; ++k) {
       out.bounded_by_solid.push_back(out.solid_volume_m3[k] < weight[k]);
       weight[k] = std::min(weight[k], out.solid_volume_m3[k]);
