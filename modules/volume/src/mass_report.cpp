@@ -122,11 +122,12 @@ void FinishMassReport(MassReport& report) {
   if (densities && v.surface_thickness && v.materials && v.materials->pure_volume_m3) {
     // The paper's scale with weights that do not count surface Gaussians' volume (docs/volume.md).
     const double pure = *v.materials->pure_volume_m3;
-    report.estimates.push_back({"paper_surface_thickness", "Paper, plate-weighted (pugs)",
-                                "the model's pure volume x the mean density weighted by surface area x the model's "
-                                "thickness of each material (occupancy surface voxels, each with its nearest "
-                                "Gaussian's probabilities)",
-                                v.surface_thickness->mean_density_kg_m3.Scaled(pure), pure});
+    report.estimates.push_back(
+        {"paper_surface_thickness", "Paper, plate-weighted (pugs)",
+         "the model's pure volume x the mean density weighted by surface area x the model's "
+         "thickness of each material, at most the enclosed solid labelled with it (occupancy "
+         "voxels, each with its nearest Gaussian's probabilities)",
+         v.surface_thickness->mean_density_kg_m3.Scaled(pure), pure});
   }
   if (densities && finest) {
     report.estimates.push_back({"geometric", "Geometric",
@@ -324,6 +325,11 @@ std::string MassReportToJson(const MassReport& report) {
                   {"volume_fraction", k < g.material_volume_fraction.size() ? g.material_volume_fraction[k] : 0.0}};
         const std::optional<Interval> t = ThicknessOf(*v.materials, k);
         m["thickness_m"] = t ? json::array({t->low, t->high}) : json(nullptr);
+        // The plate weights of paper_surface_thickness (null without them).
+        const auto& st = v.surface_thickness;
+        m["plate_fraction"] = st && k < st->fraction.size() ? json(st->fraction[k]) : json(nullptr);
+        m["plate_m3"] = st && k < st->plate_volume_m3.size() ? json(st->plate_volume_m3[k]) : json(nullptr);
+        m["solid_m3"] = st && k < st->solid_volume_m3.size() ? json(st->solid_volume_m3[k]) : json(nullptr);
         materials.push_back(m);
       }
       density["materials"] = materials;
@@ -567,7 +573,20 @@ std::string MassReportToHtml(const MassReport& report) {
     h << "<h2>Densities</h2>\n<p>Volume-weighted mean density " << Num("/density/mean_low_kg_m3", g.mean_density_kg_m3.low)
       << " to " << Num("/density/mean_high_kg_m3", g.mean_density_kg_m3.high) << " kg/m&sup3;.</p>\n";
     if (v.materials) {
-      h << "<table>\n<tr><th>material</th><th>density (kg/m&sup3;)</th><th>thickness (m)</th><th>volume fraction</th></tr>\n";
+      const auto& st = v.surface_thickness;
+      h << "<table>\n<tr><th>material</th><th>density (kg/m&sup3;)</th><th>thickness (m)</th><th>volume "
+           "fraction</th>"
+        << "<th>plate-weighted fraction</th><th>plates (m&sup3;)</th><th>labelled solid "
+           "(m&sup3;)</th></tr>\n";
+      // A cell of an optional per-material number: "-" when there is none.
+      auto optional_cell = [&](const std::string& key, const std::vector<double>* values, std::size_t k) {
+        h << "<td class=\"n\">";
+        if (values && k < values->size())
+          h << Num(key, (*values)[k]);
+        else
+          h << "-";
+        h << "</td>";
+      };
       for (std::size_t k = 0; k < v.materials->names.size(); ++k) {
         const std::string key = "/density/materials/" + std::to_string(k) + "/";
         h << "<tr><td>" << Escape(v.materials->names[k]) << "</td><td class=\"n\">"
@@ -578,8 +597,13 @@ std::string MassReportToHtml(const MassReport& report) {
         else
           h << "-";
         h << "</td><td class=\"n\">"
-          << Num(key + "volume_fraction", k < g.material_volume_fraction.size() ? g.material_volume_fraction[k] : 0.0)
-          << "</td></tr>\n";
+          << Num(key + "volume_fraction",
+                 k < g.material_volume_fraction.size() ? g.material_volume_fraction[k] : 0.0)
+          << "</td>";
+        optional_cell(key + "plate_fraction", st ? &st->fraction : nullptr, k);
+        optional_cell(key + "plate_m3", st ? &st->plate_volume_m3 : nullptr, k);
+        optional_cell(key + "solid_m3", st ? &st->solid_volume_m3 : nullptr, k);
+        h << "</tr>\n";
       }
       h << "</table>\n";
     }

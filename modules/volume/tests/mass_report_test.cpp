@@ -54,7 +54,9 @@ MassReport SphereReport(double pure_volume, double disagreement_factor = 2.0) {
   v.occupancy_options.convergence_levels = 2;
   v.occupancy = ComputeOccupancy(cloud, v.occupancy_options);
   v.thickness = ThicknessBaseline(OpaqueGaussians(cloud, 0.95), materials, {}, 4e-4);
-  v.surface_thickness = SurfaceThicknessWeightedDensity(v.occupancy->surface_voxels, cloud, materials);
+  v.surface_thickness =
+      SurfaceThicknessWeightedDensity(v.occupancy->surface_voxels, cloud, materials, v.occupancy->voxel_size,
+                                      &v.occupancy->enclosed_voxels, v.occupancy->enclosed_voxel_volume_m3);
   report.inputs.push_back({"gaussians", "sphere.pcd", std::string(64, 'a')});
   report.slices = OccupancySliceImages(*v.occupancy);
   FinishMassReport(report);
@@ -84,6 +86,11 @@ TEST(MassReport, EstimatesSideBySideInReportJson) {
   EXPECT_NEAR(doc["estimates"]["paper_surface_thickness"]["volume_m3"].get<double>(), 5e-4, 1e-15);
   const double enclosed = doc["volumes"]["enclosed"].get<double>();
   EXPECT_NEAR(doc["estimates"]["geometric"]["mid_kg"].get<double>(), enclosed * 700, 1e-9);
+  // The plate weights per material: all of the one material; its solid is the enclosed volume.
+  const auto& wood = doc["density"]["materials"][0];
+  EXPECT_NEAR(wood["plate_fraction"].get<double>(), 1.0, 1e-12);
+  EXPECT_NEAR(wood["solid_m3"].get<double>(), enclosed, 1e-9 * enclosed);
+  EXPECT_NEAR(wood["plate_m3"].get<double>(), report.volume.surface_thickness->plate_volume_m3[0], 1e-15);
   EXPECT_NEAR(doc["fill_factor"].get<double>(), 5e-4 / enclosed, 1e-12);
   EXPECT_NEAR(doc["estimates"]["thickness"]["low_kg"].get<double>(), report.volume.thickness->mass_kg.low, 1e-15);
   EXPECT_EQ(doc["convergence"].size(), 2u);
