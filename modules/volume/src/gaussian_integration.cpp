@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <numbers>
 
 #include "pugs/core/atomic_file.h"
@@ -149,32 +150,53 @@ GaussianIntegral IntegrateGaussians(const GaussianCloud& cloud, const GaussianIn
   return out;
 }
 
+namespace {
+
+// The Gaussians that carry probabilities (over the first `material_count` slots) in a k-d
+// tree, built once for any number of queries.
+class NearestMaterialLabeller {
+ public:
+  NearestMaterialLabeller(const GaussianCloud& cloud, std::size_t material_count)
+      : count_(std::min<std::size_t>(material_count, kMaxMaterials)),
+        labelled_(std::make_shared<GaussianCloud>()) {
+    for (const auto& p : cloud) {
+      float sum = 0.0f;
+      for (std::size_t k = 0; k < count_; ++k) sum += p.mat_prob[k];
+      if (sum > 0.0f) labelled_->push_back(p);
+    }
+    if (!labelled_->empty()) tree_.setInputCloud(labelled_);
+  }
+  bool empty() const { return labelled_->empty(); }
+  // The nearest labelled Gaussian's probabilities, normalised; all zero if none is found.
+  std::array<double, kMaxMaterials> At(const Eigen::Vector3f& point) const {
+    std::array<double, kMaxMaterials> out{};
+    GaussianPoint query;
+    query.x = point.x(), query.y = point.y(), query.z = point.z();
+    pcl::Indices index(1);
+    std::vector<float> distance(1);
+    if (tree_.nearestKSearch(query, 1, index, distance) < 1) return out;
+    const GaussianPoint& p = (*labelled_)[index[0]];
+    double sum = 0.0;
+    for (std::size_t k = 0; k < count_; ++k) sum += p.mat_prob[k];
+    for (std::size_t k = 0; k < count_; ++k) out[k] = p.mat_prob[k] / sum;
+    return out;
+  }
+
+ private:
+  std::size_t count_;
+  std::shared_ptr<GaussianCloud> labelled_;
+  pcl::KdTreeFLANN<GaussianPoint> tree_;
+};
+
+}  // namespace
+
 std::vector<std::array<double, kMaxMaterials>> NearestMaterialProbabilities(
     const std::vector<Eigen::Vector3f>& points, const GaussianCloud& cloud, std::size_t material_count) {
-  material_count = std::min<std::size_t>(material_count, kMaxMaterials);
-  auto labelled = std::make_shared<GaussianCloud>();
-  for (const auto& p : cloud) {
-    float sum = 0.0f;
-    for (std::size_t k = 0; k < material_count; ++k) sum += p.mat_prob[k];
-    if (sum > 0.0f) labelled->push_back(p);
-  }
   std::vector<std::array<double, kMaxMaterials>> out;
-  if (labelled->empty() || points.empty()) return out;
-  pcl::KdTreeFLANN<GaussianPoint> tree;
-  tree.setInputCloud(labelled);
-  out.resize(points.size());
-  pcl::Indices index(1);
-  std::vector<float> distance(1);
-  GaussianPoint query;
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    out[i].fill(0.0);
-    query.x = points[i].x(), query.y = points[i].y(), query.z = points[i].z();
-    if (tree.nearestKSearch(query, 1, index, distance) < 1) continue;
-    const GaussianPoint& p = (*labelled)[index[0]];
-    double sum = 0.0;
-    for (std::size_t k = 0; k < material_count; ++k) sum += p.mat_prob[k];
-    for (std::size_t k = 0; k < material_count; ++k) out[i][k] = p.mat_prob[k] / sum;
-  }
+  const NearestMaterialLabeller labeller(cloud, material_count);
+  if (labeller.empty() || points.empty()) return out;
+  out.reserve(points.size());
+  for (const auto& point : points) out.push_back(labeller.At(point));
   return out;
 }
 
@@ -185,13 +207,15 @@ std::optional<SurfaceThicknessDensity> SurfaceThicknessWeightedDensity(
   if (surface_voxels.empty() || !materials.HasAllThicknesses() || materials.names.empty())
     return std::nullopt;
   const std::size_t k_count = materials.names.size();
-  const auto probabilities = NearestMaterialProbabilities(surface_voxels, cloud, k_count);
-  if (probabilities.empty()) return std::nullopt;
+  const NearestMaterialLabeller labeller(cloud, k_count);
+  if (labeller.empty()) return std::nullopt;
   // The voxel face area h^2 is common to all materials; without a voxel size it is left out.
   const double face_m2 = voxel_size_m > 0.0 ? voxel_size_m * voxel_size_m : 1.0;
   std::vector<double> weight(k_count, 0.0);
-  for (const auto& p : probabilities)
+  for (const auto& voxel : surface_voxels) {
+    const auto p = labeller.At(voxel);
     for (std::size_t k = 0; k < k_count; ++k) weight[k] += p[k] * face_m2 * materials.thickness_m[k]->Mid();
+  }
   SurfaceThicknessDensity out;
   out.surface_voxels = surface_voxels.size();
   const bool bound = voxel_size_m > 0.0 && enclosed_voxels != nullptr && !enclosed_voxels->empty() &&
@@ -199,15 +223,9 @@ std::optional<SurfaceThicknessDensity> SurfaceThicknessWeightedDensity(
   if (bound) {
     out.plate_volume_m3 = weight;
     out.solid_volume_m3.assign(k_count, 0.0);
-    // In chunks: up to 2^21 voxels, whose probabilities would take 128 MiB at once.
-    constexpr std::size_t kChunk = std::size_t(1) << 16;
-    std::vector<Eigen::Vector3f> chunk;
-    for (std::size_t begin = 0; begin < enclosed_voxels->size(); begin += kChunk) {
-      const std::size_t end = std::min(enclosed_voxels->size(), begin + kChunk);
-      chunk.assign(enclosed_voxels->begin() + std::ptrdiff_t(begin),
-                   enclosed_voxels->begin() + std::ptrdiff_t(end));
-      for (const auto& p : NearestMaterialProbabilities(chunk, cloud, k_count))
-        for (std::size_t k = 0; k < k_count; ++k) out.solid_volume_m3[k] += p[k] * enclosed_voxel_volume_m3;
+    for (const auto& voxel : *enclosed_voxels) {
+      const auto p = labeller.At(voxel);
+      for (std::size_t k = 0; k < k_count; ++k) out.solid_volume_m3[k] += p[k] * enclosed_voxel_volume_m3;
     }
     for (std::size_t k = 0; k < k_count; ++k) {
       out.bounded_by_solid.push_back(out.solid_volume_m3[k] < weight[k]);

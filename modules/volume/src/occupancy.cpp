@@ -722,16 +722,7 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
     openvdb::BoolGrid::Ptr inner = grids.enclosed->deepCopy();
     openvdb::tools::erodeActiveValues(inner->tree(), 1, openvdb::tools::NN_FACE, openvdb::tools::IGNORE_TILES);
     const auto inside = inner->getConstAccessor();
-    for (auto it = grids.enclosed->cbeginValueOn(); it; ++it) {
-      const openvdb::CoordBBox b = it.getBoundingBox();
-      for (auto c = b.begin(); c; ++c) {
-        const Coord ijk = *c;
-        if (!inside.isValueOn(ijk))
-          result.surface_voxels.emplace_back(static_cast<float>(ijk.x() * result.voxel_size),
-                                             static_cast<float>(ijk.y() * result.voxel_size),
-                                             static_cast<float>(ijk.z() * result.voxel_size));
-      }
-    }
+    // The enclosed voxels are kept on a stride that leaves at most about 2^21 of them.
     constexpr double kMaxEnclosedSamples = double(1 << 21);
     const double enclosed_count = static_cast<double>(grids.enclosed->activeVoxelCount());
     int stride = 1;
@@ -743,10 +734,12 @@ OccupancyResult ComputeOccupancy(const GaussianCloud& cloud, const OccupancyOpti
       const openvdb::CoordBBox b = it.getBoundingBox();
       for (auto c = b.begin(); c; ++c) {
         const Coord ijk = *c;
+        const Eigen::Vector3f centre(static_cast<float>(ijk.x() * result.voxel_size),
+                                     static_cast<float>(ijk.y() * result.voxel_size),
+                                     static_cast<float>(ijk.z() * result.voxel_size));
+        if (!inside.isValueOn(ijk)) result.surface_voxels.push_back(centre);
         if (on_stride(ijk.x()) && on_stride(ijk.y()) && on_stride(ijk.z()))
-          result.enclosed_voxels.emplace_back(static_cast<float>(ijk.x() * result.voxel_size),
-                                              static_cast<float>(ijk.y() * result.voxel_size),
-                                              static_cast<float>(ijk.z() * result.voxel_size));
+          result.enclosed_voxels.push_back(centre);
       }
     }
   }

@@ -37,8 +37,8 @@ struct SegmentOptions {
   /// closest pair first (0 = off). Shading scales a diffuse surface's linear colour and keeps
   /// its chromaticity, so a surface that the masks split by shading (a stool's lit seat top and
   /// its darker rim) is one part again; two materials of one hue that differ only in lightness
-  /// are merged too. 0.04 was chosen on the
-  /// samples (the stool seat's shading regions lie 0.02 apart; docs/region.md).
+  /// are merged too. 0.04 was chosen on the samples (the stool seat's shading regions lie 0.02
+  /// apart; docs/region.md).
   double merge_chromaticity = 0.04;
   /// Only parts at least this saturated (1 - 3 x the smallest mean chromaticity, as in HSI) take part
   /// in the chromaticity merge: greys and blacks all share one chromaticity, which says nothing
