@@ -6,10 +6,11 @@
 #include <CGAL/Alpha_shape_vertex_base_3.h>
 #include <CGAL/Delaunay_triangulation_3.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Polygon_mesh_processing/measure.h>
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/convex_hull_3.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <vector>
 
@@ -40,7 +41,25 @@ HullVolume ConvexHullVolume(const GaussianCloud& cloud) {
   HullVolume out;
   out.points = points.size();
   out.faces = hull.number_of_faces();
-  out.volume_m3 = std::abs(CGAL::Polygon_mesh_processing::volume(hull));
+  // The sum of the faces' tetrahedra in a fixed order (PMP::volume sums in face-container
+  // order, which differed between runs in its last bits): each face as its vertices rotated so
+  // that the smallest comes first, faces sorted, all tetrahedra against the smallest vertex.
+  using Triangle = std::array<Point, 3>;
+  std::vector<Triangle> faces;
+  faces.reserve(hull.number_of_faces());
+  for (const auto f : hull.faces()) {
+    Triangle t;
+    int i = 0;
+    for (const auto v : CGAL::vertices_around_face(hull.halfedge(f), hull))
+      t[std::size_t(i++)] = hull.point(v);
+    std::rotate(t.begin(), std::min_element(t.begin(), t.end()), t.end());  // keeps the orientation
+    faces.push_back(t);
+  }
+  std::sort(faces.begin(), faces.end());
+  const Point& apex = faces.front()[0];
+  double signed_volume = 0.0;
+  for (const Triangle& t : faces) signed_volume += CGAL::to_double(CGAL::volume(apex, t[0], t[1], t[2]));
+  out.volume_m3 = std::abs(signed_volume);
   return out;
 }
 

@@ -256,6 +256,19 @@ TEST(Hull, ConvexHullAndAlphaShapeOfASphere) {
   EXPECT_THROW(ConvexHullVolume(flat), DataError);
 }
 
+// The hull's volume does not depend on the order of the centres, to the last bit (reruns
+// give byte-identical reports).
+TEST(Hull, ConvexHullVolumeDoesNotDependOnThePointOrder) {
+  GaussianCloud cloud;
+  test::AddSphereSurface(cloud, 0.1, 0.005, 0.001);
+  const double volume = ConvexHullVolume(cloud).volume_m3;
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 3; ++trial) {
+    std::shuffle(cloud.begin(), cloud.end(), rng);
+    EXPECT_EQ(ConvexHullVolume(cloud).volume_m3, volume);
+  }
+}
+
 }  // namespace
 }  // namespace pugs::volume
 
