@@ -30,7 +30,10 @@ int main(int argc, char** argv) {
   auto& cli = app.cli();
   cli.add_option("sources", sources_path, "Source points (sources.pcd from pugs_sources)")->required();
   cli.add_option("scene", scene_path, "Scene folder or transforms.json (the views the sources were seen in)")->required();
-  cli.add_option("materials", materials_path, "materials.json (pugs_vlm): the candidate materials, at most 8")->required();
+  cli.add_option("materials", materials_path,
+                 "materials.json (pugs_vlm) or a bare answer (reference_answer.json): the candidate "
+                 "materials, at most 8")
+      ->required();
   cli.add_option("outdir", outdir, "Output folder (sources.pcd, clip.json)")->required();
   cli.add_option("--visibility", visibility_path, "visibility.json (default: the one beside SOURCES)");
   cli.add_option("--image-encoder", options.image.model, "CLIP image encoder, ONNX ([N,3,224,224] -> [N,E])");
@@ -78,15 +81,17 @@ int main(int argc, char** argv) {
     pugs::LogHighlight("Loading " + scene_path);
     const pugs::io::Scene scene = pugs::io::LoadScene(scene_path);
     timer.LogDone(scene.views.size(), "views");
-    const pugs::vlm::MaterialsDocument materials = pugs::vlm::ReadMaterialsDocument(materials_path);
+    const pugs::vlm::MaterialsAnswer materials = pugs::vlm::ReadMaterialsAnswer(materials_path);
 
-    pugs::clip::ClipStageInputs inputs{&sources, &visibility, &scene, &materials.answer, materials_path};
+    pugs::clip::ClipStageInputs inputs{&sources, &visibility, &scene, &materials, materials_path};
     pugs::clip::CheckClipInputs(inputs, visibility_path);
     const auto mode = options.Mode();
     if (mode == pugs::clip::ClipMode::kUniformFallback)
-      pugs::LogWarn("NO CLIP MODEL CONFIGURED (--image-encoder): every source point gets uniform probabilities over the " +
-                    std::to_string(materials.answer.materials.size()) +
-                    " candidates (the object-level average); clip.json mode \"uniform-fallback\"");
+      pugs::LogWarn(
+          "NO CLIP MODEL CONFIGURED (--image-encoder): every source point gets uniform probabilities over "
+          "the " +
+          std::to_string(materials.materials.size()) +
+          " candidates (the object-level average); clip.json mode \"uniform-fallback\"");
     if (mode == pugs::clip::ClipMode::kPartLabels)
       pugs::LogWarn("--part-labels: probabilities come from the ground-truth part labels, not from CLIP (test mode)");
 
@@ -111,7 +116,7 @@ int main(int argc, char** argv) {
     files.text_features = options.text_features;
     if (mode == pugs::clip::ClipMode::kPartLabels) files.ground_truth = (scene.root / "ground_truth.json").string();
     const std::string report = pugs::clip::ClipReportJson(result, options, files);
-    const pugs::GaussianCloud labelled = pugs::clip::ApplyClipResult(sources, result, materials.answer);
+    const pugs::GaussianCloud labelled = pugs::clip::ApplyClipResult(sources, result, materials);
 
     // Everything is computed; write the cloud, then clip.json (the index) last.
     timer.Tic();

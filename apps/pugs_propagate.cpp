@@ -58,7 +58,10 @@ int main(int argc, char** argv) {
   auto& cli = app.cli();
   cli.add_option("gaussians", gaussians_path, "Gaussian cloud with region features (.pcd/.ply)")->required();
   cli.add_option("sources", sources_path, "Labelled source points (pugs_clip's sources.pcd: mat_prob filled)")->required();
-  cli.add_option("materials", materials_path, "materials.json (pugs_vlm): the candidates, in mat_prob order")->required();
+  cli.add_option("materials", materials_path,
+                 "materials.json (pugs_vlm) or a bare answer (reference_answer.json): the candidates, in "
+                 "mat_prob order")
+      ->required();
   cli.add_option("outdir", outdir, "Output folder (gaussians.pcd, material_map_<view>.png, propagate.json)")->required();
   cli.add_option("--method", options.method,
                  "softmax (reference code: softmax over feature dot products), argmax (the paper), knn "
@@ -85,9 +88,9 @@ int main(int argc, char** argv) {
 
     pugs::TicToc timer;
     pugs::LogHighlight("Loading " + materials_path + " ");
-    const pugs::vlm::MaterialsDocument materials = pugs::vlm::ReadMaterialsDocument(materials_path);
-    pf::CheckMaterialCandidates(materials.answer.materials, materials_path);
-    timer.LogDone(materials.answer.materials.size(), "candidate materials");
+    const pugs::vlm::MaterialsAnswer materials = pugs::vlm::ReadMaterialsAnswer(materials_path);
+    pf::CheckMaterialCandidates(materials.materials, materials_path);
+    timer.LogDone(materials.materials.size(), "candidate materials");
     timer.Tic();
     pugs::LogHighlight("Loading " + gaussians_path + " ");
     const pugs::GaussianCloud::Ptr cloud(new pugs::GaussianCloud(pugs::io::LoadGaussians(gaussians_path)));
@@ -105,7 +108,7 @@ int main(int argc, char** argv) {
     propagation.setOptions(options.propagation);
     propagation.setInputCloud(cloud);
     propagation.setSources(sources);
-    propagation.setMaterials(materials.answer.materials);
+    propagation.setMaterials(materials.materials);
     pugs::GaussianCloud result;
     try {
       propagation.filter(result);
@@ -127,7 +130,7 @@ int main(int argc, char** argv) {
       pugs::LogWarn(gaussians_path + ": " + std::to_string(stats.knn_fallback_targets) +
                     " targets without a region feature took their nearest source's probabilities");
 
-    const auto& candidates = materials.answer.materials;
+    const auto& candidates = materials.materials;
     std::vector<std::size_t> per_material(candidates.size(), 0);
     for (const auto& p : result)
       if (p.material != pugs::kNoMaterial) ++per_material[p.material];

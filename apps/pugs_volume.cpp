@@ -77,7 +77,8 @@ int main(int argc, char** argv) {
   cli.add_option("gaussians", input, "Gaussian cloud (.pcd/.ply/.splat)")->required();
   cli.add_option("outdir", outdir, "Output folder (volume.json, occupancy.vdb)")->required();
   cli.add_option("--materials", options.materials,
-                 "materials.json (pugs_vlm): density ranges and pure volume; the mass then needs mat_prob");
+                 "materials.json (pugs_vlm) or a bare answer (reference_answer.json): density ranges and "
+                 "pure volume; the mass then needs mat_prob");
   cli.add_option("--opacity-threshold", options.integration.opacity_threshold,
                  "Only Gaussians with opacity above this count")
       ->capture_default_str();

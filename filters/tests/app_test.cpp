@@ -197,7 +197,7 @@ TEST_F(FiltersApps, PropagateRefusesBadInputs) {
   const std::string g = P("gaussians.pcd"), s = P("clip/sources.pcd");
   std::string err;
   EXPECT_EQ(RunApp("pugs_propagate", g + " " + s + " " + P("materials_0.json") + " " + P("a"), &err), 1);
-  EXPECT_NE(err.find("no candidate materials"), std::string::npos) << err;
+  EXPECT_NE(err.find("\"materials\" is empty"), std::string::npos) << err;
   EXPECT_EQ(RunApp("pugs_propagate", g + " " + s + " " + P("materials_9.json") + " " + P("a"), &err), 1);
   EXPECT_NE(err.find("at most 8"), std::string::npos) << err;
   // Unlabelled sources (pugs_sources output straight in).

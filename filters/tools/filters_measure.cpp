@@ -69,7 +69,7 @@ struct Mode {
 // Accuracy of a propagated cloud against the nearest mesh triangle's part material.
 int Accuracy(const fs::path& sample, const fs::path& propagated, const fs::path& materials_path) {
   const json truth = json::parse(pugs::ReadTextFile(sample / "ground_truth.json"));
-  const auto materials = pugs::vlm::ReadMaterialsDocument(materials_path).answer.materials;
+  const auto materials = pugs::vlm::ReadMaterialsAnswer(materials_path).materials;
   std::map<int, int> candidate_of_part;
   for (const auto& part : truth.at("parts")) {
     const std::string name = part.at("material").get<std::string>();

@@ -6,7 +6,7 @@
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
-#include "pugs/vlm/answer_parser.h"
+#include "pugs/vlm/materials.h"
 
 namespace pugs::capture {
 
@@ -66,12 +66,7 @@ SizeScale ScaleFromObjectSize(const std::optional<vlm::ObjectSize>& size, const 
 }
 
 std::optional<vlm::ObjectSize> ReadAnswerObjectSize(const std::filesystem::path& path) {
-  const std::string text = ReadTextFile(path);
-  if (text.find("\"pugs.materials/1\"") != std::string::npos)
-    return vlm::ReadMaterialsDocument(path).answer.object_size;
-  const vlm::ParseResult parsed = vlm::ParseMaterialsAnswer(text);
-  if (!parsed.ok) throw DataError(path, "cannot read the answer: " + parsed.reason);
-  return parsed.answer.object_size;
+  return vlm::ReadMaterialsAnswer(path).object_size;
 }
 
 }  // namespace pugs::capture

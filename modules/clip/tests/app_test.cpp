@@ -103,12 +103,14 @@ TEST_F(ClipApp, RefusalsLeaveNothing) {
     std::string message;
   };
   const std::vector<Case> cases = {
-      {P("no_materials.json") + " " + P("a"), 1, "no candidate materials"},
-      {P("materials.json") + " " + P("b") + " --visibility " + P("short_visibility.json"), 1, "the sources have"},
+      {P("no_materials.json") + " " + P("a"), 1, "\"materials\" is empty"},
+      {P("materials.json") + " " + P("b") + " --visibility " + P("short_visibility.json"), 1,
+       "the sources have"},
       {P("materials.json") + " " + P("c") + " --visibility " + P("missing.json"), 1, "missing.json"},
       {P("materials.json") + " " + P("d") + " --temperature 0", 2, "temperature"},
-      {P("materials.json") + " " + P("e") + " --image-encoder " + (kData / "tiny_image_encoder.onnx").string(), 2,
-       "text side"},
+      {P("materials.json") + " " + P("e") + " --image-encoder " +
+           (kData / "tiny_image_encoder.onnx").string(),
+       2, "text side"},
       {P("materials.json") + " " + P("f") + " --image-encoder " + P("missing.onnx") + " --text-features " +
            P("missing.json"),
        1, "missing"},

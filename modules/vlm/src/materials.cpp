@@ -4,10 +4,12 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstring>
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
+#include "pugs/core/log.h"
 #include "pugs/vlm/answer_parser.h"
 
 namespace pugs::vlm {
@@ -22,10 +24,16 @@ ordered_json OptionalJson(const std::optional<T>& value) {
   return value ? ordered_json(*value) : ordered_json(nullptr);
 }
 
-Range RangeFromJson(const ordered_json& value, const std::string& what) {
+// A property range as the file writes it: [low, high], finite, low <= high; a density (and a
+// thickness, a size) must also be positive.
+Range RangeFromJson(const ordered_json& value, const std::string& what, bool positive = false) {
   if (!value.is_array() || value.size() != 2 || !value[0].is_number() || !value[1].is_number())
     throw std::runtime_error(what + " must be [low, high]");
-  return {value[0].get<double>(), value[1].get<double>()};
+  const Range range{value[0].get<double>(), value[1].get<double>()};
+  if (!std::isfinite(range.low) || !std::isfinite(range.high) || !(range.low <= range.high))
+    throw std::runtime_error(what + " must satisfy low <= high (both finite)");
+  if (positive && !(range.low > 0.0)) throw std::runtime_error(what + " must satisfy 0 < low <= high");
+  return range;
 }
 
 // Pretty-printed like dump(2), except that arrays of numbers stay on one line ([600, 800]).
@@ -187,33 +195,64 @@ std::string MaterialsDocumentToJson(const MaterialsDocument& document) {
   return text + "\n";
 }
 
-MaterialsDocument ReadMaterialsDocument(const std::filesystem::path& path) {
-  const std::string text = ReadTextFile(path);
+namespace {
+
+// The JSON text of a materials file, or DataError naming it.
+ordered_json ParseMaterialsJson(const std::filesystem::path& path, const std::string& text) {
+  try {
+    return ordered_json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw DataError(path, std::string("not valid JSON: ") + e.what());
+  }
+}
+
+MaterialsDocument DocumentFromJson(const std::filesystem::path& path, const ordered_json& root) {
   MaterialsDocument document;
   try {
-    const ordered_json root = ordered_json::parse(text);
+    if (!root.is_object() || !root.contains("materials") || !root["materials"].is_array())
+      throw std::runtime_error(std::string("no \"materials\" array (expected ") + kMaterialsFormat +
+                               ", see docs/vlm.md)");
     if (root.value("format", "") != kMaterialsFormat)
       throw std::runtime_error(std::string("not a ") + kMaterialsFormat + " file");
     document.answer.description = root.value("description", "");
-    for (const auto& entry : root.at("materials")) {
+    const ordered_json& materials = root["materials"];
+    if (materials.empty()) throw std::runtime_error("\"materials\" is empty");
+    const std::size_t max_materials = ParseOptions{}.max_materials;  // pugs::kMaxMaterials
+    if (materials.size() > max_materials)
+      throw std::runtime_error(std::to_string(materials.size()) + " materials, at most " +
+                               std::to_string(max_materials) + " fit a Gaussian's mat_prob");
+    for (std::size_t k = 0; k < materials.size(); ++k) {
+      const ordered_json& entry = materials[k];
+      const std::string where = "materials[" + std::to_string(k) + "].";
+      if (!entry.is_object() || !entry.contains("name") || !entry["name"].is_string())
+        throw std::runtime_error("materials[" + std::to_string(k) + "] has no \"name\"");
+      if (!entry.contains("density_kg_m3"))
+        throw std::runtime_error(where + "density_kg_m3 must be [low, high]");
       Material material;
-      material.name = entry.at("name").get<std::string>();
-      material.density_kg_m3 = RangeFromJson(entry.at("density_kg_m3"), "density_kg_m3");
-      if (entry.contains("youngs_modulus_gpa"))
-        material.youngs_modulus_gpa = RangeFromJson(entry["youngs_modulus_gpa"], "youngs_modulus_gpa");
-      if (entry.contains("hardness_shore"))
-        material.hardness_shore = RangeFromJson(entry["hardness_shore"], "hardness_shore");
-      if (entry.contains("friction")) material.friction = RangeFromJson(entry["friction"], "friction");
-      if (entry.contains("thickness_m")) material.thickness_m = RangeFromJson(entry["thickness_m"], "thickness_m");
+      material.name = entry["name"].get<std::string>();
+      material.density_kg_m3 = RangeFromJson(entry["density_kg_m3"], where + "density_kg_m3", true);
+      auto optional_range = [&](const char* key, std::optional<Range>* slot, bool positive) {
+        if (entry.contains(key) && !entry[key].is_null())
+          *slot = RangeFromJson(entry[key], where + key, positive);
+      };
+      optional_range("youngs_modulus_gpa", &material.youngs_modulus_gpa, false);
+      optional_range("hardness_shore", &material.hardness_shore, false);
+      optional_range("friction", &material.friction, false);
+      optional_range("thickness_m", &material.thickness_m, true);
       document.answer.materials.push_back(std::move(material));
     }
-    if (root.contains("pure_volume_m3") && root["pure_volume_m3"].is_number())
-      document.answer.pure_volume_m3 = root["pure_volume_m3"].get<double>();
+    if (root.contains("pure_volume_m3") && !root["pure_volume_m3"].is_null()) {
+      const ordered_json& v = root["pure_volume_m3"];
+      if (!v.is_number() || !(v.get<double>() > 0.0) || !std::isfinite(v.get<double>()))
+        throw std::runtime_error("pure_volume_m3 must be a positive number or null");
+      document.answer.pure_volume_m3 = v.get<double>();
+    }
     if (root.contains("object_size_m") && root["object_size_m"].is_object()) {
       ObjectSize size;
       const ordered_json& s = root["object_size_m"];
       auto edge = [&](const char* key, std::optional<Range>* slot) {
-        if (s.contains(key) && !s[key].is_null()) *slot = RangeFromJson(s[key], std::string("object_size_m.") + key);
+        if (s.contains(key) && !s[key].is_null())
+          *slot = RangeFromJson(s[key], std::string("object_size_m.") + key, true);
       };
       edge("height", &size.height_m);
       edge("width", &size.width_m);
@@ -239,10 +278,41 @@ MaterialsDocument ReadMaterialsDocument(const std::filesystem::path& path) {
     p.response_provenance = prov.value("response_provenance", "");
     p.from_cache = prov.value("from_cache", false);
     if (prov.contains("warnings")) p.warnings = prov["warnings"].get<std::vector<std::string>>();
+  } catch (const DataError&) {
+    throw;
   } catch (const std::exception& e) {
     throw DataError(path, e.what());
   }
   return document;
+}
+
+}  // namespace
+
+MaterialsDocument ReadMaterialsDocument(const std::filesystem::path& path) {
+  return DocumentFromJson(path, ParseMaterialsJson(path, ReadTextFile(path)));
+}
+
+MaterialsAnswer ReadMaterialsAnswer(const std::filesystem::path& path, const ParseOptions& options) {
+  const std::string text = ReadTextFile(path);
+  const ordered_json root = ordered_json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (root.is_discarded()) {
+    // A broken materials.json must say so, not go through the lenient answer parser.
+    if (text.find("\"pugs.materials/") != std::string::npos) ParseMaterialsJson(path, text);
+  } else {
+    if (root.is_object() && root.contains("format")) return DocumentFromJson(path, root).answer;
+    if (!root.is_object() || !root.contains("materials") || !root["materials"].is_array())
+      throw DataError(path, std::string("no \"materials\" array (expected ") + kMaterialsFormat +
+                                " or an answer object, see docs/vlm.md)");
+  }
+  // A bare answer (a model's reply, a sample's reference_answer.json): as pugs_vlm --response.
+  ParseResult parsed = ParseMaterialsAnswer(text, options);
+  if (!parsed.ok) throw DataError(path, "answer rejected: " + parsed.reason);
+  for (const std::string& warning : parsed.warnings) LogWarn(path.string() + ": " + warning);
+  return std::move(parsed.answer);
+}
+
+MaterialsAnswer ReadMaterialsAnswer(const std::filesystem::path& path) {
+  return ReadMaterialsAnswer(path, {});
 }
 
 }  // namespace pugs::vlm

@@ -1,6 +1,7 @@
 #include "pugs/vlm/answer_parser.h"
 
 #include "pugs/core/atomic_file.h"
+#include "pugs/core/error.h"
 
 #include <gtest/gtest.h>
 
@@ -362,6 +363,82 @@ TEST(VlmAnswerParser, NeverThrowsOnRandomInput) {
       }
     }
   }
+}
+
+// The one reader of candidate materials (ReadMaterialsAnswer, used by pugs_clip,
+// pugs_propagate, pugs_volume and pugs_capture): a materials.json is checked field by field,
+// anything else is an answer read as pugs_vlm --response reads it.
+TEST(VlmMaterialsJson, ReadMaterialsAnswerChecksDocumentsAndParsesBareAnswers) {
+  const std::filesystem::path path =
+      std::filesystem::temp_directory_path() / ("pugs_read_answer_" + std::to_string(::getpid()) + ".json");
+  auto refusal = [&](const std::string& text) {
+    WriteTextAtomically(path, text);
+    try {
+      ReadMaterialsAnswer(path);
+    } catch (const DataError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  const std::string head = R"({"format": "pugs.materials/1", "provenance": {}, )";
+  // Every refusal names the file and the field.
+  EXPECT_NE(
+      refusal(head + R"("materials": [{"name": "a", "density_kg_m3": [900, 800]}]})").find("low <= high"),
+      std::string::npos);
+  EXPECT_NE(refusal(head + R"("materials": [{"name": "a", "density_kg_m3": [0, 800]}]})").find("0 < low"),
+            std::string::npos);
+  EXPECT_NE(
+      refusal(head + R"("materials": [{"name": "a", "density_kg_m3": [1, 2], "thickness_m": [-1, 2]}]})")
+          .find("materials[0].thickness_m"),
+      std::string::npos);
+  EXPECT_NE(refusal(head + R"("materials": [{"name": "a", "density_kg_m3": [1, 2]}], "pure_volume_m3": -1})")
+                .find("pure_volume_m3 must be a positive number"),
+            std::string::npos);
+  EXPECT_NE(refusal(head + R"("materials": []})").find("\"materials\" is empty"), std::string::npos);
+  std::string nine = head + R"("materials": [)";
+  for (int k = 0; k < 9; ++k)
+    nine +=
+        std::string(k ? ", " : "") + R"({"name": "m)" + std::to_string(k) + R"(", "density_kg_m3": [1, 2]})";
+  EXPECT_NE(refusal(nine + "]}").find("at most 8"), std::string::npos);
+  EXPECT_NE(
+      refusal(
+          R"({"format": "pugs.materials/9", "provenance": {}, "materials": [{"name": "a", "density_kg_m3": [1, 2]}]})")
+          .find("not a pugs.materials/1 file"),
+      std::string::npos);
+  EXPECT_NE(refusal(R"({"format": "pugs.materials/1", "materials": [)").find("not valid JSON"),
+            std::string::npos);
+  EXPECT_NE(refusal("[1, 2, 3]").find("no \"materials\" array"), std::string::npos);
+  EXPECT_NE(refusal(head + R"("materials": [{"name": "a", "density_kg_m3": [2, 1]}]})")
+                .find(path.filename().string()),
+            std::string::npos);
+  EXPECT_EQ(refusal(head + R"("materials": [{"name": "a", "density_kg_m3": [1, 2]}]})"), "accepted");
+
+  // A bare answer: as pugs_vlm --response (units converted, a high-low range swapped).
+  WriteTextAtomically(
+      path, R"({"description": "a stool", "materials": [{"name": "Wood", "density": "0.8-0.6 g/cm^3",
+                                "thickness_m": [0.02, 0.03]}], "pure_volume_m3": 0.002})");
+  const MaterialsAnswer bare = ReadMaterialsAnswer(path);
+  ASSERT_EQ(bare.materials.size(), 1u);
+  EXPECT_EQ(bare.materials[0].name, "wood");
+  EXPECT_NEAR(bare.materials[0].density_kg_m3.low, 600.0, 1e-9);
+  EXPECT_NEAR(bare.materials[0].density_kg_m3.high, 800.0, 1e-9);
+  EXPECT_EQ(bare.materials[0].thickness_m, (Range{0.02, 0.03}));
+  ASSERT_TRUE(bare.pure_volume_m3.has_value());
+  EXPECT_DOUBLE_EQ(*bare.pure_volume_m3, 0.002);
+  // ... and a model's reply with prose around the JSON.
+  WriteTextAtomically(path,
+                      "Here it is:\n```json\n{\"materials\": [{\"name\": \"steel\", \"density\": \"7800-8000 "
+                      "kg/m3\"}]}\n```\n");
+  EXPECT_EQ(ReadMaterialsAnswer(path).materials.at(0).name, "steel");
+  // The same document through both readers gives the same answer.
+  MaterialsDocument document;
+  document.answer = bare;
+  WriteTextAtomically(path, MaterialsDocumentToJson(document));
+  const MaterialsAnswer again = ReadMaterialsAnswer(path);
+  EXPECT_EQ(again.materials[0].density_kg_m3, bare.materials[0].density_kg_m3);
+  EXPECT_EQ(again.materials[0].thickness_m, bare.materials[0].thickness_m);
+  EXPECT_EQ(again.pure_volume_m3, bare.pure_volume_m3);
+  std::filesystem::remove(path);
 }
 
 }  // namespace

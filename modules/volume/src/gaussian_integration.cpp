@@ -1,6 +1,5 @@
 #include "pugs/volume/gaussian_integration.h"
 
-#include <nlohmann/json.hpp>
 #include <pcl/kdtree/kdtree_flann.h>
 
 #include <algorithm>
@@ -11,6 +10,7 @@
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
 #include "pugs/core/options.h"
+#include "pugs/vlm/materials.h"
 
 namespace pugs::volume {
 
@@ -21,52 +21,22 @@ bool GaussianIntegrationOptions::Check() const {
 }
 
 MaterialCandidates LoadMaterialCandidates(const std::filesystem::path& path) {
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(ReadTextFile(path));
-  } catch (const nlohmann::json::exception& e) {
-    throw DataError(path, std::string("not valid JSON: ") + e.what());
-  }
-  if (!doc.is_object() || !doc.contains("materials") || !doc["materials"].is_array())
-    throw DataError(path, "no \"materials\" array (expected pugs.materials/1, see docs/vlm.md)");
+  // The one reader of candidate materials (pugs_clip and pugs_propagate use it too); it checks
+  // the ranges, the count and the pure volume.
+  const vlm::MaterialsAnswer answer = vlm::ReadMaterialsAnswer(path);
   MaterialCandidates out;
-  const auto& materials = doc["materials"];
-  if (materials.empty()) throw DataError(path, "\"materials\" is empty");
-  if (materials.size() > static_cast<std::size_t>(kMaxMaterials))
-    throw DataError(path, std::to_string(materials.size()) + " materials, at most " +
-                              std::to_string(kMaxMaterials) + " fit a Gaussian's mat_prob");
-  for (std::size_t k = 0; k < materials.size(); ++k) {
-    const auto& m = materials[k];
-    const std::string where = "materials[" + std::to_string(k) + "]";
-    if (!m.is_object() || !m.contains("name") || !m["name"].is_string())
-      throw DataError(path, where + " has no \"name\"");
-    const auto range = m.contains("density_kg_m3") ? m["density_kg_m3"] : nlohmann::json();
-    if (!range.is_array() || range.size() != 2 || !range[0].is_number() || !range[1].is_number())
-      throw DataError(path, where + ".density_kg_m3 must be [low, high]");
-    const Interval density{range[0].get<double>(), range[1].get<double>()};
-    if (!(density.low > 0.0) || !(density.high >= density.low) || !std::isfinite(density.high))
-      throw DataError(path, where + ".density_kg_m3 must satisfy 0 < low <= high");
-    out.names.push_back(m["name"].get<std::string>());
-    out.density_kg_m3.push_back(density);
-    std::optional<Interval> thickness;
-    if (m.contains("thickness_m") && !m["thickness_m"].is_null()) {
-      const auto& t = m["thickness_m"];
-      if (!t.is_array() || t.size() != 2 || !t[0].is_number() || !t[1].is_number())
-        throw DataError(path, where + ".thickness_m must be [low, high] in metres or null");
-      thickness = Interval{t[0].get<double>(), t[1].get<double>()};
-      if (!(thickness->low > 0.0) || !(thickness->high >= thickness->low) || !std::isfinite(thickness->high))
-        throw DataError(path, where + ".thickness_m must satisfy 0 < low <= high");
-    }
-    out.thickness_m.push_back(thickness);
+  for (const vlm::Material& m : answer.materials) {
+    out.names.push_back(m.name);
+    out.density_kg_m3.push_back(Interval{m.density_kg_m3.low, m.density_kg_m3.high});
+    out.thickness_m.push_back(m.thickness_m
+                                  ? std::optional<Interval>(Interval{m.thickness_m->low, m.thickness_m->high})
+                                  : std::nullopt);
   }
-  if (doc.contains("description") && doc["description"].is_string())
-    out.description = doc["description"].get<std::string>();
-  if (doc.contains("pure_volume_m3") && !doc["pure_volume_m3"].is_null()) {
-    const auto& v = doc["pure_volume_m3"];
-    if (!v.is_number() || !(v.get<double>() > 0.0) || !std::isfinite(v.get<double>()))
-      throw DataError(path, "pure_volume_m3 must be a positive number or null");
-    out.pure_volume_m3 = v.get<double>();
-  }
+  if (out.names.size() > static_cast<std::size_t>(kMaxMaterials))  // ReadMaterialsAnswer keeps at most 8
+    throw DataError(
+        path, std::to_string(out.names.size()) + " materials, at most " + std::to_string(kMaxMaterials));
+  out.pure_volume_m3 = answer.pure_volume_m3;
+  out.description = answer.description;
   return out;
 }
 

@@ -125,8 +125,18 @@ TEST(MaterialCandidates, RejectsMalformedFiles) {
   const auto dir = std::filesystem::temp_directory_path() / "pugs_volume_materials_test";
   std::filesystem::create_directories(dir);
   const auto bad = dir / "bad.json";
-  WriteTextAtomically(bad, R"({"materials": [{"name": "wood", "density_kg_m3": [800, 600]}]})");
+  // A materials.json must be well formed; a bare answer is read as pugs_vlm --response reads
+  // it, which swaps a range written high-low (with a warning).
+  WriteTextAtomically(
+      bad, R"({"format": "pugs.materials/1", "materials": [{"name": "wood", "density_kg_m3": [800, 600]}],
+                               "provenance": {}})");
   EXPECT_THROW(LoadMaterialCandidates(bad), DataError);
+  WriteTextAtomically(
+      bad, R"({"format": "pugs.materials/9", "materials": [{"name": "wood", "density_kg_m3": [600, 800]}],
+                               "provenance": {}})");
+  EXPECT_THROW(LoadMaterialCandidates(bad), DataError);
+  WriteTextAtomically(bad, R"({"materials": [{"name": "wood", "density_kg_m3": [800, 600]}]})");
+  EXPECT_DOUBLE_EQ(LoadMaterialCandidates(bad).density_kg_m3[0].low, 600.0);
   WriteTextAtomically(bad, R"({"materials": []})");
   EXPECT_THROW(LoadMaterialCandidates(bad), DataError);
   WriteTextAtomically(bad, "{ not json");

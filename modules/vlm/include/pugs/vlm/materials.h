@@ -90,7 +90,20 @@ struct MaterialsDocument {
 /// \brief `materials.json` text (pretty-printed JSON, trailing newline).
 std::string MaterialsDocumentToJson(const MaterialsDocument& document);
 
-/// \brief Reads a `materials.json` written by MaterialsDocumentToJson; throws DataError.
+/// \brief Reads a `materials.json` written by MaterialsDocumentToJson. Throws DataError naming
+/// the file for invalid JSON, another format, no or more than kMaxMaterials (8) materials, a
+/// range that is not [low, high] with low <= high (densities and thicknesses > 0), or a pure
+/// volume that is not positive.
 MaterialsDocument ReadMaterialsDocument(const std::filesystem::path& path);
+
+struct ParseOptions;
+
+/// \brief The candidate materials every stage reads (pugs_clip, pugs_propagate, pugs_volume,
+/// pugs_capture): a `materials.json` (a JSON object with a "format" member, read by
+/// ReadMaterialsDocument), or a bare answer such as a sample's `reference_answer.json` or a
+/// model's reply, parsed and checked as `pugs_vlm --response` does (ParseMaterialsAnswer).
+/// Throws DataError naming the file.
+MaterialsAnswer ReadMaterialsAnswer(const std::filesystem::path& path, const ParseOptions& options);
+MaterialsAnswer ReadMaterialsAnswer(const std::filesystem::path& path);
 
 }  // namespace pugs::vlm
