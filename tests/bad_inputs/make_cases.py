@@ -302,6 +302,13 @@ def materials_cases():
          args, 1, "pure_volume_m3 must be a positive number")
     case("materials_no_materials", write("materials/no_materials.json", materials_doc(materials=[])), args, 1, "is empty")
     case("materials_top_level_array", write("materials/array.json", "[1, 2, 3]\n"), args, 1, "no \"materials\" array")
+    case("materials_other_format", write("materials/other_format.json", materials_doc(format="pugs.materials/9")),
+         args, 1, "not a pugs.materials/1 file")
+    # pugs_propagate reads the candidates with the same reader (vlm::ReadMaterialsAnswer).
+    propagate = ["pugs_propagate", "{good}/tiny.pcd", "{good}/tiny.pcd", "{in}", "{out}/propagate"]
+    case("propagate_materials_density_inverted", "materials/density_inverted.json", propagate, 1, "low <= high")
+    case("propagate_materials_negative_volume", "materials/negative_volume.json", propagate, 1,
+         "pure_volume_m3 must be a positive number")
 
 
 def answer_cases():
