@@ -443,18 +443,31 @@ int main(int argc, char** argv) {
         throw;
       }
     }
-    if (!vdb_staged.empty()) {
-      std::filesystem::rename(vdb_staged, out / "occupancy.vdb");
-      std::filesystem::remove_all(vdb_tmp_dir);
+    // The folder is written as a whole, so a kill or a rerun with other options never leaves
+    // files of two runs (a report.json of the last run beside this run's volume.json). Files
+    // other tools put there are carried over; the staging folder of the grid is ours.
+    const auto owned = [](const std::string& name) {
+      return name == "occupancy.vdb" || name == "volume.json" || name == "report.html" ||
+             name == "report.json" || name == ".pugs_volume_tmp";
+    };
+    try {
+      pugs::WriteFolderAtomically(
+          out,
+          [&](const std::filesystem::path& staging) {
+            if (!vdb_staged.empty()) std::filesystem::rename(vdb_staged, staging / "occupancy.vdb");
+            pugs::WriteTextAtomically(staging / "volume.json", json);
+            if (!options.no_report) {
+              pugs::WriteTextAtomically(staging / "report.html", report_html);
+              pugs::WriteTextAtomically(staging / "report.json", report_json);
+            }
+          },
+          owned);
+    } catch (...) {
+      clean_up();
+      throw;
     }
-    std::filesystem::create_directories(out);
-    pugs::WriteTextAtomically(out / "volume.json", json);
     pugs::LogInfo("Wrote " + (out / "volume.json").string());
-    if (!options.no_report) {
-      // report.json is the index: written last.
-      pugs::WriteTextAtomically(out / "report.html", report_html);
-      pugs::WriteTextAtomically(out / "report.json", report_json);
+    if (!options.no_report)
       pugs::LogInfo("Wrote " + (out / "report.html").string() + " and " + (out / "report.json").string());
-    }
   });
 }
