@@ -121,8 +121,13 @@ int main(int argc, char** argv) {
     // Everything is computed; write the cloud, then clip.json (the index) last.
     timer.Tic();
     pugs::LogHighlight("Writing " + outdir);
-    pugs::io::SaveGaussianPcd(out / "sources.pcd", labelled);
-    pugs::WriteTextAtomically(out / "clip.json", report);
+    pugs::WriteFolderAtomically(  // as a whole: never a cloud of one run beside another's clip.json
+        out,
+        [&](const std::filesystem::path& staging) {
+          pugs::io::SaveGaussianPcd(staging / "sources.pcd", labelled);
+          pugs::WriteTextAtomically(staging / "clip.json", report);
+        },
+        [](const std::string& name) { return name == "sources.pcd" || name == "clip.json"; });
     timer.LogDone(labelled.size(), "points");
   });
 }

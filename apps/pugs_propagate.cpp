@@ -193,17 +193,19 @@ int main(int argc, char** argv) {
 
     // Pictures and the cloud first, the index (propagate.json) last. Pictures of an earlier
     // run that this one does not redraw are removed, so the folder matches its index.
-    if (fs::is_directory(out)) {
-      for (const auto& entry : fs::directory_iterator(out)) {
-        const std::string name = entry.path().filename().string();
-        const bool ours = name.rfind("material_map_", 0) == 0 && entry.path().extension() == ".png";
-        const bool redrawn = std::any_of(maps.begin(), maps.end(), [&](const auto& m) { return m.first == name; });
-        if (ours && !redrawn) fs::remove(entry.path());
-      }
-    }
-    for (const auto& m : maps) pugs::io::SaveImagePng(out / m.first, m.second);
-    pugs::io::SaveGaussianPcd(out / "gaussians.pcd", result);
-    pugs::WriteTextAtomically(out / "propagate.json", report.dump(2) + "\n");
+    // The folder is written as a whole (a kill never leaves files of two runs); maps of an
+    // earlier run that this one does not draw are ours, so they are not carried over.
+    pugs::WriteFolderAtomically(
+        out,
+        [&](const fs::path& staging) {
+          for (const auto& m : maps) pugs::io::SaveImagePng(staging / m.first, m.second);
+          pugs::io::SaveGaussianPcd(staging / "gaussians.pcd", result);
+          pugs::WriteTextAtomically(staging / "propagate.json", report.dump(2) + "\n");
+        },
+        [](const std::string& name) {
+          return name == "gaussians.pcd" || name == "propagate.json" ||
+                 (name.rfind("material_map_", 0) == 0 && fs::path(name).extension() == ".png");
+        });
     pugs::LogInfo("Wrote " + (out / "gaussians.pcd").string() + ", " + std::to_string(maps.size()) +
                   " material maps and " + (out / "propagate.json").string());
   });

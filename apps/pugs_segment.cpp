@@ -196,9 +196,13 @@ int main(int argc, char** argv) {
 
     timer.Tic();
     pugs::LogHighlight("Saving to " + outdir + " ");
-    std::filesystem::create_directories(out);
-    WriteSegmentsPly(out / "segments.ply", cloud, seg.labels);
-    pugs::WriteTextAtomically(out / "segments.json", doc.dump() + "\n");
+    pugs::WriteFolderAtomically(  // as a whole: never labels of one run beside another's
+        out,
+        [&](const std::filesystem::path& staging) {
+          WriteSegmentsPly(staging / "segments.ply", cloud, seg.labels);
+          pugs::WriteTextAtomically(staging / "segments.json", doc.dump() + "\n");
+        },
+        [](const std::string& name) { return name == "segments.ply" || name == "segments.json"; });
     timer.LogDone(2, "files");
   });
 }

@@ -4,9 +4,10 @@
 #include <filesystem>
 #include <string>
 
-#include "pugs/core/format.h"
 #include "pugs/core/app.h"
+#include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
+#include "pugs/core/format.h"
 #include "pugs/core/log.h"
 #include "pugs/core/options.h"
 #include "pugs/filters/rendered_depth.h"
@@ -183,8 +184,15 @@ int main(int argc, char** argv) {
                                                 " (do the Gaussians and the cameras share a frame?)");
 
     // The index (visibility.json) is written last.
-    pugs::io::SaveGaussianPcd(out / "sources.pcd", sources);
-    pf::WriteSourceVisibility(out / "visibility.json", visibility);
+    // The folder is written as a whole: a kill never leaves sources of one run beside the
+    // visibility of another.
+    pugs::WriteFolderAtomically(
+        out,
+        [&](const std::filesystem::path& staging) {
+          pugs::io::SaveGaussianPcd(staging / "sources.pcd", sources);
+          pf::WriteSourceVisibility(staging / "visibility.json", visibility);
+        },
+        [](const std::string& name) { return name == "sources.pcd" || name == "visibility.json"; });
     pugs::LogInfo("Wrote " + (out / "sources.pcd").string() + " (" + std::to_string(sources.size()) +
                   " sources) and " + (out / "visibility.json").string());
   });
