@@ -137,15 +137,8 @@ int main(int argc, char** argv) {
 
     timer.Tic();
     pugs::LogHighlight("Saving to " + outdir + " ");
-    std::filesystem::create_directories(out);
-    pugs::io::SaveGaussianPcd(out / "gaussians.pcd", trained);
     nlohmann::json images = nlohmann::json::array();
-    for (const auto& [name, rgb] : pngs) {
-      pugs::io::Image image;
-      image.rgb = rgb;
-      pugs::io::SaveImagePng(out / "features" / name, image);
-      images.push_back("features/" + name);
-    }
+    for (const auto& [name, rgb] : pngs) images.push_back("features/" + name);
     nlohmann::json doc = {
         {"format", "pugs.region_features/1"},
         {"tool", "pugs_region_features " + pugs::VersionString()},
@@ -172,7 +165,22 @@ int main(int argc, char** argv) {
           {"smoothing_and_adam", report.smoothing_ms / 1000},
           {"total", total.TocMs() / 1000}}},
         {"feature_images", images}};
-    pugs::WriteTextAtomically(out / "region_features.json", doc.dump(1) + "\n");
+    // The folder is written as a whole: a kill never leaves features of one run beside the
+    // images or the report of another, and images of an earlier run are not kept.
+    pugs::WriteFolderAtomically(
+        out,
+        [&](const std::filesystem::path& staging) {
+          pugs::io::SaveGaussianPcd(staging / "gaussians.pcd", trained);
+          for (const auto& [name, rgb] : pngs) {
+            pugs::io::Image image;
+            image.rgb = rgb;
+            pugs::io::SaveImagePng(staging / "features" / name, image);
+          }
+          pugs::WriteTextAtomically(staging / "region_features.json", doc.dump(1) + "\n");
+        },
+        [](const std::string& name) {
+          return name == "gaussians.pcd" || name == "features" || name == "region_features.json";
+        });
     timer.LogDone(2 + pngs.size(), "files");
   });
 }

@@ -94,7 +94,7 @@ spec_eval() { WHOLE=1; CMD=(pugs_eval "$work/in/preds.json" OUT/eval --truth "$s
 # written as a whole (staging folder swapped in), so a kill must leave it entirely previous,
 # entirely new or absent ("mixed" fails).
 spec_masks() { STAGE=1; WHOLE=1; CMD=(pugs_masks "$work/in/tiny2" OUT/m --threads 1); ALT=(pugs_masks "$work/in/tiny2" OUT/m --superpixel-size 12 --threads 1); }
-spec_region_features() { STAGE=1; CMD=(pugs_region_features "$work/in/small.pcd" "$work/in/tiny2" "$work/in/masks" OUT/f --iterations 20 --feature-images 1 --seed 1 --threads 1); ALT=(pugs_region_features "$work/in/small.pcd" "$work/in/tiny2" "$work/in/masks" OUT/f --iterations 10 --feature-images 1 --seed 2 --threads 1); }
+spec_region_features() { STAGE=1; WHOLE=1; CMD=(pugs_region_features "$work/in/small.pcd" "$work/in/tiny2" "$work/in/masks" OUT/f --iterations 20 --feature-images 1 --seed 1 --threads 1); ALT=(pugs_region_features "$work/in/small.pcd" "$work/in/tiny2" "$work/in/masks" OUT/f --iterations 10 --feature-images 1 --seed 2 --threads 1); }
 spec_segment() { STAGE=1; WHOLE=1; CMD=(pugs_segment "$work/in/features/gaussians.pcd" OUT/s --clusters 3 --threads 1); ALT=(pugs_segment "$work/in/features/gaussians.pcd" OUT/s --clusters 2 --threads 1); }
 spec_sources() { STAGE=1; WHOLE=1; CMD=(pugs_sources "$work/in/features/gaussians.pcd" "$work/in/tiny4" OUT/src --threads 1); ALT=(pugs_sources "$work/in/features/gaussians.pcd" "$work/in/tiny4" OUT/src --voxel 0.05 --threads 1); }
 spec_clip() { STAGE=1; WHOLE=1; CMD=(pugs_clip "$work/in/sources/sources.pcd" "$work/in/tiny4" "$work/in/materials.json" OUT/c --part-labels --threads 1); ALT=(pugs_clip "$work/in/sources_coarse/sources.pcd" "$work/in/tiny4" "$work/in/materials.json" OUT/c --part-labels --threads 1); }
