@@ -84,7 +84,15 @@ void ParseBackground(const std::string& text, float out[3]) {
   if (k != 3) throw OptionError("invalid option: --background must be black, white or r,g,b in [0, 1]: " + text);
 }
 
+// The files the final write replaces (WriteFolderAtomically); everything else in OUTDIR, such
+// as checkpoint.bin, is carried over.
+bool OwnedOutput(const std::string& name) {
+  return name == "gaussians.pcd" || name == "point_cloud.ply" || name == "loss_curve.png" ||
+         name == "training.json";
+}
+
 void CheckWritableFolder(const fs::path& folder) {
+  CheckFolderCanBeWrittenAtomically(folder, OwnedOutput);  // before minutes of training
   std::error_code ec;
   fs::create_directories(folder, ec);
   if (ec) throw DataError(folder, "cannot create the output folder: " + ec.message());
@@ -377,17 +385,18 @@ int main(int argc, char** argv) {
     }
     const double eval_ms = timer.TocMs();
 
-    // Outputs: each file atomically; training.json last, so its presence marks a finished run.
+    // Outputs: the folder is written as a whole at the end (a kill never leaves files of two
+    // runs); training.json marks a finished run. checkpoint.bin is not among the files this
+    // writes, so the one the run wrote into OUTDIR (or an earlier one) is carried over for
+    // --resume.
     timer.Tic();
     LogHighlight("Saving to " + outdir.string());
     GaussianCloud cloud;
     cloud.resize(g.size());
     if (!raster::CopyToCloud(g, &cloud)) throw DataError(outdir, "internal error: cloud conversion failed");
-    io::SaveGaussianPcd(outdir / "gaussians.pcd", cloud);
     io::PlyWriteOptions ply;
     ply.comment = "pugs_reconstruct " + VersionString() + " iteration " + std::to_string(trainer.iteration());
-    io::SaveGaussianPly(outdir / "point_cloud.ply", cloud, ply);
-    WriteTextAtomically(outdir / "loss_curve.png", LossCurvePng(trainer.history(), train));
+    const std::string loss_curve = LossCurvePng(trainer.history(), train);
 
     nlohmann::ordered_json j;
     j["tool"] = "pugs_reconstruct " + VersionString();
@@ -448,7 +457,15 @@ int main(int argc, char** argv) {
               {"num_gaussians", count}, {"ms", ms}};
     j["per_iteration"] = losses;
     j["eval"] = eval;
-    WriteTextAtomically(outdir / "training.json", j.dump(1));
+    WriteFolderAtomically(
+        outdir,
+        [&](const fs::path& staging) {
+          io::SaveGaussianPcd(staging / "gaussians.pcd", cloud);
+          io::SaveGaussianPly(staging / "point_cloud.ply", cloud, ply);
+          WriteTextAtomically(staging / "loss_curve.png", loss_curve);
+          WriteTextAtomically(staging / "training.json", j.dump(1));
+        },
+        OwnedOutput);
     timer.LogDone(g.size(), "Gaussians");
   });
 }

@@ -86,7 +86,7 @@ PY
 spec_convert_pcd() { CMD=(pugs_convert "$mug/gaussians_on_mesh.ply" OUT/g.pcd); ALT=(pugs_convert "$work/in/mug_ascii.pcd" OUT/g.pcd --pcd-encoding ascii --min-opacity 0.5); }
 spec_convert_ply() { CMD=(pugs_convert "$work/in/mug.pcd" OUT/g.ply); ALT=(pugs_convert "$work/in/mug.pcd" OUT/g.ply --ascii-ply --sh-degree 0); }
 spec_convert_colmap() { WHOLE=1; CMD=(pugs_convert "$mug" OUT/model --colmap-format bin); ALT=(pugs_convert "$stool" OUT/model --colmap-format bin); }
-spec_reconstruct() { CMD=(pugs_reconstruct "$mug" OUT/r --iterations 20 --downscale 4 --seed 1 --threads 1); ALT=(pugs_reconstruct "$mug" OUT/r --iterations 10 --downscale 4 --seed 2 --threads 1); RESUME_EVERY=10; }
+spec_reconstruct() { WHOLE=1; CMD=(pugs_reconstruct "$mug" OUT/r --iterations 20 --downscale 4 --seed 1 --threads 1); ALT=(pugs_reconstruct "$mug" OUT/r --iterations 10 --downscale 4 --seed 2 --threads 1); RESUME_EVERY=10; }
 spec_volume() { WHOLE=1; CMD=(pugs_volume "$work/in/mug.pcd" OUT/v --no-vdb --opacity-threshold 0.3 --threads 1); ALT=(pugs_volume "$work/in/mug.pcd" OUT/v --no-vdb --opacity-threshold 0.5 --threads 1); }
 spec_vlm() { CMD=(pugs_vlm "$mug" OUT/materials.json --response "$mug/reference_answer.json" --no-cache); ALT=(pugs_vlm "$stool" OUT/materials.json --response "$stool/reference_answer.json" --no-cache); }
 spec_eval() { WHOLE=1; CMD=(pugs_eval "$work/in/preds.json" OUT/eval --truth "$samples"); ALT=(pugs_eval "$work/in/preds_other.json" OUT/eval --truth "$samples" --skip-missing); }

@@ -131,6 +131,35 @@ int RemoveStaleTemporaries(const std::filesystem::path& dir, const std::string& 
   return removed;
 }
 
+namespace {
+
+// What of the previous folder is not this writer's to replace: regular files are carried over,
+// a subfolder is refused (checked before anything is written).
+std::vector<std::filesystem::path> FilesToCarryOver(const std::filesystem::path& folder,
+                                                    const std::function<bool(const std::string&)>& owned) {
+  std::vector<std::filesystem::path> carried;
+  std::error_code ec;
+  for (std::filesystem::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string entry = it->path().filename().string();
+    if (owned(entry) || ParseTemporary(entry)) continue;
+    std::error_code type_ec;
+    if (it->is_directory(type_ec))
+      throw DataError(folder, "holds the folder '" + entry +
+                                  "' this program does not write; give it an output folder of its own");
+    carried.push_back(it->path());
+  }
+  if (ec) throw DataError(folder, "cannot list the output folder: " + ec.message());
+  return carried;
+}
+
+}  // namespace
+
+void CheckFolderCanBeWrittenAtomically(const std::filesystem::path& folder,
+                                       const std::function<bool(const std::string&)>& owned) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(folder, ec)) FilesToCarryOver(folder, owned);
+}
+
 void WriteFolderAtomically(const std::filesystem::path& folder_in,
                            const std::function<void(const std::filesystem::path&)>& write,
                            const std::function<bool(const std::string&)>& owned) {
@@ -149,21 +178,8 @@ void WriteFolderAtomically(const std::filesystem::path& folder_in,
   const bool had_previous = std::filesystem::exists(folder, ec);
   if (had_previous && !std::filesystem::is_directory(folder, ec))
     throw DataError(folder, "exists and is not a folder");
-  // What of the previous folder is not this writer's to replace: regular files are carried
-  // over, a subfolder is refused (checked before anything is written).
-  std::vector<std::filesystem::path> carried;
-  if (had_previous) {
-    for (std::filesystem::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
-      const std::string entry = it->path().filename().string();
-      if (owned(entry) || ParseTemporary(entry)) continue;
-      std::error_code type_ec;
-      if (it->is_directory(type_ec))
-        throw DataError(folder, "holds the folder '" + entry +
-                                    "' this program does not write; give it an output folder of its own");
-      carried.push_back(it->path());
-    }
-    if (ec) throw DataError(folder, "cannot list the output folder: " + ec.message());
-  }
+  const std::vector<std::filesystem::path> carried =
+      had_previous ? FilesToCarryOver(folder, owned) : std::vector<std::filesystem::path>();
   RemoveStaleTemporaries(parent, folder.filename().string());
   const std::filesystem::path staging = TemporaryPathFor(parent / folder.filename());
   try {

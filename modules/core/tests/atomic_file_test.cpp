@@ -174,6 +174,13 @@ TEST(AtomicFolder, FailedOrRefusedWriteKeepsThePreviousFolder) {
   }
   EXPECT_FALSE(called);
   EXPECT_EQ(Read(model / "a.txt"), "first");
+  // The same refusal, asked for up front (a writer that works for minutes first).
+  EXPECT_THROW(CheckFolderCanBeWrittenAtomically(model, OwnedByTest), DataError);
+  EXPECT_NO_THROW(CheckFolderCanBeWrittenAtomically(
+      model, [](const std::string& n) { return n == "images" || OwnedByTest(n); }));
+  EXPECT_NO_THROW(CheckFolderCanBeWrittenAtomically(dir / "absent", OwnedByTest));
+  fs::remove_all(model / "images");
+  EXPECT_NO_THROW(CheckFolderCanBeWrittenAtomically(model, OwnedByTest));  // files are carried, not refused
 }
 
 TEST(AtomicFolder, KilledWriteLeavesThePreviousFolderAndItsStagingIsRemovedNextTime) {

@@ -32,6 +32,12 @@ void WriteFolderAtomically(const std::filesystem::path& folder,
                            const std::function<void(const std::filesystem::path& staging)>& write,
                            const std::function<bool(const std::string& name)>& owned);
 
+/// \brief Throws the DataError `WriteFolderAtomically(folder, ..., owned)` would throw for a
+/// subfolder of `folder` that `owned` does not claim; nothing when `folder` does not exist. For
+/// writers that work for minutes before they write: refuse at the start, not at the end.
+void CheckFolderCanBeWrittenAtomically(const std::filesystem::path& folder,
+                                       const std::function<bool(const std::string& name)>& owned);
+
 /// \brief Removes the temporaries (files or folders) of `WriteFileAtomically` /
 /// `WriteFolderAtomically` for output `name` in `dir` whose writer is gone: written on this
 /// host by a process that no longer exists (a SIGKILLed run). A live writer's temporaries,
