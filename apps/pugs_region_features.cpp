@@ -92,6 +92,11 @@ int main(int argc, char** argv) {
     const std::filesystem::path out(outdir);
     if (std::filesystem::exists(out) && !std::filesystem::is_directory(out))
       throw pugs::OptionError("OUTDIR exists and is not a folder: " + outdir);
+    // The files the final write replaces; the folder is refused now, not after the training.
+    const auto owned = [](const std::string& name) {
+      return name == "gaussians.pcd" || name == "features" || name == "region_features.json";
+    };
+    pugs::CheckFolderCanBeWrittenAtomically(out, owned);
     pugs::TicToc total;
 
     pugs::TicToc timer;
@@ -178,9 +183,7 @@ int main(int argc, char** argv) {
           }
           pugs::WriteTextAtomically(staging / "region_features.json", doc.dump(1) + "\n");
         },
-        [](const std::string& name) {
-          return name == "gaussians.pcd" || name == "features" || name == "region_features.json";
-        });
+        owned);
     timer.LogDone(2 + pngs.size(), "files");
   });
 }

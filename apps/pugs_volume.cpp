@@ -198,6 +198,12 @@ int main(int argc, char** argv) {
     const std::filesystem::path out(outdir);
     if (std::filesystem::exists(out) && !std::filesystem::is_directory(out))
       throw pugs::OptionError("OUTDIR exists and is not a folder: " + outdir);
+    // The files the final write replaces; the folder is refused now, not after the occupancy.
+    const auto owned = [](const std::string& name) {
+      return name == "occupancy.vdb" || name == "volume.json" || name == "report.html" ||
+             name == "report.json" || name == ".pugs_volume_tmp";
+    };
+    pugs::CheckFolderCanBeWrittenAtomically(out, owned);
     pugs::volume::VolumeReport report;
     report.input = input;
     report.integration_options = options.integration;
@@ -446,10 +452,6 @@ int main(int argc, char** argv) {
     // The folder is written as a whole, so a kill or a rerun with other options never leaves
     // files of two runs (a report.json of the last run beside this run's volume.json). Files
     // other tools put there are carried over; the staging folder of the grid is ours.
-    const auto owned = [](const std::string& name) {
-      return name == "occupancy.vdb" || name == "volume.json" || name == "report.html" ||
-             name == "report.json" || name == ".pugs_volume_tmp";
-    };
     try {
       pugs::WriteFolderAtomically(
           out,

@@ -32,9 +32,6 @@ MaterialCandidates LoadMaterialCandidates(const std::filesystem::path& path) {
                                   ? std::optional<Interval>(Interval{m.thickness_m->low, m.thickness_m->high})
                                   : std::nullopt);
   }
-  if (out.names.size() > static_cast<std::size_t>(kMaxMaterials))  // ReadMaterialsAnswer keeps at most 8
-    throw DataError(
-        path, std::to_string(out.names.size()) + " materials, at most " + std::to_string(kMaxMaterials));
   out.pure_volume_m3 = answer.pure_volume_m3;
   out.description = answer.description;
   return out;
