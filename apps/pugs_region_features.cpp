@@ -118,7 +118,14 @@ int main(int argc, char** argv) {
 
     pugs::LogHighlight("Training region features (" + options.loss + ")\n");
     pugs::region::RegionFeatureReport report;
-    const pugs::GaussianCloud trained = pugs::region::TrainRegionFeatures(cloud, views, t, &report);
+    pugs::GaussianCloud trained;
+    try {
+      trained = pugs::region::TrainRegionFeatures(cloud, views, t, &report);
+    } catch (const pugs::DataError& e) {
+      if (!e.file().empty()) throw;
+      // Masks against renders of the cloud: name the masks, and the cloud beside them.
+      throw pugs::DataError(masks_dir, std::string(e.what()) + " with the Gaussians of " + input);
+    }
     pugs::LogInfo("  " + std::to_string(report.iterations_done) + " iterations in " + std::to_string(report.train_s) +
                   " s; final loss " + (report.loss.empty() ? std::string("-") : std::to_string(report.loss.back())));
 

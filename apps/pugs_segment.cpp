@@ -133,7 +133,13 @@ int main(int argc, char** argv) {
 
     timer.Tic();
     pugs::LogHighlight(std::string("Clustering by ") + (options.position_only ? "position " : "feature "));
-    const pugs::region::Segmentation seg = pugs::region::SegmentGaussians(cloud, options);
+    pugs::region::Segmentation seg;
+    try {
+      seg = pugs::region::SegmentGaussians(cloud, options);
+    } catch (const pugs::DataError& e) {
+      if (!e.file().empty()) throw;
+      throw pugs::DataError(input, e.what());  // the cloud is the problem: name it
+    }
     timer.LogDone(seg.clusters, "parts");
     for (const auto& [k, s] : seg.silhouette) pugs::LogVerbose("  k " + std::to_string(k) + ": silhouette " + std::to_string(s));
 

@@ -125,13 +125,16 @@ TEST_P(BadInput, ExitCodeMessageAndNoOutput) {
 INSTANTIATE_TEST_SUITE_P(Corpus, BadInput, ::testing::ValuesIn(LoadCases()),
                          [](const ::testing::TestParamInfo<BadInputCase>& info) { return info.param.name; });
 
-// The issue asks for at least 40 cases across every format the apps read.
+// The issue asks for at least 40 cases across every format the apps read (the later stages' own
+// formats too: visibility, labelled and featured clouds, mask sets, SAM imports, frame folders).
 TEST(BadInputCorpus, HasFortyCasesAcrossFormats) {
   const auto cases = LoadCases();
   EXPECT_GE(cases.size(), 40u);
   std::set<std::string> formats;
   for (const auto& c : cases) formats.insert(c.input.substr(0, c.input.find('/')));
-  for (const char* f : {"pcd", "ply", "splat", "colmap_txt", "colmap_bin", "transforms", "materials", "answers", "eval"})
+  for (const char* f :
+       {"pcd", "ply", "splat", "colmap_txt", "colmap_bin", "transforms", "materials", "answers", "eval",
+        "visibility", "stage_pcd", "mask_sets", "models", "sam_import", "frames"})
     EXPECT_TRUE(formats.count(f)) << "no case for " << f;
 }
 

@@ -49,11 +49,22 @@ SourceVisibility ReadSourceVisibility(const std::filesystem::path& path) {
     const nlohmann::json root = nlohmann::json::parse(text);
     if (!root.is_object() || root.value("format", "") != kVisibilityFormat)
       throw std::runtime_error(std::string("not a ") + kVisibilityFormat + " file");
-    visibility.views = root.at("views").get<std::vector<std::string>>();
-    visibility.mode = root.at("mode").get<std::string>();
-    visibility.tolerance_m = root.at("tolerance_m").get<double>();
-    const auto& visible = root.at("visible");
-    if (!visible.is_array()) throw std::runtime_error("\"visible\" must be an array");
+    // Each member's type is checked first, so an error names the member, not a json exception.
+    auto require = [&](const char* key, bool (nlohmann::json::*is_kind)() const noexcept, const char* what) {
+      if (!root.contains(key)) throw std::runtime_error(std::string("no \"") + key + "\" member");
+      if (!(root[key].*is_kind)()) throw std::runtime_error(std::string("\"") + key + "\" must be " + what);
+    };
+    require("views", &nlohmann::json::is_array, "an array of view names");
+    for (const auto& name : root["views"])
+      if (!name.is_string()) throw std::runtime_error("\"views\" must be an array of view names");
+    require("mode", &nlohmann::json::is_string, "a string");
+    require("tolerance_m", &nlohmann::json::is_number, "a number");
+    require("sources", &nlohmann::json::is_number_unsigned, "a count");
+    require("visible", &nlohmann::json::is_array, "an array");
+    visibility.views = root["views"].get<std::vector<std::string>>();
+    visibility.mode = root["mode"].get<std::string>();
+    visibility.tolerance_m = root["tolerance_m"].get<double>();
+    const auto& visible = root["visible"];
     visibility.views_of_point.reserve(visible.size());
     for (const auto& entry : visible) {
       if (!entry.is_array()) throw std::runtime_error("\"visible\" entries must be arrays of view indices");
@@ -61,11 +72,16 @@ SourceVisibility ReadSourceVisibility(const std::filesystem::path& path) {
       views.reserve(entry.size());
       for (const auto& v : entry) {
         if (!v.is_number_unsigned()) throw std::runtime_error("view indices must be non-negative integers");
-        views.push_back(v.get<std::uint32_t>());
+        // Range-checked before the narrowing, which would wrap 2^32 to view 0.
+        if (v.get<std::uint64_t>() >= visibility.views.size())
+          throw std::runtime_error("point " + std::to_string(visibility.views_of_point.size()) +
+                                   ": view index " + v.dump() + " out of range (" +
+                                   std::to_string(visibility.views.size()) + " views)");
+        views.push_back(static_cast<std::uint32_t>(v.get<std::uint64_t>()));
       }
       visibility.views_of_point.push_back(std::move(views));
     }
-    const std::size_t sources = root.at("sources").get<std::size_t>();
+    const std::size_t sources = root["sources"].get<std::size_t>();
     if (sources != visibility.views_of_point.size())
       throw std::runtime_error("\"sources\" is " + std::to_string(sources) + " but \"visible\" has " +
                                std::to_string(visibility.views_of_point.size()) + " entries");

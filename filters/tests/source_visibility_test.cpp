@@ -88,7 +88,18 @@ TEST_F(SourceVisibilityTest, RefusesMalformedFiles) {
   ExpectRefused(R"({"format":"pugs.other/1"})", "not a pugs.visibility/1 file");
   ExpectRefused(head + R"("sources":2,"visible":[[0]]})", "\"sources\" is 2");
   ExpectRefused(head + R"("sources":1,"visible":[[2]]})", "out of range");
+  ExpectRefused(head + R"("sources":1,"visible":[[4294967296]]})",
+                "view index 4294967296 out of range");  // not view 0
   ExpectRefused(head + R"("sources":1,"visible":[[1,0]]})", "strictly increasing");
+  ExpectRefused(
+      R"({"format":"pugs.visibility/1","views":["a",2],"mode":"zbuffer","tolerance_m":0.01,"sources":0,"visible":[]})",
+      "\"views\" must be an array of view names");
+  ExpectRefused(
+      R"({"format":"pugs.visibility/1","views":["a"],"mode":"zbuffer","tolerance_m":"small","sources":0,"visible":[]})",
+      "\"tolerance_m\" must be a number");
+  ExpectRefused(
+      R"({"format":"pugs.visibility/1","views":["a"],"mode":"zbuffer","tolerance_m":0.01,"visible":[]})",
+      "no \"sources\" member");
   ExpectRefused(head + R"("sources":1,"visible":[[-1]]})", "non-negative");
   ExpectRefused(head + R"("sources":1,"visible":[0]})", "arrays of view indices");
   ExpectRefused(head + R"("sources":1,"visible":[[0]],"per_view_counts":[0,0]})", "per_view_counts");

@@ -61,6 +61,30 @@ def png(width=64, height=48):
             chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
 
 
+def png_grey(pixels, width, height):
+    """An 8-bit greyscale PNG from a function (x, y) -> 0..255 (mask files)."""
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    rows = b"".join(b"\x00" + bytes(pixels(x, y) for x in range(width)) for y in range(height))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)) +
+            chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
+
+
+def in_object(x, y):
+    """The object of the stage scenes' one view: a 32x24 rectangle (768 pixels, bbox 16 12 32 24)."""
+    return 16 <= x < 48 and 12 <= y < 36
+
+
+def png_rgba_object(width=64, height=48):
+    """An RGBA PNG: an orange rectangle (in_object) with alpha 1, transparent elsewhere."""
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    rows = b"".join(b"\x00" + b"".join(b"\xc0\x60\x20\xff" if in_object(x, y) else b"\x00\x00\x00\x00"
+                                        for x in range(width)) for y in range(height))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)) +
+            chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
+
+
 def write(rel, content):
     path = os.path.join(ROOT, rel)
     os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -337,6 +361,205 @@ def eval_cases():
     case("eval_truth_not_object", write("eval/truth_array.json", "[0.3]\n"), truth_args, 1, "must be a JSON object")
 
 
+FEAT = slice(62, 94)  # pcd_row value indices of feat, material, mat_prob
+MATERIAL, MAT_PROB = 94, 95
+
+
+def with_feature(values):
+    values = list(values)
+    values[FEAT.start] = "1"
+    return values
+
+
+def labelled(values, feature=True):
+    values = with_feature(values) if feature else list(values)
+    values[MATERIAL], values[MAT_PROB] = "0", "1"
+    return values
+
+
+def nan_features(values):
+    values = list(values)
+    values[FEAT] = ["nan"] * (FEAT.stop - FEAT.start)
+    return values
+
+
+def tiny_cloud(extra=None):
+    return pcd_header(2, "ascii") + pcd_row(extra=extra) + pcd_row(0.1, extra=extra)
+
+
+def visibility(**over):
+    doc = {"format": "pugs.visibility/1", "sources": 2, "views": ["view.png"], "mode": "rendered-depth",
+           "tolerance_m": 0.002, "visible": [[0], [0]]}
+    doc.update(over)
+    return json.dumps(doc, indent=1)
+
+
+def mask_set_folder(name, index=None, set_index=None, mask_png=None):
+    """A pugs_masks output for the stage scene's one view; the arguments replace its parts."""
+    index = index if index is not None else {
+        "format": "pugs.masks/1", "provider": "classic", "options": {},
+        "images": [{"image": "view.png", "dir": "view", "masks": 1}]}
+    set_index = set_index if set_index is not None else {
+        "format": "pugs.mask_set/1", "image": "view.png", "width": 64, "height": 48,
+        "masks": [{"file": "000.png", "area": 768, "bbox": [16, 12, 32, 24], "predicted_iou": 1.0,
+                   "stability_score": 1.0, "level": 0}]}
+    if index is not False:
+        write(f"mask_sets/{name}/masks.json", json.dumps(index, indent=1))
+    write(f"mask_sets/{name}/view/index.json", json.dumps(set_index, indent=1))
+    if mask_png is not False:
+        write(f"mask_sets/{name}/view/000.png",
+              mask_png if mask_png is not None else png_grey(lambda x, y: 255 if in_object(x, y) else 0, 64, 48))
+    return f"mask_sets/{name}"
+
+
+def sam_annotation(**over):
+    annotation = {"segmentation": {"size": [48, 64], "counts": "00"}, "area": 5, "bbox": [0, 0, 1, 1],
+                  "predicted_iou": 0.9, "stability_score": 0.95}
+    annotation.update(over)
+    return annotation
+
+
+def stage_cases():
+    """The later stages' own inputs: visibility, labelled sources, features, mask sets, SAM
+    imports, frame folders (their shared formats, PCD and materials, are covered above)."""
+    clip = ["pugs_clip", "{good}/tiny.pcd", "{good}/stage_scene", "{good}/materials.json", "{out}/clip",
+            "--visibility", "{in}"]
+    case("visibility_not_json", write("visibility/not_json.json", "{\"format\": \"pugs.visibility/1\",\n"),
+         clip, 1, "parse error")
+    case("visibility_other_format", write("visibility/other_format.json", visibility(format="pugs.visibility/2")),
+         clip, 1, "not a pugs.visibility/1 file")
+    case("visibility_views_not_names", write("visibility/views_numbers.json", visibility(views=[3])),
+         clip, 1, "\"views\" must be an array of view names")
+    doc = json.loads(visibility())
+    del doc["visible"]
+    case("visibility_no_visible", write("visibility/no_visible.json", json.dumps(doc)), clip, 1,
+         "no \"visible\" member")
+    case("visibility_index_out_of_range", write("visibility/index_range.json", visibility(visible=[[0], [3]])),
+         clip, 1, "point 1: view index 3 out of range (1 views)")
+    # 2^32 used to wrap to view 0 when narrowed to 32 bits: a silent wrong answer.
+    case("visibility_index_wraps", write("visibility/index_wraps.json", visibility(visible=[[0], [2 ** 32]])),
+         clip, 1, "view index 4294967296 out of range")
+    case("visibility_indices_repeated", write("visibility/repeated.json", visibility(visible=[[0, 0], [0]])),
+         clip, 1, "view indices not strictly increasing")
+    case("visibility_sources_count", write("visibility/sources_count.json", visibility(sources=3)),
+         clip, 1, "\"sources\" is 3 but \"visible\" has 2 entries")
+    case("visibility_more_points", write("visibility/more_points.json",
+                                         visibility(sources=3, visible=[[0], [0], []])),
+         clip, 1, "lists 3 points; the sources have 2")
+    case("visibility_unknown_view", write("visibility/unknown_view.json", visibility(views=["other.png"])),
+         clip, 1, "view 'other.png' is not in the scene")
+    case("clip_materials_no_materials", "materials/no_materials.json",
+         ["pugs_clip", "{good}/tiny.pcd", "{good}/stage_scene", "{in}", "{out}/clip"], 1, "is empty")
+
+    propagate = ["pugs_propagate", "{in}", "{good}/labelled.pcd", "{good}/materials.json", "{out}/p",
+                 "--render-views", "0"]
+    case("propagate_features_nan", write("stage_pcd/nan_features.pcd", tiny_cloud(nan_features)), propagate, 1,
+         "no target Gaussian has a region feature (feat all zero or not finite)")
+    case("propagate_features_zero", "good/tiny.pcd", propagate, 1, "no target Gaussian has a region feature")
+    sources_in = ["pugs_propagate", "{good}/featured.pcd", "{in}", "{good}/materials.json", "{out}/p",
+                  "--render-views", "0"]
+    case("propagate_sources_unlabelled", write("stage_pcd/unlabelled.pcd", tiny_cloud(with_feature)), sources_in, 1,
+         "none of the 2 sources has material probabilities (run pugs_clip on them first)")
+    case("propagate_sources_without_features", write("stage_pcd/labelled_no_feature.pcd",
+                                                     tiny_cloud(lambda v: labelled(v, feature=False))),
+         sources_in, 1, "no labelled source has a region feature")
+    segment = ["pugs_segment", "{in}", "{out}/s"]
+    case("segment_features_zero", "good/tiny.pcd", segment, 1, "no Gaussian has a region feature")
+    case("segment_features_nan", "stage_pcd/nan_features.pcd", segment, 1,
+         "no Gaussian has a region feature (feat all zero or not finite)")
+    case("sources_nothing_in_view", write("stage_pcd/behind_camera.pcd",
+                                          pcd_header(2, "ascii") + pcd_row(9.0) + pcd_row(9.1)),
+         ["pugs_sources", "{in}", "{good}/stage_scene", "{out}/src"], 1, "no source point is visible in any view")
+
+    features = ["pugs_region_features", "{good}/tiny.pcd", "{good}/stage_scene", "{in}", "{out}/f",
+                "--iterations", "5", "--feature-images", "0"]
+    case("mask_sets_no_index", mask_set_folder("no_index", index=False), features, 1,
+         "not a pugs_masks output folder")
+    index = json.loads(json.dumps({"format": "pugs.masks/7", "provider": "classic", "options": {},
+                                   "images": [{"image": "view.png", "dir": "view", "masks": 1}]}))
+    case("mask_sets_other_format", mask_set_folder("other_format", index=index), features, 1,
+         "format is \"pugs.masks/7\", expected \"pugs.masks/1\"")
+    index = {"format": "pugs.masks/1", "provider": "classic", "options": {},
+             "images": [{"image": "other.png", "dir": "view", "masks": 1}]}
+    case("mask_sets_image_mismatch", mask_set_folder("image_mismatch", index=index), features, 1,
+         "but masks.json lists \"other.png\"")
+    index = {"format": "pugs.masks/1", "provider": "classic", "options": {},
+             "images": [{"image": "view.png", "dir": "../../etc", "masks": 1}]}
+    case("mask_sets_dir_escapes", mask_set_folder("dir_escapes", index=index), features, 1,
+         "\"dir\" must be a plain folder name")
+    set_index = {"format": "pugs.mask_set/1", "image": "view.png", "width": 32, "height": 48,
+                 "masks": [{"file": "000.png", "area": 768, "bbox": [16, 12, 32, 24], "predicted_iou": 1.0,
+                            "stability_score": 1.0, "level": 0}]}
+    case("mask_sets_size_mismatch", mask_set_folder("size_mismatch", set_index=set_index), features, 1,
+         "is 64x48, the image is 32x48")
+    case("mask_sets_missing_png", mask_set_folder("missing_png", mask_png=False), features, 1,
+         "missing (listed in")
+    set_index = json.loads(json.dumps(set_index).replace("\"width\": 32", "\"width\": 64").replace("768", "700"))
+    case("mask_sets_area_mismatch", mask_set_folder("area_mismatch", set_index=set_index), features, 1,
+         "area 700 but 000.png has 768 inside pixels")
+    case("mask_sets_png_garbage", mask_set_folder("png_garbage", mask_png=b"not a png"), features, 1,
+         "cannot be decoded as an image")
+    # A valid mask set whose masks fall where these two tiny Gaussians render nothing.
+    case("mask_sets_render_nothing", mask_set_folder("render_nothing"), features, 1,
+         "no view has a usable mask")
+
+    masks = ["pugs_masks", "{good}/stage_scene", "{out}/m"]
+    case("masks_onnx_not_a_model", write("models/not_onnx.onnx", "garbage\n"),
+         masks + ["--provider", "onnx", "--encoder", "{in}", "--decoder", "{in}"], 1, "not an ONNX model")
+    write("sam_import/csv_header/view/0.png", png_grey(lambda x, y: 0, 64, 48))
+    write("sam_import/csv_header/view/metadata.csv", "id,area,bbox_x0\n0,5,0\n")
+    case("masks_import_csv_header", "sam_import/csv_header", masks + ["--provider", "import", "--import", "{in}"], 1,
+         "header lacks the column 'bbox_y0'")
+    write("sam_import/bad_rle/view.json", json.dumps([sam_annotation(segmentation={"size": [48, 64], "counts": "zzzz"})]))
+    case("masks_import_bad_rle", "sam_import/bad_rle", masks + ["--provider", "import", "--import", "{in}"], 1,
+         "bad RLE")
+    write("sam_import/size_mismatch/view.json", json.dumps([sam_annotation(segmentation={"size": [24, 32], "counts": "00"})]))
+    case("masks_import_size_mismatch", "sam_import/size_mismatch", masks + ["--provider", "import", "--import", "{in}"],
+         1, "mask is 32x24, the image view.png is 64x48")
+    write("sam_import/not_a_list/view.json", json.dumps({"annotations": [sam_annotation()]}))
+    case("masks_import_not_a_list", "sam_import/not_a_list", masks + ["--provider", "import", "--import", "{in}"], 1,
+         "must be a list of SAM annotations")
+
+    # pugs_capture scene: colmap image_undistorter's layout (images/ + sparse/), two views (the
+    # fewest --min-registered allows); the second view's image is the one made bad.
+    def undistorted(name, cameras=CAMERAS_TXT, image=True, image_png=None):
+        write(f"undistorted/{name}/sparse/cameras.txt", cameras)
+        write(f"undistorted/{name}/sparse/images.txt", IMAGES_TXT + "2 1 0 0 0 0.1 0 3 1 view2.png\n\n")
+        write(f"undistorted/{name}/sparse/points3D.txt", POINTS_TXT)
+        write(f"undistorted/{name}/images/view.png", png())
+        if image:
+            write(f"undistorted/{name}/images/view2.png", image_png if image_png is not None else png())
+        return f"undistorted/{name}"
+    scene = ["pugs_capture", "scene", "{in}", "{out}/scene"]
+    write("undistorted/no_model/images/view.png", png())
+    case("capture_scene_no_model", "undistorted/no_model", scene, 1, "no COLMAP model here")
+    case("capture_scene_too_few_registered", undistorted("two_views"), scene, 1,
+         "COLMAP registered only 2 frames (need 8)")
+    one = scene + ["--min-registered", "2"]
+    case("capture_scene_not_pinhole", undistorted("radial", cameras="1 SIMPLE_RADIAL 64 48 50 32 24 0.1\n"), one, 1,
+         "is not a pinhole camera")
+    case("capture_scene_missing_image", undistorted("missing_image", image=False), one, 1, "view2.png: missing (listed in")
+    case("capture_scene_undecodable_image", undistorted("undecodable_image", image_png=b"junk"), one, 1,
+         "cannot read this image")
+    case("capture_scene_image_size", undistorted("image_size", image_png=png(32, 24)), one, 1,
+         "image size differs from its camera's")
+
+    frames = ["pugs_capture", "frames", "{in}", "{out}/fr"]
+    write("frames/no_images/notes.txt", "no photos here\n")
+    case("frames_no_images", "frames/no_images", frames, 1, "no .jpg, .jpeg or .png images in this folder")
+    for name in ("a", "b"):
+        write(f"frames/two/{name}.png", png_rgba_object())
+    case("frames_only_two", "frames/two", frames, 1, "only 2 sharp frames of 2 (need at least 3")
+    for name in ("a", "b"):
+        write(f"frames/undecodable/{name}.png", png_rgba_object())
+    write("frames/undecodable/c.png", "junk\n")
+    case("frames_undecodable", "frames/undecodable", frames, 1, "cannot decode this image")
+    for name in ("a", "b"):
+        write(f"frames/mixed_sizes/{name}.png", png_rgba_object())
+    write("frames/mixed_sizes/c.png", png(32, 32))
+    case("frames_mixed_sizes", "frames/mixed_sizes", frames, 1, "all frames must have one size")
+
+
 def option_cases():
     case("convert_bad_pcd_encoding", "good/tiny.ply",
          ["pugs_convert", "{in}", "{out}/out.pcd", "--pcd-encoding", "zip"], 2, "pcd-encoding", False)
@@ -358,11 +581,21 @@ def good_files():
     write("good/predictions.json", json.dumps({"mug": [0.2, 0.4]}) + "\n")
     write("good/scene/transforms.json", json.dumps(
         {"fl_x": 50, "fl_y": 50, "cx": 32, "cy": 24, "w": 64, "h": 48, "frames": [GOOD_FRAME]}) + "\n")
+    # The later stages' scene: one view of an object rectangle (with alpha), its candidates,
+    # the visibility beside tiny.pcd, and clouds with region features / material probabilities.
+    write("good/stage_scene/transforms.json", json.dumps(
+        {"fl_x": 50, "fl_y": 50, "cx": 32, "cy": 24, "w": 64, "h": 48, "frames": [GOOD_FRAME]}) + "\n")
+    write("good/stage_scene/images/view.png", png_rgba_object())
+    write("good/materials.json", materials_doc(materials=[{"name": "ceramic", "density_kg_m3": [2000.0, 2600.0]},
+                                                          {"name": "steel", "density_kg_m3": [7800.0, 8000.0]}]))
+    write("good/visibility.json", visibility())
+    write("good/featured.pcd", tiny_cloud(with_feature))
+    write("good/labelled.pcd", tiny_cloud(labelled))
 
 
 def main():
     for sub in ["pcd", "ply", "splat", "colmap_txt", "colmap_bin", "transforms", "materials", "answers",
-                "eval", "good"]:
+                "eval", "visibility", "stage_pcd", "mask_sets", "models", "sam_import", "frames", "undistorted", "good"]:
         shutil.rmtree(os.path.join(ROOT, sub), ignore_errors=True)
     good_files()
     pcd_cases()
@@ -372,6 +605,7 @@ def main():
     materials_cases()
     answer_cases()
     eval_cases()
+    stage_cases()
     option_cases()
     names = [c["name"] for c in CASES]
     assert len(names) == len(set(names)), "duplicate case names"

@@ -3,7 +3,6 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -71,6 +70,9 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
     view.name = image.name;
     view.posed.camera = camera.PinholePart();
     view.posed.cam_from_world = image.CamFromWorld();
+    // Checked first: OpenCV's imread logs its own line for a missing file.
+    if (!std::filesystem::is_regular_file(image_folder / image.name))
+      throw DataError(image_folder / image.name, "missing (listed in " + model_folder.string() + ")");
     view.image = cv::imread((image_folder / image.name).string(), cv::IMREAD_COLOR);
     if (view.image.empty()) throw DataError(image_folder / image.name, "cannot read this image");
     if (view.image.cols != camera.width || view.image.rows != camera.height)
@@ -166,110 +168,138 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
   auto to_out = [&](const Eigen::Vector3d& x) -> Eigen::Vector3d { return s * (rotation * (x - object.base_centre)); };
 
   const std::filesystem::path target = std::filesystem::absolute(out).lexically_normal();
-  const std::filesystem::path staging = target.string() + ".tmp." + std::to_string(::getpid());
-  std::filesystem::remove_all(staging);
-  try {
-    std::filesystem::create_directories(staging / "images");
-    io::Scene scene;
-    scene.root = staging;
-    scene.source_format = "capture";
-    json masks = json::array();
-    for (std::size_t v = 0; v < views.size(); ++v) {
-      const CaptureView& view = views[v];
-      io::View out_view;
-      out_view.name = std::filesystem::path(view.name).stem().string() + ".png";
-      out_view.image_path = staging / "images" / out_view.name;
-      out_view.camera = view.posed.camera;
-      const Rigid3d& pose = view.posed.cam_from_world;
-      out_view.cam_from_world.linear() = pose.linear() * rotation.transpose();
-      out_view.cam_from_world.translation() = s * (pose.linear() * object.base_centre + pose.translation());
-      io::Image rgba;
-      cv::cvtColor(view.image, rgba.rgb, cv::COLOR_BGR2RGB);
-      rgba.rgb.convertTo(rgba.rgb, CV_32FC3, 1.0 / 255.0);
-      object.masks[v].convertTo(rgba.alpha, CV_32FC1, 1.0 / 255.0);
-      io::SaveImagePng(out_view.image_path, rgba);
-      scene.views.push_back(out_view);
-      const ViewMaskStats& st = object.stats[v];
-      masks.push_back({{"name", out_view.name}, {"source", view.name}, {"foreground_seeds", st.foreground_seeds},
-                       {"background_seeds", st.background_seeds}, {"grabcut_fraction", st.grabcut_fraction},
-                       {"mask_fraction", st.mask_fraction}, {"hull_iou", st.hull_iou}});
-      summary.mean_mask_fraction += st.mask_fraction / views.size();
-    }
-    for (const auto& [id, p] : model.points3D) {
-      io::ScenePoint point;
-      point.xyz = to_out(p.xyz);
-      point.rgb = Eigen::Vector3f(p.rgb[0], p.rgb[1], p.rgb[2]) / 255.0f;
-      scene.points.push_back(point);
-    }
-    io::WriteSceneAsColmap(scene, staging / "colmap/sparse/0", true);
-    if (metric) io::WriteSceneAsTransforms(scene, staging / "transforms.json");
+  // The scene folder is written as a whole (a previous capture's images, model and reports go);
+  // other files in it are carried over.
+  auto owned = [](const std::string& name) {
+    return name == "images" || name == "colmap" || name == "transforms.json" || name == "capture.json";
+  };
+  WriteFolderAtomically(
+      target,
+      [&](const std::filesystem::path& staging) {
+        std::filesystem::create_directories(staging / "images");
+        io::Scene scene;
+        scene.root = staging;
+        scene.source_format = "capture";
+        json masks = json::array();
+        for (std::size_t v = 0; v < views.size(); ++v) {
+          const CaptureView& view = views[v];
+          io::View out_view;
+          out_view.name = std::filesystem::path(view.name).stem().string() + ".png";
+          out_view.image_path = staging / "images" / out_view.name;
+          out_view.camera = view.posed.camera;
+          const Rigid3d& pose = view.posed.cam_from_world;
+          out_view.cam_from_world.linear() = pose.linear() * rotation.transpose();
+          out_view.cam_from_world.translation() =
+              s * (pose.linear() * object.base_centre + pose.translation());
+          io::Image rgba;
+          cv::cvtColor(view.image, rgba.rgb, cv::COLOR_BGR2RGB);
+          rgba.rgb.convertTo(rgba.rgb, CV_32FC3, 1.0 / 255.0);
+          object.masks[v].convertTo(rgba.alpha, CV_32FC1, 1.0 / 255.0);
+          io::SaveImagePng(out_view.image_path, rgba);
+          scene.views.push_back(out_view);
+          const ViewMaskStats& st = object.stats[v];
+          masks.push_back({{"name", out_view.name},
+                           {"source", view.name},
+                           {"foreground_seeds", st.foreground_seeds},
+                           {"background_seeds", st.background_seeds},
+                           {"grabcut_fraction", st.grabcut_fraction},
+                           {"mask_fraction", st.mask_fraction},
+                           {"hull_iou", st.hull_iou}});
+          summary.mean_mask_fraction += st.mask_fraction / views.size();
+        }
+        for (const auto& [id, p] : model.points3D) {
+          io::ScenePoint point;
+          point.xyz = to_out(p.xyz);
+          point.rgb = Eigen::Vector3f(p.rgb[0], p.rgb[1], p.rgb[2]) / 255.0f;
+          scene.points.push_back(point);
+        }
+        io::WriteSceneAsColmap(scene, staging / "colmap/sparse/0", true);
+        if (metric) io::WriteSceneAsTransforms(scene, staging / "transforms.json");
 
-    json doc;
-    doc["format"] = "pugs.capture/1";
-    doc["input"] = undistorted.string();
-    doc["scene"] = metric ? "transforms.json (metres)" : "colmap/sparse/0 (arbitrary units)";
-    doc["registration"] = {{"registered", summary.registered},
-                           {"frames", summary.frames ? json(summary.frames) : json(nullptr)},
-                           {"sparse_points", model.points3D.size()}};
-    scale_doc["source"] = summary.scale_source;
-    scale_doc["metres_per_unit"] = metric ? json(s) : json(nullptr);
-    scale_doc["metric"] = metric;
-    scale_doc["relative_uncertainty"] = summary.relative_uncertainty ? json(*summary.relative_uncertainty) : json(nullptr);
-    scale_doc["detail"] = detail;
-    if (marker) {
-      scale_doc["marker"] = {{"dictionary", options.marker.dictionary}, {"id", marker->id}, {"views", marker->views},
-                             {"length_m", options.marker.length_m}, {"side_model", marker->side_model},
-                             {"sides_model", marker->sides}, {"side_spread", marker->side_spread},
-                             {"diagonal_ratio", marker->diagonal_ratio},
-                             {"reprojection_rms_px", marker->reprojection_rms_px}};
-    }
-    if (options.object_height_m > 0) {
-      scale_doc["object_height"] = {{"given_m", options.object_height_m}, {"hull_height_model", object.hull_height},
-                                    {"metres_per_unit", options.object_height_m / object.hull_height}};
-      if (marker) scale_doc["object_height"]["hull_height_m_by_marker"] = object.hull_height * marker->scale;
-    }
-    if (size_scale) {
-      json terms = json::array();
-      for (const SizeScaleTerm& t : size_scale->terms)
-        terms.push_back({{"edge", t.edge}, {"answer_m", {t.answer_m.low, t.answer_m.high}},
-                         {"hull_model", t.measured}, {"metres_per_unit", t.metres_per_unit},
-                         {"uncertainty", t.uncertainty}});
-      scale_doc["language_model"] = {{"answer", options.scale_answer}, {"metres_per_unit", size_scale->metres_per_unit},
-                                     {"relative_uncertainty", size_scale->relative_uncertainty},
-                                     {"min_uncertainty", options.size_scale.min_uncertainty}, {"terms", terms},
-                                     {"used", summary.scale_source == "language_model"},
-                                     {"ratio_to_used", size_scale->metres_per_unit / s}};
-    } else if (!options.scale_answer.empty()) {
-      scale_doc["language_model"] = {{"answer", options.scale_answer}, {"used", false},
-                                     {"note", "the answer gives no object size"}};
-    }
-    if (!metric)
-      scale_doc["note"] = "no marker and no known dimension: rescale with a size estimate (for example the language "
-                          "model's) before computing a mass";
-    doc["scale"] = scale_doc;
-    Eigen::Matrix4d out_from_model = Eigen::Matrix4d::Identity();
-    out_from_model.topLeftCorner<3, 3>() = s * rotation;
-    out_from_model.topRightCorner<3, 1>() = -s * rotation * object.base_centre;
-    json m = json::array();
-    for (int r = 0; r < 4; ++r) m.push_back({out_from_model(r, 0), out_from_model(r, 1), out_from_model(r, 2), out_from_model(r, 3)});
-    doc["out_from_colmap"] = m;
-    doc["table"] = {{"plane_in_colmap", {object.table.normal.x(), object.table.normal.y(), object.table.normal.z(), object.table.offset}},
-                    {"inliers", object.table.inliers}, {"plane_out", "z = 0, normal +z"}};
-    doc["object"] = {{"axes_point_colmap", Vec(object.axes_point)}, {"camera_distance", object.camera_distance * s},
-                     {"sparse_points", object.object_points}, {"cylinder_radius", object.radius * s},
-                     {"cylinder_height", object.height * s}, {"hull_voxels", object.hull_voxels},
-                     {"voxel_size", object.voxel_size * s}, {"hull_height", summary.hull_height_m},
-                     {"hull_width", object.hull_width * s}, {"hull_depth", object.hull_depth * s},
-                     {"units", metric ? "m" : "colmap"}};
-    doc["masks"] = masks;
-    doc["mean_mask_fraction"] = summary.mean_mask_fraction;
-    WriteTextAtomically(staging / "capture.json", doc.dump(2) + "\n");
-    ReplaceFolder(staging, target);
-  } catch (...) {
-    std::error_code ignored;
-    std::filesystem::remove_all(staging, ignored);
-    throw;
-  }
+        json doc;
+        doc["format"] = "pugs.capture/1";
+        doc["input"] = undistorted.string();
+        doc["scene"] = metric ? "transforms.json (metres)" : "colmap/sparse/0 (arbitrary units)";
+        doc["registration"] = {{"registered", summary.registered},
+                               {"frames", summary.frames ? json(summary.frames) : json(nullptr)},
+                               {"sparse_points", model.points3D.size()}};
+        scale_doc["source"] = summary.scale_source;
+        scale_doc["metres_per_unit"] = metric ? json(s) : json(nullptr);
+        scale_doc["metric"] = metric;
+        scale_doc["relative_uncertainty"] =
+            summary.relative_uncertainty ? json(*summary.relative_uncertainty) : json(nullptr);
+        scale_doc["detail"] = detail;
+        if (marker) {
+          scale_doc["marker"] = {{"dictionary", options.marker.dictionary},
+                                 {"id", marker->id},
+                                 {"views", marker->views},
+                                 {"length_m", options.marker.length_m},
+                                 {"side_model", marker->side_model},
+                                 {"sides_model", marker->sides},
+                                 {"side_spread", marker->side_spread},
+                                 {"diagonal_ratio", marker->diagonal_ratio},
+                                 {"reprojection_rms_px", marker->reprojection_rms_px}};
+        }
+        if (options.object_height_m > 0) {
+          scale_doc["object_height"] = {{"given_m", options.object_height_m},
+                                        {"hull_height_model", object.hull_height},
+                                        {"metres_per_unit", options.object_height_m / object.hull_height}};
+          if (marker)
+            scale_doc["object_height"]["hull_height_m_by_marker"] = object.hull_height * marker->scale;
+        }
+        if (size_scale) {
+          json terms = json::array();
+          for (const SizeScaleTerm& t : size_scale->terms)
+            terms.push_back({{"edge", t.edge},
+                             {"answer_m", {t.answer_m.low, t.answer_m.high}},
+                             {"hull_model", t.measured},
+                             {"metres_per_unit", t.metres_per_unit},
+                             {"uncertainty", t.uncertainty}});
+          scale_doc["language_model"] = {{"answer", options.scale_answer},
+                                         {"metres_per_unit", size_scale->metres_per_unit},
+                                         {"relative_uncertainty", size_scale->relative_uncertainty},
+                                         {"min_uncertainty", options.size_scale.min_uncertainty},
+                                         {"terms", terms},
+                                         {"used", summary.scale_source == "language_model"},
+                                         {"ratio_to_used", size_scale->metres_per_unit / s}};
+        } else if (!options.scale_answer.empty()) {
+          scale_doc["language_model"] = {
+              {"answer", options.scale_answer}, {"used", false}, {"note", "the answer gives no object size"}};
+        }
+        if (!metric)
+          scale_doc["note"] =
+              "no marker and no known dimension: rescale with a size estimate (for example the language "
+              "model's) before computing a mass";
+        doc["scale"] = scale_doc;
+        Eigen::Matrix4d out_from_model = Eigen::Matrix4d::Identity();
+        out_from_model.topLeftCorner<3, 3>() = s * rotation;
+        out_from_model.topRightCorner<3, 1>() = -s * rotation * object.base_centre;
+        json m = json::array();
+        for (int r = 0; r < 4; ++r)
+          m.push_back(
+              {out_from_model(r, 0), out_from_model(r, 1), out_from_model(r, 2), out_from_model(r, 3)});
+        doc["out_from_colmap"] = m;
+        doc["table"] = {{"plane_in_colmap",
+                         {object.table.normal.x(), object.table.normal.y(), object.table.normal.z(),
+                          object.table.offset}},
+                        {"inliers", object.table.inliers},
+                        {"plane_out", "z = 0, normal +z"}};
+        doc["object"] = {{"axes_point_colmap", Vec(object.axes_point)},
+                         {"camera_distance", object.camera_distance * s},
+                         {"sparse_points", object.object_points},
+                         {"cylinder_radius", object.radius * s},
+                         {"cylinder_height", object.height * s},
+                         {"hull_voxels", object.hull_voxels},
+                         {"voxel_size", object.voxel_size * s},
+                         {"hull_height", summary.hull_height_m},
+                         {"hull_width", object.hull_width * s},
+                         {"hull_depth", object.hull_depth * s},
+                         {"units", metric ? "m" : "colmap"}};
+        doc["masks"] = masks;
+        doc["mean_mask_fraction"] = summary.mean_mask_fraction;
+        WriteTextAtomically(staging / "capture.json", doc.dump(2) + "\n");
+      },
+      owned);
   return summary;
 }
 

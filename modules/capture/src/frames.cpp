@@ -5,7 +5,6 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -109,22 +108,6 @@ double Sharpness(const cv::Mat& image) {
   return stddev[0] * stddev[0];
 }
 
-void ReplaceFolder(const std::filesystem::path& staging, const std::filesystem::path& target) {
-  std::error_code ec;
-  const std::filesystem::path old = target.string() + ".old." + std::to_string(::getpid());
-  const bool had_previous = std::filesystem::exists(target);
-  if (had_previous) {
-    std::filesystem::rename(target, old, ec);
-    if (ec) throw DataError(target, "cannot replace the previous output: " + ec.message());
-  }
-  std::filesystem::rename(staging, target, ec);
-  if (ec) {
-    if (had_previous) std::filesystem::rename(old, target);
-    throw DataError(target, "cannot move the finished output into place: " + ec.message());
-  }
-  if (had_previous) std::filesystem::remove_all(old, ec);
-}
-
 FrameReport ExtractFrames(const std::filesystem::path& input, const std::filesystem::path& out_folder,
                           const FrameOptions& options) {
   CheckOptions(options);
@@ -133,89 +116,93 @@ FrameReport ExtractFrames(const std::filesystem::path& input, const std::filesys
   report.input = input.string();
   report.video = source.video();
   const std::filesystem::path target = std::filesystem::absolute(out_folder).lexically_normal();
-  const std::filesystem::path staging = target.string() + ".tmp." + std::to_string(::getpid());
-  std::filesystem::remove_all(staging);
-  std::filesystem::create_directories(staging);
-  auto fail = [&](const std::string& problem) {
-    std::filesystem::remove_all(staging);
-    throw DataError(input, problem);
-  };
-  try {
-    // One candidate per window: the sharpest frame, written at once (videos do not fit in memory).
-    cv::Mat frame, best;
-    std::string name;
-    FrameRecord window_best;
-    long in_window = 0;
-    auto flush = [&] {
-      if (in_window == 0) return;
-      // Video frames are named by their frame number, photos keep their stem.
-      window_best.name = report.video ? cv::format("frame_%06ld.png", window_best.index)
-                                      : std::filesystem::path(window_best.source).stem().string() + ".png";
-      if (!cv::imwrite((staging / window_best.name).string(), best)) fail("cannot write " + (staging / window_best.name).string());
-      report.candidates.push_back(window_best);
-      in_window = 0;
-    };
-    ProgressReporter progress("Reading frames", static_cast<std::size_t>(source.Total()));
-    while (source.Next(&frame, &name)) {
-      frame = Downscaled(frame, options.max_size);
-      if (report.width == 0) {
-        report.width = frame.cols;
-        report.height = frame.rows;
-      } else if (frame.cols != report.width || frame.rows != report.height) {
-        fail("'" + name + "' is " + std::to_string(frame.cols) + "x" + std::to_string(frame.rows) + ", the first frame " +
-             std::to_string(report.width) + "x" + std::to_string(report.height) + ": all frames must have one size");
-      }
-      const double sharpness = Sharpness(frame);
-      if (in_window == 0 || sharpness > window_best.sharpness) {
-        window_best = FrameRecord{report.frames_read, name, sharpness, false, "", ""};
-        frame.copyTo(best);
-      }
-      ++report.frames_read;
-      if (++in_window == options.every) flush();
-      if (report.frames_read % 10 == 0) progress.Update(std::min<long>(report.frames_read, source.Total() - 1));
-    }
-    flush();
-    progress.Finish();
-    if (report.video && report.frames_read == 0)
-      fail("cannot decode this video: no frame could be read (convert it to H.264 MP4 or extract the frames to a folder)");
-    std::vector<double> values;
-    for (const auto& c : report.candidates) values.push_back(c.sharpness);
-    std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-    report.median_sharpness = values[values.size() / 2];
-    report.threshold = options.blur_ratio * report.median_sharpness;
-    std::vector<int> kept;
-    for (std::size_t i = 0; i < report.candidates.size(); ++i) {
-      FrameRecord& c = report.candidates[i];
-      c.kept = c.sharpness >= report.threshold;
-      if (!c.kept) c.reason = "blurred";
-      else kept.push_back(static_cast<int>(i));
-    }
-    if (options.max_frames > 0 && static_cast<int>(kept.size()) > options.max_frames) {
-      std::vector<bool> keep(kept.size(), false);
-      for (int j = 0; j < options.max_frames; ++j)
-        keep[static_cast<std::size_t>(std::floor((j + 0.5) * kept.size() / options.max_frames))] = true;
-      for (std::size_t j = 0; j < kept.size(); ++j)
-        if (!keep[j]) {
-          report.candidates[kept[j]].kept = false;
-          report.candidates[kept[j]].reason = "max_frames";
+  auto fail = [&](const std::string& problem) { throw DataError(input, problem); };
+  // The folder is written as a whole: every image in it is a frame of this run (a previous
+  // run's frames go with its frames.json); other files are carried over.
+  auto owned = [](const std::string& name) { return name == "frames.json" || IsImageFile(name); };
+  WriteFolderAtomically(
+      target,
+      [&](const std::filesystem::path& staging) {
+        // One candidate per window: the sharpest frame, written at once (videos do not fit in memory).
+        cv::Mat frame, best;
+        std::string name;
+        FrameRecord window_best;
+        long in_window = 0;
+        auto flush = [&] {
+          if (in_window == 0) return;
+          // Video frames are named by their frame number, photos keep their stem.
+          window_best.name = report.video
+                                 ? cv::format("frame_%06ld.png", window_best.index)
+                                 : std::filesystem::path(window_best.source).stem().string() + ".png";
+          if (!cv::imwrite((staging / window_best.name).string(), best))
+            fail("cannot write " + (staging / window_best.name).string());
+          report.candidates.push_back(window_best);
+          in_window = 0;
+        };
+        ProgressReporter progress("Reading frames", static_cast<std::size_t>(source.Total()));
+        while (source.Next(&frame, &name)) {
+          frame = Downscaled(frame, options.max_size);
+          if (report.width == 0) {
+            report.width = frame.cols;
+            report.height = frame.rows;
+          } else if (frame.cols != report.width || frame.rows != report.height) {
+            fail("'" + name + "' is " + std::to_string(frame.cols) + "x" + std::to_string(frame.rows) +
+                 ", the first frame " + std::to_string(report.width) + "x" + std::to_string(report.height) +
+                 ": all frames must have one size");
+          }
+          const double sharpness = Sharpness(frame);
+          if (in_window == 0 || sharpness > window_best.sharpness) {
+            window_best = FrameRecord{report.frames_read, name, sharpness, false, "", ""};
+            frame.copyTo(best);
+          }
+          ++report.frames_read;
+          if (++in_window == options.every) flush();
+          if (report.frames_read % 10 == 0)
+            progress.Update(std::min<long>(report.frames_read, source.Total() - 1));
         }
-    }
-    for (FrameRecord& c : report.candidates) {
-      if (!c.kept) {
-        std::filesystem::remove(staging / c.name);
-        c.name.clear();
-      }
-    }
-    if (report.KeptCount() < 3)
-      fail("only " + std::to_string(report.KeptCount()) + " sharp frames of " + std::to_string(report.frames_read) +
-           " (need at least 3; film more slowly, use a smaller --every or a lower --blur-ratio)");
-    WriteTextAtomically(staging / "frames.json", FrameReportJson(report));
-    ReplaceFolder(staging, target);
-  } catch (...) {
-    std::error_code ignored;
-    std::filesystem::remove_all(staging, ignored);
-    throw;
-  }
+        flush();
+        progress.Finish();
+        if (report.video && report.frames_read == 0)
+          fail(
+              "cannot decode this video: no frame could be read (convert it to H.264 MP4 or extract the "
+              "frames to a folder)");
+        std::vector<double> values;
+        for (const auto& c : report.candidates) values.push_back(c.sharpness);
+        std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+        report.median_sharpness = values[values.size() / 2];
+        report.threshold = options.blur_ratio * report.median_sharpness;
+        std::vector<int> kept;
+        for (std::size_t i = 0; i < report.candidates.size(); ++i) {
+          FrameRecord& c = report.candidates[i];
+          c.kept = c.sharpness >= report.threshold;
+          if (!c.kept)
+            c.reason = "blurred";
+          else
+            kept.push_back(static_cast<int>(i));
+        }
+        if (options.max_frames > 0 && static_cast<int>(kept.size()) > options.max_frames) {
+          std::vector<bool> keep(kept.size(), false);
+          for (int j = 0; j < options.max_frames; ++j)
+            keep[static_cast<std::size_t>(std::floor((j + 0.5) * kept.size() / options.max_frames))] = true;
+          for (std::size_t j = 0; j < kept.size(); ++j)
+            if (!keep[j]) {
+              report.candidates[kept[j]].kept = false;
+              report.candidates[kept[j]].reason = "max_frames";
+            }
+        }
+        for (FrameRecord& c : report.candidates) {
+          if (!c.kept) {
+            std::filesystem::remove(staging / c.name);
+            c.name.clear();
+          }
+        }
+        if (report.KeptCount() < 3)
+          fail("only " + std::to_string(report.KeptCount()) + " sharp frames of " +
+               std::to_string(report.frames_read) +
+               " (need at least 3; film more slowly, use a smaller --every or a lower --blur-ratio)");
+        WriteTextAtomically(staging / "frames.json", FrameReportJson(report));
+      },
+      owned);
   return report;
 }
 

@@ -3,8 +3,6 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <cstdio>
 #include <set>
@@ -217,63 +215,50 @@ void WriteMaskSets(const std::filesystem::path& dir_in, const std::vector<MaskSe
     if (!std::filesystem::is_empty(dir) && !std::filesystem::exists(dir / "masks.json"))
       throw DataError(dir, "exists and is not a pugs_masks output (no masks.json); remove it or choose another folder");
   }
-  const std::filesystem::path parent = dir.parent_path().empty() ? std::filesystem::path(".") : dir.parent_path();
-  std::filesystem::create_directories(parent, ec);
-  if (ec) throw DataError(parent, "cannot create folder: " + ec.message());
-  const std::string tag = "." + dir.filename().string() + "." + std::to_string(::getpid());
-  const std::filesystem::path staging = parent / (tag + ".tmp");
-  const std::filesystem::path old = parent / (tag + ".old");
-  std::filesystem::remove_all(staging, ec);
-  try {
-    std::filesystem::create_directories(staging, ec);
-    if (ec) throw DataError(staging, "cannot create folder: " + ec.message());
-    nlohmann::json index = provenance;
-    index["format"] = kSetsFormat;
-    index["images"] = nlohmann::json::array();
-    for (const MaskSet& set : sets) {
-      const std::string name = MaskSetDirName(set.image);
-      const std::filesystem::path set_dir = staging / name;
-      std::filesystem::create_directories(set_dir, ec);
-      if (ec) throw DataError(set_dir, "cannot create folder: " + ec.message());
-      nlohmann::json set_json = {{"format", kSetFormat},
-                                 {"image", set.image},
-                                 {"width", set.width},
-                                 {"height", set.height},
-                                 {"masks", nlohmann::json::array()}};
-      for (std::size_t m = 0; m < set.masks.size(); ++m) {
-        const Mask& mask = set.masks[m];
-        const std::string file = MaskFileName(m);
-        const std::filesystem::path png = set_dir / file;
-        cv::Mat binary = mask.pixels != 0;
-        if (!cv::imwrite(png.string(), binary)) throw DataError(png, "cannot write");
-        set_json["masks"].push_back({{"file", file},
-                                     {"area", mask.area},
-                                     {"bbox", {mask.bbox.x, mask.bbox.y, mask.bbox.width, mask.bbox.height}},
-                                     {"predicted_iou", mask.predicted_iou},
-                                     {"stability_score", mask.stability_score},
-                                     {"level", mask.level}});
-      }
-      WriteTextAtomically(set_dir / "index.json", set_json.dump(1) + "\n");
-      index["images"].push_back({{"image", set.image}, {"dir", name}, {"masks", set.masks.size()}});
-    }
-    WriteTextAtomically(staging / "masks.json", index.dump(1) + "\n");
-    // Swap in: the previous output (if any) moves aside first and goes only once the new one is in.
-    std::filesystem::remove_all(old, ec);
-    const bool had_previous = std::filesystem::exists(dir);
-    if (had_previous) {
-      std::filesystem::rename(dir, old, ec);
-      if (ec) throw DataError(dir, "cannot replace the previous output: " + ec.message());
-    }
-    std::filesystem::rename(staging, dir, ec);
-    if (ec) {
-      if (had_previous) std::filesystem::rename(old, dir);
-      throw DataError(dir, "cannot move the new output in place: " + ec.message());
-    }
-    if (had_previous) std::filesystem::remove_all(old, ec);
-  } catch (...) {
-    std::filesystem::remove_all(staging, ec);
-    throw;
-  }
+  // A pugs_masks output holds masks.json and one folder per image: every subfolder is a mask set
+  // of a previous run (it goes, as masks.json does); other files are carried over.
+  std::set<std::string> previous_sets;
+  if (std::filesystem::is_directory(dir, ec))
+    for (const auto& entry : std::filesystem::directory_iterator(dir, ec))
+      if (entry.is_directory(ec)) previous_sets.insert(entry.path().filename().string());
+  auto owned = [&](const std::string& name) { return name == "masks.json" || previous_sets.count(name) > 0; };
+  WriteFolderAtomically(
+      dir,
+      [&](const std::filesystem::path& staging) {
+        std::error_code create_ec;
+        nlohmann::json index = provenance;
+        index["format"] = kSetsFormat;
+        index["images"] = nlohmann::json::array();
+        for (const MaskSet& set : sets) {
+          const std::string name = MaskSetDirName(set.image);
+          const std::filesystem::path set_dir = staging / name;
+          std::filesystem::create_directories(set_dir, create_ec);
+          if (create_ec) throw DataError(set_dir, "cannot create folder: " + create_ec.message());
+          nlohmann::json set_json = {{"format", kSetFormat},
+                                     {"image", set.image},
+                                     {"width", set.width},
+                                     {"height", set.height},
+                                     {"masks", nlohmann::json::array()}};
+          for (std::size_t m = 0; m < set.masks.size(); ++m) {
+            const Mask& mask = set.masks[m];
+            const std::string file = MaskFileName(m);
+            const std::filesystem::path png = set_dir / file;
+            cv::Mat binary = mask.pixels != 0;
+            if (!cv::imwrite(png.string(), binary)) throw DataError(png, "cannot write");
+            set_json["masks"].push_back(
+                {{"file", file},
+                 {"area", mask.area},
+                 {"bbox", {mask.bbox.x, mask.bbox.y, mask.bbox.width, mask.bbox.height}},
+                 {"predicted_iou", mask.predicted_iou},
+                 {"stability_score", mask.stability_score},
+                 {"level", mask.level}});
+          }
+          WriteTextAtomically(set_dir / "index.json", set_json.dump(1) + "\n");
+          index["images"].push_back({{"image", set.image}, {"dir", name}, {"masks", set.masks.size()}});
+        }
+        WriteTextAtomically(staging / "masks.json", index.dump(1) + "\n");
+      },
+      owned);
 }
 
 }  // namespace pugs::masks

@@ -255,7 +255,8 @@ Segmentation SegmentGaussians(const GaussianCloud& cloud, const SegmentOptions& 
             static_cast<float>(position_scale * (double(cloud[i].getVector3fMap()[d]) - origin[d]));
   }
   if (!options.position_only && nonzero == 0)
-    throw DataError("no Gaussian has a region feature (feat is all zero): run pugs_region_features first");
+    throw DataError(
+        "no Gaussian has a region feature (feat all zero or not finite): run pugs_region_features first");
   std::vector<float> fit_points(fit.size() * dim);
   for (std::size_t r = 0; r < fit.size(); ++r) std::copy_n(&space[fit[r] * dim], dim, &fit_points[r * dim]);
   // Silhouette sample (fixed by the seed).

@@ -174,7 +174,7 @@ TEST_F(RegionApps, RefusesBadInputsWithoutOutputs) {
   // pugs_segment: untrained features, bad --clusters, missing mesh.
   r = RunApp("pugs_segment", P("gaussians.pcd") + " " + P("s1"), dir_ / "l6");
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.output.find("feat is all zero"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("feat all zero or not finite"), std::string::npos) << r.output;
   EXPECT_FALSE(std::filesystem::exists(dir_ / "s1"));
   r = RunApp("pugs_segment", P("gaussians.pcd") + " " + P("s2") + " --position-only --clusters two", dir_ / "l7");
   EXPECT_EQ(r.code, 2);

@@ -74,8 +74,4 @@ FrameReport ExtractFrames(const std::filesystem::path& input, const std::filesys
 /// \brief The report as JSON text (format "pugs.frames/1").
 std::string FrameReportJson(const FrameReport& report);
 
-/// \brief Replaces folder `target` by the finished folder `staging` (same parent): the old
-/// one is moved aside, the new one renamed in, the old one removed. Throws DataError.
-void ReplaceFolder(const std::filesystem::path& staging, const std::filesystem::path& target);
-
 }  // namespace pugs::capture
