@@ -52,22 +52,23 @@ def pcd_binary_body(points):
     return out
 
 
-def png(width=64, height=48):
-    """A grey 8-bit RGB PNG (the scenes' image files: loaders check they exist and their size)."""
+def png_file(width, height, colour_type, rows):
+    """An 8-bit PNG (colour type 0 grey, 2 RGB, 6 RGBA) from its unfiltered rows of pixel bytes."""
     def chunk(kind, data):
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-    rows = b"".join(b"\x00" + b"\x80" * (3 * width) for _ in range(height))
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)) +
-            chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
+    body = b"".join(b"\x00" + row for row in rows)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, colour_type, 0, 0, 0)) +
+            chunk(b"IDAT", zlib.compress(body)) + chunk(b"IEND", b""))
+
+
+def png(width=64, height=48):
+    """A grey 8-bit RGB PNG (the scenes' image files: loaders check they exist and their size)."""
+    return png_file(width, height, 2, [b"\x80" * (3 * width)] * height)
 
 
 def png_grey(pixels, width, height):
     """An 8-bit greyscale PNG from a function (x, y) -> 0..255 (mask files)."""
-    def chunk(kind, data):
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-    rows = b"".join(b"\x00" + bytes(pixels(x, y) for x in range(width)) for y in range(height))
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)) +
-            chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
+    return png_file(width, height, 0, [bytes(pixels(x, y) for x in range(width)) for y in range(height)])
 
 
 def in_object(x, y):
@@ -77,12 +78,8 @@ def in_object(x, y):
 
 def png_rgba_object(width=64, height=48):
     """An RGBA PNG: an orange rectangle (in_object) with alpha 1, transparent elsewhere."""
-    def chunk(kind, data):
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-    rows = b"".join(b"\x00" + b"".join(b"\xc0\x60\x20\xff" if in_object(x, y) else b"\x00\x00\x00\x00"
-                                        for x in range(width)) for y in range(height))
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)) +
-            chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
+    return png_file(width, height, 6, [b"".join(b"\xc0\x60\x20\xff" if in_object(x, y) else b"\x00" * 4
+                                                for x in range(width)) for y in range(height)])
 
 
 def write(rel, content):
