@@ -494,6 +494,14 @@ def stage_cases():
     set_index = json.loads(json.dumps(set_index).replace("\"width\": 32", "\"width\": 64").replace("768", "700"))
     case("mask_sets_area_mismatch", mask_set_folder("area_mismatch", set_index=set_index), features, 1,
          "area 700 but 000.png has 768 inside pixels")
+    # 2^32 + 768 used to be narrowed to an int (768, the true area): an index that lies was taken.
+    set_index = json.loads(json.dumps(set_index).replace("700", str(2 ** 32 + 768)))
+    case("mask_sets_area_wraps", mask_set_folder("area_wraps", set_index=set_index), features, 1,
+         "\"area\" must be an integer (32-bit)")
+    set_index = json.loads(json.dumps(set_index).replace(str(2 ** 32 + 768), "768").replace(
+        "[16, 12, 32, 24]", f"[{2 ** 32 + 16}, 12, 32, 24]"))
+    case("mask_sets_bbox_wraps", mask_set_folder("bbox_wraps", set_index=set_index), features, 1,
+         "\"bbox\" must be [x, y, w, h] integers in 0..65536")
     case("mask_sets_png_garbage", mask_set_folder("png_garbage", mask_png=b"not a png"), features, 1,
          "cannot be decoded as an image")
     # A valid mask set whose masks fall where these two tiny Gaussians render nothing.
@@ -513,6 +521,16 @@ def stage_cases():
     write("sam_import/size_mismatch/view.json", json.dumps([sam_annotation(segmentation={"size": [24, 32], "counts": "00"})]))
     case("masks_import_size_mismatch", "sam_import/size_mismatch", masks + ["--provider", "import", "--import", "{in}"],
          1, "mask is 32x24, the image view.png is 64x48")
+    # Sizes and runs past their types used to wrap: [2^32 + 48, 2^32 + 64] read as 48 x 64, and a
+    # run of 2^32 + 3072 as the whole image.
+    write("sam_import/size_wraps/view.json", json.dumps([sam_annotation(
+        segmentation={"size": [2 ** 32 + 48, 2 ** 32 + 64], "counts": [3072]})]))
+    case("masks_import_size_wraps", "sam_import/size_wraps", masks + ["--provider", "import", "--import", "{in}"], 1,
+         "\"size\" must be [height, width], positive integers up to 65536")
+    write("sam_import/run_wraps/view.json", json.dumps([sam_annotation(
+        segmentation={"size": [48, 64], "counts": [2 ** 32 + 3072]}, area=0)]))
+    case("masks_import_run_wraps", "sam_import/run_wraps", masks + ["--provider", "import", "--import", "{in}"], 1,
+         "past 2^32 - 1")
     write("sam_import/not_a_list/view.json", json.dumps({"annotations": [sam_annotation()]}))
     case("masks_import_not_a_list", "sam_import/not_a_list", masks + ["--provider", "import", "--import", "{in}"], 1,
          "must be a list of SAM annotations")

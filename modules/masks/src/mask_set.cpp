@@ -4,7 +4,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <set>
 #include <stdexcept>
 
@@ -30,11 +32,12 @@ std::string StringField(const nlohmann::json& object, const char* key, const std
   if (!value.is_string()) throw DataError(file, where + "\"" + key + "\" must be a string");
   return value.get<std::string>();
 }
-long long IntField(const nlohmann::json& object, const char* key, const std::filesystem::path& file,
-                   const std::string& where = "") {
-  const auto& value = Field(object, key, file, where);
-  if (!value.is_number_integer()) throw DataError(file, where + "\"" + key + "\" must be an integer");
-  return value.get<long long>();
+int IntField(const nlohmann::json& object, const char* key, const std::filesystem::path& file,
+             const std::string& where = "") {
+  const auto value = IntegerInRange(Field(object, key, file, where), std::numeric_limits<int>::min(),
+                                    std::numeric_limits<int>::max());
+  if (!value) throw DataError(file, where + "\"" + key + "\" must be an integer (32-bit)");
+  return static_cast<int>(*value);
 }
 double NumberField(const nlohmann::json& object, const char* key, const std::filesystem::path& file,
                    const std::string& where = "") {
@@ -83,6 +86,18 @@ std::filesystem::path WithoutTrailingSlash(const std::filesystem::path& dir) {
 }
 
 }  // namespace
+
+std::optional<long long> IntegerInRange(const nlohmann::json& value, long long lo, long long hi) {
+  if (value.is_number_unsigned()) {
+    const std::uint64_t u = value.get<std::uint64_t>();
+    if (hi < 0 || u > static_cast<std::uint64_t>(hi) || static_cast<long long>(u) < lo) return std::nullopt;
+    return static_cast<long long>(u);
+  }
+  if (!value.is_number_integer()) return std::nullopt;
+  const long long v = value.get<long long>();
+  if (v < lo || v > hi) return std::nullopt;
+  return v;
+}
 
 Mask MakeMask(const cv::Mat& pixels, float predicted_iou, float stability_score, int level) {
   if (pixels.channels() != 1) throw std::invalid_argument("MakeMask: pixels must have one channel");
@@ -155,15 +170,15 @@ std::vector<MaskSet> ReadMaskSets(const std::filesystem::path& dir) {
       if (!IsPlainName(file)) throw DataError(set_file, mwhere + "\"file\" must be a plain file name");
       if (!files.insert(file).second) throw DataError(set_file, mwhere + "file \"" + file + "\" listed twice");
       Mask mask;
-      mask.area = static_cast<int>(IntField(entry, "area", set_file, mwhere));
+      mask.area = IntField(entry, "area", set_file, mwhere);
       const auto& bbox = Field(entry, "bbox", set_file, mwhere);
-      if (!bbox.is_array() || bbox.size() != 4 ||
-          !std::all_of(bbox.begin(), bbox.end(), [](const nlohmann::json& v) { return v.is_number_integer(); }))
-        throw DataError(set_file, mwhere + "\"bbox\" must be [x, y, w, h] integers");
+      auto in_image = [](const nlohmann::json& v) { return IntegerInRange(v, 0, 1 << 16).has_value(); };
+      if (!bbox.is_array() || bbox.size() != 4 || !std::all_of(bbox.begin(), bbox.end(), in_image))
+        throw DataError(set_file, mwhere + "\"bbox\" must be [x, y, w, h] integers in 0..65536");
       mask.bbox = cv::Rect(bbox[0].get<int>(), bbox[1].get<int>(), bbox[2].get<int>(), bbox[3].get<int>());
       mask.predicted_iou = static_cast<float>(NumberField(entry, "predicted_iou", set_file, mwhere));
       mask.stability_score = static_cast<float>(NumberField(entry, "stability_score", set_file, mwhere));
-      mask.level = static_cast<int>(IntField(entry, "level", set_file, mwhere));
+      mask.level = IntField(entry, "level", set_file, mwhere);
       if (mask.level < 0) throw DataError(set_file, mwhere + "\"level\" must be >= 0");
 
       const std::filesystem::path png = dir / set_dir / file;

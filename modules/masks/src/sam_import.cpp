@@ -4,6 +4,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <cstdint>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -117,8 +119,11 @@ MaskSet ImportRleJson(const std::filesystem::path& file, const std::string& imag
       const auto& segmentation = a.at("segmentation");
       const auto& size = segmentation.at("size");
       Rle rle;
-      rle.height = size.at(0).get<int>();
-      rle.width = size.at(1).get<int>();
+      const auto rows = IntegerInRange(size.at(0), 1, 1 << 16), cols = IntegerInRange(size.at(1), 1, 1 << 16);
+      if (!size.is_array() || size.size() != 2 || !rows || !cols)
+        throw DataError(file, what + ": \"size\" must be [height, width], positive integers up to 65536");
+      rle.height = static_cast<int>(*rows);
+      rle.width = static_cast<int>(*cols);
       if (rle.width != width || rle.height != height)
         throw DataError(file, what + ": mask is " + std::to_string(rle.width) + "x" + std::to_string(rle.height) +
                                   ", the image " + image + " is " + std::to_string(width) + "x" + std::to_string(height));
@@ -127,14 +132,17 @@ MaskSet ImportRleJson(const std::filesystem::path& file, const std::string& imag
         rle.counts = DecodeRleString(counts.get<std::string>());
       } else if (counts.is_array()) {
         for (const auto& c : counts) {
-          if (!c.is_number_integer() || c.get<long long>() < 0) throw std::invalid_argument("negative or non-integer run");
-          rle.counts.push_back(c.get<std::uint32_t>());
+          const auto run = IntegerInRange(c, 0, std::numeric_limits<std::uint32_t>::max());
+          if (!run) throw std::invalid_argument("a run that is negative, not an integer or past 2^32 - 1");
+          rle.counts.push_back(static_cast<std::uint32_t>(*run));
         }
       } else {
         throw std::invalid_argument("counts must be a string or a list");
       }
       Mask mask = MakeMask(DecodeRle(rle), a.at("predicted_iou").get<float>(), a.at("stability_score").get<float>(), 0);
-      CheckAgainstPixels(mask, a.at("area").get<long long>(), a.at("bbox").get<std::vector<double>>(), file, what);
+      const auto area = IntegerInRange(a.at("area"), 0, std::numeric_limits<int>::max());
+      if (!area) throw DataError(file, what + ": \"area\" must be a non-negative integer");
+      CheckAgainstPixels(mask, *area, a.at("bbox").get<std::vector<double>>(), file, what);
       set.masks.push_back(std::move(mask));
     } catch (const nlohmann::json::exception& e) {
       throw DataError(file, what + ": " + e.what());

@@ -196,5 +196,19 @@ TEST_F(MaskSetTest, ReaderNamesTheBadFile) {
   EXPECT_NE(ErrorOf(m).find("lists no images"), std::string::npos) << ErrorOf(m);
 }
 
+TEST(MaskIntegers, InRangeNeverWraps) {
+  using nlohmann::json;
+  EXPECT_EQ(IntegerInRange(json(768), 0, 1000), 768);
+  EXPECT_EQ(IntegerInRange(json(-3), -5, 5), -3);
+  EXPECT_EQ(IntegerInRange(json(0), 0, 0), 0);
+  EXPECT_FALSE(IntegerInRange(json(4294968064ULL), 0, 2147483647));  // 2^32 + 768: not 768
+  EXPECT_FALSE(IntegerInRange(json(18446744073709551615ULL), 0, 9223372036854775807LL));
+  EXPECT_FALSE(IntegerInRange(json(-1), 0, 10));
+  EXPECT_FALSE(IntegerInRange(json(11), 0, 10));
+  EXPECT_FALSE(IntegerInRange(json(5.0), 0, 10));  // a float is not an integer here
+  EXPECT_FALSE(IntegerInRange(json("5"), 0, 10));
+  EXPECT_FALSE(IntegerInRange(json(3), -10, -1));  // an unsigned value against a negative range
+}
+
 }  // namespace
 }  // namespace pugs::masks

@@ -21,6 +21,7 @@
 #include <opencv2/core.hpp>
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -51,6 +52,11 @@ Mask MakeMask(const cv::Mat& pixels, float predicted_iou = 1.0f, float stability
 /// \brief The folder name of an image's masks: its file name's stem ("a/b/view_01.png" ->
 /// "view_01").
 std::string MaskSetDirName(const std::string& image);
+
+/// \brief `value` as an integer in [lo, hi]; nothing when it is not an integer or is out of
+/// range. The mask readers take sizes, areas, boxes and runs through it, so that a number past
+/// the target type is refused rather than wrapped (2^32 + 768 read as an int is 768).
+std::optional<long long> IntegerInRange(const nlohmann::json& value, long long lo, long long hi);
 
 /// \brief Reads and validates a mask folder written by WriteMaskSets: formats, names, every
 /// PNG's size, depth and binary values, and each mask's area and bbox against its pixels.
