@@ -249,6 +249,12 @@ def colmap_cases():
          args, 1, "incomplete track")
     case("colmap_txt_negative_size", colmap_txt("negative_size", cameras="1 PINHOLE -64 48 50 50 32 24\n"),
          args, 1, "cameras.txt")
+    # A size past int used to be narrowed: 2^32 + 64 read as 64 (and the model taken).
+    case("colmap_txt_size_wraps", colmap_txt("size_wraps", cameras=f"1 PINHOLE {2 ** 32 + 64} 48 50 50 32 24\n"),
+         args, 1, "image size 4294967360x48 must be whole numbers in 1..1048576")
+    case("colmap_bin_size_wraps", colmap_bin("size_wraps", struct.pack("<Q", 1) + struct.pack(
+        "<IiQQ", 1, 1, 2 ** 32 + 64, 48) + struct.pack("<4d", 50.0, 50.0, 32.0, 24.0), bin_images()),
+         args, 1, "image size 4294967360x48 must be whole numbers")
     case("colmap_bin_truncated_camera", colmap_bin("truncated_camera", bin_camera()[:30], bin_images()),
          args, 1, "cameras.bin")
     case("colmap_bin_huge_camera_count", colmap_bin("huge_camera_count", bin_camera(count=2 ** 62), bin_images()),
@@ -292,6 +298,12 @@ def transforms_cases():
     case("transforms_negative_focal", transforms("negative_focal", {"fl_x": -50, "fl_y": 50, "cx": 32, "cy": 24,
                                                                     "w": 64, "h": 48, "frames": [GOOD_FRAME]}),
          CONVERT_SCENE, 1, "transforms.json")
+    case("transforms_size_wraps", transforms("size_wraps", {"fl_x": 50, "fl_y": 50, "cx": 32, "cy": 24,
+                                                            "w": 2 ** 32 + 64, "h": 48, "frames": [GOOD_FRAME]}),
+         CONVERT_SCENE, 1, "image size 4294967360x48 must be whole numbers")
+    case("transforms_size_fraction", transforms("size_fraction", {"fl_x": 50, "fl_y": 50, "cx": 32, "cy": 24,
+                                                                  "w": 64.5, "h": 48, "frames": [GOOD_FRAME]}),
+         CONVERT_SCENE, 1, "image size 64.5x48 must be whole numbers")
     case("transforms_missing_image", transforms("missing_image", {"fl_x": 50, "fl_y": 50, "cx": 32, "cy": 24,
                                                                   "w": 64, "h": 48, "frames": [GOOD_FRAME]},
                                                 image=False),

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "pugs/core/format.h"
+
 namespace pugs::io {
 namespace {
 
@@ -112,6 +114,14 @@ Camera Camera::Downscaled(double factor) const {
   for (std::size_t i = 0; i < intrinsic_count && i < scaled.params.size(); ++i)
     scaled.params[i] /= factor;
   return scaled;
+}
+
+std::string ImageSizeProblem(double width, double height) {
+  for (const double side : {width, height})
+    if (!(side >= 1 && side <= kMaxImageSide && side == std::floor(side)))
+      return "image size " + FormatNumber(width, 12) + "x" + FormatNumber(height, 12) +
+             " must be whole numbers in 1.." + std::to_string(kMaxImageSide);
+  return {};
 }
 
 std::string Camera::Validate() const {

@@ -118,8 +118,13 @@ ColmapModel ReadColmapModelBinary(const std::filesystem::path& folder) {
       const auto name = CameraModelName(model_id);
       if (!name) throw DataError(path, "camera " + std::to_string(camera.camera_id) + ": unknown model id " + std::to_string(model_id));
       camera.model = static_cast<CameraModel>(model_id);
-      camera.width = static_cast<int>(in.Read<std::uint64_t>("width"));
-      camera.height = static_cast<int>(in.Read<std::uint64_t>("height"));
+      const std::uint64_t width = in.Read<std::uint64_t>("width"), height = in.Read<std::uint64_t>("height");
+      if (const std::string problem =
+              ImageSizeProblem(static_cast<double>(width), static_cast<double>(height));
+          !problem.empty())
+        throw DataError(path, "camera " + std::to_string(camera.camera_id) + ": " + problem);
+      camera.width = static_cast<int>(width);
+      camera.height = static_cast<int>(height);
       camera.params.resize(CameraModelParamCount(camera.model));
       for (double& p : camera.params) p = in.Read<double>("camera params");
       if (const std::string problem = camera.Validate(); !problem.empty()) throw DataError(path, problem);
@@ -198,6 +203,11 @@ ColmapModel ReadColmapModelText(const std::filesystem::path& folder) {
       const auto model_id = CameraModelFromName(model_name);
       if (!model_id) throw DataError(path, TextLineError(line_number, "unknown camera model '" + model_name + "'"));
       camera.model = *model_id;
+      if (const std::string problem =
+              ImageSizeProblem(static_cast<double>(width), static_cast<double>(height));
+          !problem.empty())
+        throw DataError(
+            path, TextLineError(line_number, "camera " + std::to_string(camera.camera_id) + ": " + problem));
       camera.width = static_cast<int>(width);
       camera.height = static_cast<int>(height);
       double p;

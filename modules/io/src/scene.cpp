@@ -162,7 +162,8 @@ Scene LoadTransformsScene(const std::filesystem::path& json_path, const SceneLoa
       auto number = [&](const char* key, double fallback) { return NumberOr(frame, key, NumberOr(doc, key, fallback)); };
       double w = number("w", 0), h = number("h", 0);
       if (frame.contains("w") || doc.contains("w") || frame.contains("h") || doc.contains("h")) {
-        if (!(w > 0 && h > 0)) throw std::invalid_argument("image size 'w' x 'h' must be positive");
+        if (const std::string problem = ImageSizeProblem(w, h); !problem.empty())
+          throw std::invalid_argument("'w' x 'h': " + problem);
       } else {
         if (first_size.width == 0) {
           const cv::Mat probe = cv::imread(view.image_path.string(), cv::IMREAD_UNCHANGED);

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+
 #include "pugs/core/error.h"
 #include "synthetic_scene.h"
 #include "test_util.h"
@@ -210,6 +213,20 @@ TEST(Camera, ModelsNamesAndDistortion) {
   fov.model = CameraModel::kFov;
   fov.params.push_back(0.3);
   EXPECT_FALSE(fov.OpenCvDistortion());
+}
+
+TEST(Camera, ImageSizeProblemRefusesWhatAnIntCannotHold) {
+  EXPECT_EQ(ImageSizeProblem(64, 48), "");
+  EXPECT_EQ(ImageSizeProblem(1, kMaxImageSide), "");
+  EXPECT_NE(
+      ImageSizeProblem(4294967360.0, 48).find("image size 4294967360x48 must be whole numbers in 1..1048576"),
+      std::string::npos);  // 2^32 + 64: would narrow to 64
+  EXPECT_NE(ImageSizeProblem(kMaxImageSide + 1.0, 48), "");
+  EXPECT_NE(ImageSizeProblem(0, 48), "");
+  EXPECT_NE(ImageSizeProblem(64, -48), "");
+  EXPECT_NE(ImageSizeProblem(64.5, 48), "");
+  EXPECT_NE(ImageSizeProblem(std::nan(""), 48), "");
+  EXPECT_NE(ImageSizeProblem(64, std::numeric_limits<double>::infinity()), "");
 }
 
 }  // namespace

@@ -32,6 +32,15 @@ std::optional<CameraModel> CameraModelFromName(const std::string& name);
 /// \brief Number of parameters of a model.
 int CameraModelParamCount(CameraModel model);
 
+/// \brief The largest image side, in pixels, that a camera file may give (2^20). Readers check a
+/// size with ImageSizeProblem before narrowing it to `int`, so that a size past it is refused,
+/// never wrapped (a width of 2^32 + 64 would otherwise read as 64).
+inline constexpr int kMaxImageSide = 1 << 20;
+
+/// \brief Empty when `width` x `height` (as a file gives them, before narrowing) are whole
+/// numbers in [1, kMaxImageSide]; otherwise the problem.
+std::string ImageSizeProblem(double width, double height);
+
 struct Camera {
   std::uint32_t camera_id = 1;
   CameraModel model = CameraModel::kPinhole;
