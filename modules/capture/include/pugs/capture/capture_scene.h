@@ -49,7 +49,8 @@ struct CaptureSceneSummary {
   double mean_mask_fraction = 0.0;
 };
 
-/// \brief Builds the scene folder `out` (replaced as one unit): `images/<stem>.png` (RGBA, alpha
+/// \brief Builds the scene folder `out` (written as a whole, core's WriteFolderAtomically; other
+/// files in it are carried over, a subfolder other than images/ and colmap/ is refused): `images/<stem>.png` (RGBA, alpha
 /// = mask), `transforms.json` when the scale is metric, `colmap/sparse/0/` (PINHOLE model and
 /// sparse points, same frame and units) always, and `capture.json`. Scale sources in order:
 /// the marker, the known object height, the answer's object size (size_scale.h). Throws

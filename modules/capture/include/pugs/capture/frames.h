@@ -64,9 +64,9 @@ struct FrameReport {
 double Sharpness(const cv::Mat& image);
 
 /// \brief Reads a video (any format OpenCV's video I/O decodes) or a folder of .jpg/.jpeg/.png
-/// images (sorted by name) and writes the kept frames as PNG to `out_folder` (replaced as one
-/// unit: written to a temporary sibling, then renamed) with `frames.json` (FrameReport) beside
-/// them. Throws DataError naming the input for an undecodable video, an empty folder, images of
+/// images (sorted by name) and writes the kept frames as PNG to `out_folder` (written as a whole,
+/// core's WriteFolderAtomically: a previous run's images and frames.json go, other files stay)
+/// with `frames.json` (FrameReport) beside them. Throws DataError naming the input for an undecodable video, an empty folder, images of
 /// different sizes, or when fewer than 3 frames survive.
 FrameReport ExtractFrames(const std::filesystem::path& input, const std::filesystem::path& out_folder,
                           const FrameOptions& options);

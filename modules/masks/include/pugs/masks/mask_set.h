@@ -63,8 +63,10 @@ std::optional<long long> IntegerInRange(const nlohmann::json& value, long long l
 /// Throws DataError naming the offending file.
 std::vector<MaskSet> ReadMaskSets(const std::filesystem::path& dir);
 
-/// \brief Writes `sets` to `dir` as one unit: everything goes to a temporary sibling folder that
-/// replaces `dir` (if any) only when complete, so a failure leaves the previous `dir` or none.
+/// \brief Writes `sets` to `dir` as a whole (core's WriteFolderAtomically): a staging sibling that
+/// replaces `dir` (if any) only when complete, so a failure leaves the previous `dir` or none;
+/// files other tools put in `dir` are carried over. A non-empty `dir` without masks.json is
+/// refused (DataError).
 /// `provenance` must be an object with "provider" (string) and "options" (object); its keys are
 /// copied into masks.json. Throws std::invalid_argument for inconsistent sets (mask size, area or
 /// bbox not matching the pixels, duplicate image stems) and DataError when writing fails.
