@@ -738,6 +738,9 @@ bool ParseLegacyList(std::string_view text, const ParseOptions& options, ParseRe
     else if (entry.rfind("- ", 0) == 0 || entry.rfind("* ", 0) == 0) entry = entry.substr(2);
     const std::size_t name_end = entry.find(':');
     std::string name = Trim(entry.substr(0, name_end));
+    // JSON punctuation in the name: a line of broken JSON ('{"description": "mug", ...'), not
+    // a "(name: value)" entry; taking it would name a material '{"description"'.
+    if (name.find_first_of("{}[]\"") != std::string::npos) continue;
     std::string value = Trim(entry.substr(name_end + 1));
     if (!value.empty() && value.back() == ')') value.pop_back();
     if (value.find_first_of("0123456789") == std::string::npos) continue;  // prose with a colon

@@ -26,16 +26,33 @@ std::string ReadAll(const std::filesystem::path& path) {
 // The broken JSON is no JSON candidate, so the lenient legacy-list fallback reads it line by
 // line: its first line ("{"description": ... "density": "2000-2500 kg/m^3", ...") becomes one
 // material, the others are dropped with reasons (as for every such input that did terminate).
-TEST(VlmAnswerRegression, AnswerTimeoutParsesAsALegacyList) {
+TEST(VlmAnswerRegression, AnswerTimeoutReturnsAndIsRefused) {
+  // Found as a hang by fuzz_answer. Until 2026-12-22 the legacy-list fallback then took its
+  // first line of broken JSON as one material named '{"description"' (density 2000-2500); a
+  // name with JSON punctuation is no "(name: value)" entry, so the mangled answer is refused.
   const std::string text = ReadAll(kRegressions / "answer_timeout.txt");
   ASSERT_EQ(text.size(), 553u);
   const ParseResult result = ParseMaterialsAnswer(text);
-  EXPECT_TRUE(result.ok) << result.reason;
-  EXPECT_TRUE(result.legacy_list);
-  ASSERT_EQ(result.answer.materials.size(), 1u);
-  EXPECT_DOUBLE_EQ(result.answer.materials[0].density_kg_m3.low, 2000);
-  EXPECT_DOUBLE_EQ(result.answer.materials[0].density_kg_m3.high, 2500);
-  EXPECT_GE(result.warnings.size(), 3u);
+  EXPECT_FALSE(result.ok);
+  EXPECT_NE(result.reason.find("no JSON object and no (material: low-high unit) list"), std::string::npos)
+      << result.reason;
+  EXPECT_TRUE(result.answer.materials.empty());
+}
+
+TEST(VlmAnswerRegression, BrokenJsonLinesAreNotLegacyEntries) {
+  const ParseResult broken = ParseMaterialsAnswer(
+      "{\"description\": \"mug\", \"materials\": [{\"name\": \"ceramic\", \"density\": \"2000-2500 "
+      "kg/m^3\",\n"
+      "  \"hardness\": \"60 Shore D\",\n");
+  EXPECT_FALSE(broken.ok);
+  for (const auto& m : broken.answer.materials) ADD_FAILURE() << "took a material named " << m.name;
+  // The NeRF2Physics list itself still parses, bullets and all.
+  const ParseResult legacy = ParseMaterialsAnswer("(wood: 600-800 kg/m^3);\n- steel: 7800-8000 kg/m^3\n");
+  ASSERT_TRUE(legacy.ok) << legacy.reason;
+  EXPECT_TRUE(legacy.legacy_list);
+  ASSERT_EQ(legacy.answer.materials.size(), 2u);
+  EXPECT_EQ(legacy.answer.materials[0].name, "wood");
+  EXPECT_EQ(legacy.answer.materials[1].name, "steel");
 }
 
 TEST(VlmAnswerRegression, DotNumberAfterAUnitWordEndingInM) {
