@@ -127,6 +127,25 @@ const std::vector<UnitRule>& UnitRules(Quantity quantity) {
   return kFriction;
 }
 
+// The unit the prompts ask each quantity in: a value without a recognised unit is read in it.
+const char* PromptUnit(Quantity quantity) {
+  switch (quantity) {
+    case Quantity::kDensity:
+      return "kg/m^3";
+    case Quantity::kYoungsModulus:
+      return "GPa";
+    case Quantity::kHardness:
+      return "Shore A (0-100)";
+    case Quantity::kFriction:
+      return "a friction coefficient";
+    case Quantity::kPureVolume:
+      return "m^3";
+    case Quantity::kThickness:
+      return "centimetres";
+  }
+  return "";
+}
+
 const UnitRule* MatchUnit(const std::string& unit_text, Quantity quantity) {
   for (const UnitRule& rule : UnitRules(quantity)) {
     if (rule.exact ? unit_text == rule.pattern : unit_text.find(rule.pattern) != std::string::npos)
@@ -810,6 +829,10 @@ QuantityResult ParseQuantity(std::string_view text, Quantity quantity, const Phy
       range.low *= 1e-2;
       range.high *= 1e-2;
       warnings.push_back("thickness " + Excerpt(text) + " has no unit; taken as centimetres");
+    } else if (!scanned.unit_text.empty()) {
+      // Not silent: the value is read in the unit the prompt asks for.
+      warnings.push_back(name + " " + Excerpt(text) + ": unit '" + scanned.unit_text +
+                         "' not recognised; taken as " + PromptUnit(quantity));
     }
   }
   return CheckBounds(range, quantity, bounds, std::move(warnings));

@@ -103,6 +103,24 @@ const QuantityCase kQuantityCases[] = {
 INSTANTIATE_TEST_SUITE_P(Variants, VlmQuantityParse, ::testing::ValuesIn(kQuantityCases),
                          [](const auto& info) { return std::string(info.param.label); });
 
+TEST(VlmQuantityParse, AnUnknownUnitIsReadInThePromptsUnitWithAWarning) {
+  // Neither a unit of the quantity nor one of another: read as the prompt's unit, but never
+  // silently (before 2026-12-22 "600-800 furlongs" gave 600-800 kg/m^3 with no warning).
+  const QuantityResult density = ParseQuantity("600-800 furlongs", Quantity::kDensity);
+  ASSERT_TRUE(density.range) << density.reason;
+  EXPECT_DOUBLE_EQ(density.range->low, 600);
+  EXPECT_DOUBLE_EQ(density.range->high, 800);
+  ASSERT_EQ(density.warnings.size(), 1u);
+  EXPECT_NE(density.warnings[0].find("unit 'furlongs' not recognised; taken as kg/m^3"), std::string::npos)
+      << density.warnings[0];
+  const QuantityResult modulus = ParseQuantity("70 bananas", Quantity::kYoungsModulus);
+  ASSERT_TRUE(modulus.range) << modulus.reason;
+  ASSERT_EQ(modulus.warnings.size(), 1u);
+  EXPECT_NE(modulus.warnings[0].find("taken as GPa"), std::string::npos) << modulus.warnings[0];
+  // Words the scanner ignores ("approximately") are no unit.
+  EXPECT_TRUE(ParseQuantity("approximately 600-800", Quantity::kDensity).warnings.empty());
+}
+
 // ---------------------------------------------------------------------------------------
 // Whole answers
 
