@@ -585,6 +585,10 @@ def stage_cases():
         write(f"frames/mixed_sizes/{name}.png", png_rgba_object())
     write("frames/mixed_sizes/c.png", png(32, 32))
     case("frames_mixed_sizes", "frames/mixed_sizes", frames, 1, "all frames must have one size")
+    for name in ("a.png", "b.png", "c.png", "a.jpg"):  # a.jpg is no JPEG: the stem check comes first
+        write(f"frames/same_stem/{name}", png_rgba_object())
+    case("frames_same_stem", "frames/same_stem", frames, 1,
+         "'a.jpg' and 'a.png' share the stem 'a': their frames would overwrite each other")
 
 
 def option_cases():

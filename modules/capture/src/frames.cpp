@@ -7,8 +7,9 @@
 #include <opencv2/videoio.hpp>
 
 #include <algorithm>
-#include <cstdlib>
 #include <cmath>
+#include <cstdlib>
+#include <map>
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
@@ -42,6 +43,15 @@ class FrameSource {
         if (entry.is_regular_file() && IsImageFile(entry.path())) files_.push_back(entry.path());
       std::sort(files_.begin(), files_.end());
       if (files_.empty()) throw DataError(input, "no .jpg, .jpeg or .png images in this folder");
+      // Photos keep their stem as frame name (<stem>.png): two with one stem would overwrite.
+      std::map<std::string, std::string> file_of_stem;
+      for (const auto& file : files_) {
+        const auto [it, inserted] = file_of_stem.emplace(file.stem().string(), file.filename().string());
+        if (!inserted)
+          throw DataError(input, "'" + it->second + "' and '" + file.filename().string() +
+                                     "' share the stem '" + it->first +
+                                     "': their frames would overwrite each other (rename one)");
+      }
     } else if (std::filesystem::is_regular_file(input)) {
       video_ = true;
       // File backends only, in OpenCV's own order: CAP_ANY would also try gPhoto2, which
