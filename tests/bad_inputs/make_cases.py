@@ -476,6 +476,26 @@ def stage_cases():
     case("segment_features_zero", "good/tiny.pcd", segment, 1, "no Gaussian has a region feature")
     case("segment_features_nan", "stage_pcd/nan_features.pcd", segment, 1,
          "no Gaussian has a region feature (feat all zero or not finite)")
+    # Ground-truth meshes (pugs_segment --mesh, pugs_reconstruct's Chamfer): a face index or a
+    # part_id that is no whole number was truncated, one past int was undefined behaviour.
+    def mesh(name, vertex_rows="0 0 0\n1 0 0\n0 1 0\n", face_row="3 0 1 2 1\n", index_type="int"):
+        return write(f"meshes/{name}.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                     "property float y\nproperty float z\nelement face 1\n"
+                     f"property list uchar {index_type} vertex_indices\nproperty double part_id\nend_header\n" +
+                     vertex_rows + face_row)
+    segment_mesh = ["pugs_segment", "{good}/featured.pcd", "{out}/s", "--mesh", "{in}"]
+    case("mesh_index_fraction", mesh("index_fraction", face_row="3 0 1.5 2 1\n", index_type="float"), segment_mesh, 1,
+         "face 0 has a vertex index that is not a whole number (1.5)")
+    case("mesh_index_past_vertices", mesh("index_past", face_row="3 0 1 7 1\n"), segment_mesh, 1,
+         "face 0 refers to vertex 7 of 3")
+    case("mesh_part_id_past_int", mesh("part_id_huge", face_row="3 0 1 2 1e12\n"), segment_mesh, 1,
+         "face 0 has a part_id that is not a 32-bit integer (1e+12)")
+    # Binary: the ascii reader already refuses "nan" as not a number.
+    write("meshes/vertex_nan.ply", ("ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                                    "property float y\nproperty float z\nelement face 1\n"
+                                    "property list uchar int vertex_indices\nend_header\n").encode() +
+          struct.pack("<9f", 0, 0, 0, float("nan"), 0, 0, 0, 1, 0) + struct.pack("<B3i", 3, 0, 1, 2))
+    case("mesh_vertex_nan", "meshes/vertex_nan.ply", segment_mesh, 1, "vertex 1 has a non-finite position")
     case("sources_nothing_in_view", write("stage_pcd/behind_camera.pcd",
                                           pcd_header(2, "ascii") + pcd_row(9.0) + pcd_row(9.1)),
          ["pugs_sources", "{in}", "{good}/stage_scene", "{out}/src"], 1, "no source point is visible in any view")
@@ -626,7 +646,7 @@ def good_files():
 
 def main():
     for sub in ["pcd", "ply", "splat", "colmap_txt", "colmap_bin", "transforms", "materials", "answers",
-                "eval", "visibility", "stage_pcd", "mask_sets", "models", "sam_import", "frames", "undistorted", "good"]:
+                "eval", "visibility", "stage_pcd", "mask_sets", "models", "sam_import", "frames", "undistorted", "meshes", "good"]:
         shutil.rmtree(os.path.join(ROOT, sub), ignore_errors=True)
     good_files()
     pcd_cases()
