@@ -37,6 +37,13 @@ json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); 
 CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, const std::filesystem::path& out,
                                       const CaptureSceneOptions& options) {
   CheckOptions(options);
+  // The scene folder is written as a whole (a previous capture's images, model and reports go;
+  // other files are carried over). A subfolder it does not write is refused now, before the
+  // masks and the hull, not after them.
+  auto owned = [](const std::string& name) {
+    return name == "images" || name == "colmap" || name == "transforms.json" || name == "capture.json";
+  };
+  CheckFolderCanBeWrittenAtomically(std::filesystem::absolute(out).lexically_normal(), owned);
   CaptureSceneSummary summary;
   TicToc timer;
   const std::filesystem::path model_folder = io::FindColmapModelFolder(undistorted);
@@ -168,11 +175,6 @@ CaptureSceneSummary BuildCaptureScene(const std::filesystem::path& undistorted, 
   auto to_out = [&](const Eigen::Vector3d& x) -> Eigen::Vector3d { return s * (rotation * (x - object.base_centre)); };
 
   const std::filesystem::path target = std::filesystem::absolute(out).lexically_normal();
-  // The scene folder is written as a whole (a previous capture's images, model and reports go);
-  // other files in it are carried over.
-  auto owned = [](const std::string& name) {
-    return name == "images" || name == "colmap" || name == "transforms.json" || name == "capture.json";
-  };
   WriteFolderAtomically(
       target,
       [&](const std::filesystem::path& staging) {

@@ -163,6 +163,14 @@ TEST_F(CaptureApp, RefusesMissingMarkerTooFewRegisteredAndBadInput) {
   EXPECT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("out2") + " --frames " + P("frames30")), 1);
   EXPECT_NE(err_.find("COLMAP registered only 12 of 30 frames (need 18)"), std::string::npos) << err_;
   EXPECT_FALSE(std::filesystem::exists(*dir_ / "out2"));
+  // An OUTDIR holding a subfolder the scene does not write: refused before the masks are made
+  // (the message is the whole-folder writer's), and left as it was.
+  std::filesystem::create_directories(*dir_ / "out4/notes");
+  EXPECT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("out4") + " --object-height 0.2"), 1);
+  EXPECT_NE(err_.find("out4"), std::string::npos) << err_;
+  EXPECT_EQ(err_.find("Loading images"), std::string::npos) << err_;
+  EXPECT_FALSE(std::filesystem::exists(*dir_ / "out4/capture.json"));
+  EXPECT_TRUE(std::filesystem::is_directory(*dir_ / "out4/notes"));
   // Options: exit 2.
   EXPECT_EQ(Run(kBinary.string() + " scene " + P("colmap") + " " + P("out3") + " --hull-tolerance 0.7"), 2);
   EXPECT_NE(err_.find("hull_tolerance"), std::string::npos) << err_;

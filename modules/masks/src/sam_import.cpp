@@ -119,8 +119,10 @@ MaskSet ImportRleJson(const std::filesystem::path& file, const std::string& imag
       const auto& segmentation = a.at("segmentation");
       const auto& size = segmentation.at("size");
       Rle rle;
-      const auto rows = IntegerInRange(size.at(0), 1, 1 << 16), cols = IntegerInRange(size.at(1), 1, 1 << 16);
-      if (!size.is_array() || size.size() != 2 || !rows || !cols)
+      const bool pair = size.is_array() && size.size() == 2;
+      const auto rows = pair ? IntegerInRange(size[0], 1, 1 << 16) : std::nullopt;
+      const auto cols = pair ? IntegerInRange(size[1], 1, 1 << 16) : std::nullopt;
+      if (!rows || !cols)
         throw DataError(file, what + ": \"size\" must be [height, width], positive integers up to 65536");
       rle.height = static_cast<int>(*rows);
       rle.width = static_cast<int>(*cols);
