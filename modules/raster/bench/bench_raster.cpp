@@ -136,9 +136,14 @@ Gaussians MakeRandomGaussians(size_t n, unsigned seed) {
 // One 3DGS training step: forward, (1 - 0.2) L1 + 0.2 (1 - SSIM), backward, Adam.
 class Trainer {
  public:
-  Trainer(Gaussians gaussians, std::vector<View> views)
+  // densifying: the step also gathers the densification statistics (|dL/dmean2d| sums and
+  // PGSR's observed flags), as pugs_reconstruct's steps do until densify_until. The issue's
+  // step has no densification, so BM_TrainStep leaves them off.
+  Trainer(Gaussians gaussians, std::vector<View> views, bool densifying = false)
       : gaussians_(std::move(gaussians)), views_(std::move(views)), raster_(BenchRasterizerOptions()) {
     options_.background[0] = options_.background[1] = options_.background[2] = 1.f;
+    options_.abs_mean2d = densifying;
+    options_.observed = densifying;
   }
   void Step() {
     const View& v = views_[step_ % views_.size()];
@@ -245,10 +250,24 @@ void AddCounters(benchmark::State& state, const Rasterizer& r, bool forward, boo
 
 constexpr size_t kNumGaussians = 100000;
 
-std::unique_ptr<Trainer> MakeLegoTrainer(int resolution, int max_views) {
+std::unique_ptr<Trainer> MakeLegoTrainer(int resolution, int max_views, bool densifying = false) {
   std::vector<View> views = LoadViews(g_data_dir, resolution, max_views);
   if (views.empty()) return nullptr;
-  return std::make_unique<Trainer>(MakeRandomGaussians(kNumGaussians, 42), std::move(views));
+  return std::make_unique<Trainer>(MakeRandomGaussians(kNumGaussians, 42), std::move(views), densifying);
+}
+
+// BM_TrainStep plus the densification statistics (the cost of a densifying step).
+void BM_TrainStepDensifying(benchmark::State& state) {
+  auto trainer = MakeLegoTrainer(int(state.range(0)), 100, true);
+  if (!trainer) {
+    state.SkipWithError("could not load the views");
+    return;
+  }
+  for (int i = 0; i < 3; ++i) trainer->Step();  // warm the workspace
+  LoopClock clock;
+  for (auto _ : state) trainer->Step();
+  clock.Pause();
+  AddCounters(state, trainer->raster(), true, true, clock);
 }
 
 void BM_TrainStep(benchmark::State& state) {
@@ -375,6 +394,7 @@ int main(int argc, char** argv) {
   const bool have_data = !g_data_dir.empty() && std::ifstream(g_data_dir + "/transforms_train.json").good();
   if (have_data) {
     benchmark::RegisterBenchmark("BM_TrainStep", BM_TrainStep)->Arg(200)->Arg(400)->Unit(ms);
+    benchmark::RegisterBenchmark("BM_TrainStepDensifying", BM_TrainStepDensifying)->Arg(200)->Unit(ms);
     benchmark::RegisterBenchmark("BM_Forward", BM_Forward)->Arg(200)->Arg(400)->Unit(ms);
     benchmark::RegisterBenchmark("BM_Backward", BM_Backward)->Arg(200)->Arg(400)->Unit(ms);
     benchmark::RegisterBenchmark("BM_TrainStepMemory", BM_TrainStepMemory)
@@ -385,7 +405,7 @@ int main(int argc, char** argv) {
   } else {
     std::fprintf(stderr,
                  "bench_raster: no --data DIR with transforms_train.json given; skipping "
-                 "BM_TrainStep, BM_Forward, BM_Backward and BM_TrainStepMemory\n");
+                 "BM_TrainStep, BM_TrainStepDensifying, BM_Forward, BM_Backward and BM_TrainStepMemory\n");
   }
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

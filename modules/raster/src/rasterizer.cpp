@@ -12,6 +12,7 @@
 #include <cstring>
 #include <ctime>
 #include <limits>
+#include <new>
 #include <thread>
 #include <utility>
 
@@ -31,8 +32,27 @@ using internal::TileArgs;
 // Bounding boxes of at least this many tiles get the exact ellipse-tile test.
 constexpr int kTileTestMinTiles = 9;
 
+// Cache-line aligned storage for the Gaussian records (kGeoStride floats = half a line), which
+// the tile kernels read in random order: a record across two lines would cost two misses.
 template <typename V>
-size_t Bytes(const std::vector<V>& v) {
+struct CacheLineAllocator {
+  using value_type = V;
+  static constexpr std::align_val_t kAlign{64};
+  CacheLineAllocator() = default;
+  template <typename U>
+  CacheLineAllocator(const CacheLineAllocator<U>&) {}
+  V* allocate(size_t n) { return static_cast<V*>(::operator new(n * sizeof(V), kAlign)); }
+  void deallocate(V* p, size_t) { ::operator delete(p, kAlign); }
+  template <typename U>
+  bool operator==(const CacheLineAllocator<U>&) const {
+    return true;
+  }
+};
+template <typename V>
+using CacheLineVector = std::vector<V, CacheLineAllocator<V>>;
+
+template <typename V, typename A>
+size_t Bytes(const std::vector<V, A>& v) {
   return v.capacity() * sizeof(V);
 }
 
@@ -105,7 +125,8 @@ struct BasicRasterizer<T>::Impl {
   RenderStats stats;
 
   // Per Gaussian (original index).
-  std::vector<T> geo_by_index, channels_by_index;
+  CacheLineVector<T> geo_by_index;
+  std::vector<T> channels_by_index;
   std::vector<int32_t> rect_by_index;  // tile rectangle [tx0, tx1] x [ty0, ty1]
   std::vector<uint32_t> depth_key;     // float bits of z, or ~0u for culled Gaussians
   std::vector<uint8_t> invalid;
@@ -115,7 +136,8 @@ struct BasicRasterizer<T>::Impl {
   std::vector<T> act_scales, act_opacity, act_tau;
   // Per rank (visible Gaussians in depth order).
   std::vector<uint32_t> rank_gid, sort_keys, tmp_keys, tmp_values;
-  std::vector<T> geo, channels;
+  CacheLineVector<T> geo;
+  std::vector<T> channels;
   std::vector<T> rank_depth;          // camera z per rank, only for RenderOptions::median_depth
   std::vector<uint32_t> slot_offset;  // first slot of each Gaussian (by index); size N + 1
   // Per tile.
@@ -571,7 +593,10 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
   prepare(pg.sh_rest, g.sh_rest.empty() ? 0 : kShRestSize * N);
   prepare(pg.features, g.features.empty() ? 0 : size_t(g.feature_dim) * N);
   prepare(out->mean2d, 2 * N);
-  prepare(out->mean2d_abs, 2 * N);
+  if (render_options.abs_mean2d)
+    prepare(out->mean2d_abs, 2 * N);
+  else
+    out->mean2d_abs.clear();
   out->radii.resize(N);
   for (size_t i = 0; i < N; ++i) out->radii[i] = radius_by_index[i];
   out->observed.assign(track_observed ? N : 0, 0);
@@ -624,6 +649,7 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
         a.grad_out = grad_planes.data();
         a.grad_alpha = grad_alpha;
         a.slot_grads = slot_grads.data();
+        a.abs_mean2d = render_options.abs_mean2d;
         if (a.count < (1 << 24))
           backward_kernel(a);
         else
@@ -672,8 +698,10 @@ RasterStatus BasicRasterizer<T>::Impl::Backward(const RasterCamera& camera, cons
         internal::BackwardGaussian(cam, g, gid, layout, projected[gid], sum, pg);
         out->mean2d[2 * gid] = sum[0];
         out->mean2d[2 * gid + 1] = sum[1];
-        out->mean2d_abs[2 * gid] = sum[6];
-        out->mean2d_abs[2 * gid + 1] = sum[7];
+        if (!out->mean2d_abs.empty()) {
+          out->mean2d_abs[2 * gid] = sum[6];
+          out->mean2d_abs[2 * gid + 1] = sum[7];
+        }
       }
     });
   });

@@ -8,11 +8,13 @@
 namespace pugs::raster::internal {
 
 constexpr int kTileSize = 16;
+constexpr double kLog2e = 1.44269504088896340736;  // log2(e)
 /// Per-Gaussian record read by the kernels: mean x, mean y, then the quadratic form of the
-/// exponent, power = geo2 dx^2 + geo3 dx dy + geo4 dy^2 (dx = pixel centre - mean), opacity,
-/// half extent in y, half extent in x.
+/// exponent, power = geo2 dx^2 + geo3 dx dy + geo4 dy^2 (dx = pixel centre - mean), log2 of the
+/// opacity (so that the SIMD kernels evaluate alpha = 2^(log2(e) power + geo5) with no
+/// multiplication after their exp2), half extent in y, half extent in x.
 constexpr int kGeoStride = 8;
-/// Per Gaussian-tile pair gradient record: dL/d(geo0..geo4), dL/d(opacity), sum |dL/dgeo0|,
+/// Per Gaussian-tile pair gradient record: dL/d(geo0..geo4), dL/d(ln opacity), sum |dL/dgeo0|,
 /// sum |dL/dgeo1| over pixels, then dL/d(channel) for every channel.
 constexpr int kSlotHeader = 8;
 /// A pair is "observed" (PGSR's out_observe) when its Gaussian contributes (alpha >= 1/255) to
@@ -49,6 +51,7 @@ struct TileArgs {
   const T* grad_out;     // num_channels planes of dL/d(out)
   const T* grad_alpha;   // dL/d(accumulated alpha) plane, or null
   T* slot_grads;         // (kSlotHeader + num_channels) per slot
+  bool abs_mean2d;       // also sum |dL/dmean2d| over pixels (slot entries 6, 7; else 0)
   T* scratch;            // >= (3 * num_channels + 16) * kTileSize * kTileSize
   uint64_t evaluations;  // out: Gaussian-pixel evaluations done
 };

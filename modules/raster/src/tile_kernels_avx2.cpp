@@ -43,11 +43,12 @@ struct Isa {
     s = _mm_add_ss(s, _mm_movehdup_ps(s));
     return _mm_cvtss_f32(s);
   }
-  // Fast exp for the blending kernels (x <= 0): 2^(x log2 e) with a degree-5 polynomial for
-  // the fractional part (relative error < 3.3e-6, far below the 1/255 alpha resolution).
-  // Clamped at -80 so that every result is a normal float: denormals cost microcode assists.
-  static V Exp(V x) {
-    const V t = _mm256_mul_ps(_mm256_max_ps(x, _mm256_set1_ps(-80.f)), _mm256_set1_ps(1.44269504088896341f));
+  // Fast 2^x for the blending kernels (x <= 0; the callers fold log2 e into the exponent):
+  // a degree-5 polynomial for the fractional part (relative error < 3.3e-6, far below the
+  // 1/255 alpha resolution). Clamped at -115 so that every result is a normal float: denormals
+  // cost microcode assists.
+  static V Exp2(V x) {
+    const V t = _mm256_max_ps(x, _mm256_set1_ps(-115.f));
     const V n = _mm256_round_ps(t, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
     const V f = _mm256_sub_ps(t, n);
     V y = _mm256_set1_ps(1.3333558146e-3f);

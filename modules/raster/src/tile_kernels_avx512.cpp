@@ -35,11 +35,12 @@ struct Isa {
   static void MaskStore(float* p, M m, V v) { _mm512_mask_storeu_ps(p, m, v); }
   static V Zero(M m, V a) { return _mm512_maskz_mov_ps(m, a); }
   static float Sum(V v) { return _mm512_reduce_add_ps(v); }
-  // Fast exp for the blending kernels (x <= 0): 2^(x log2 e) with a degree-5 polynomial for
-  // the fractional part (relative error < 3.3e-6, far below the 1/255 alpha resolution).
-  // Clamped at -80 so that every result is a normal float: denormals cost microcode assists.
-  static V Exp(V x) {
-    const V t = _mm512_mul_ps(_mm512_max_ps(x, _mm512_set1_ps(-80.f)), _mm512_set1_ps(1.44269504088896341f));
+  // Fast 2^x for the blending kernels (x <= 0; the callers fold log2 e into the exponent):
+  // a degree-5 polynomial for the fractional part (relative error < 3.3e-6, far below the
+  // 1/255 alpha resolution). Clamped at -115 so that every result is a normal float: denormals
+  // cost microcode assists.
+  static V Exp2(V x) {
+    const V t = _mm512_max_ps(x, _mm512_set1_ps(-115.f));
     const V n = _mm512_roundscale_ps(t, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
     const V f = _mm512_sub_ps(t, n);
     V y = _mm512_set1_ps(1.3333558146e-3f);

@@ -14,10 +14,14 @@ namespace pugs::raster::internal {
 /// Alpha of the Gaussian of record g (see kGeoStride) at the pixel centre (X, Y): the
 /// blending rule every forward path follows (a pair below 1/255 is skipped by the caller).
 template <typename T>
-inline T PixelAlpha(const T* g, T X, T Y) {
+inline T PixelOpacityG(const T* g, T X, T Y) {
   const T dx = X - g[0], dy = Y - g[1];
   const T power = g[2] * dx * dx + g[3] * dx * dy + g[4] * dy * dy;
-  return std::min(T(0.99), g[5] * std::exp(power));
+  return std::exp2(T(kLog2e) * power + g[5]);  // opacity exp(power)
+}
+template <typename T>
+inline T PixelAlpha(const T* g, T X, T Y) {
+  return std::min(T(0.99), PixelOpacityG(g, X, Y));
 }
 
 template <typename T>
@@ -80,9 +84,7 @@ void BackwardTileScalar(TileArgs<T>& a) {
         const T* g = a.geo + size_t(a.ranks[k]) * kGeoStride;
         const T dx = X - g[0], dy = Y - g[1];
         ++evaluations;
-        const T power = g[2] * dx * dx + g[3] * dx * dy + g[4] * dy * dy;
-        const T G = std::exp(power);
-        const T oG = g[5] * G;
+        const T oG = PixelOpacityG(g, X, Y);
         const T alpha = std::min(T(0.99), oG);
         if (alpha < T(1) / T(255)) continue;
         const T one_minus = 1 - alpha;
@@ -98,8 +100,8 @@ void BackwardTileScalar(TileArgs<T>& a) {
         }
         dalpha = dalpha * trans + extra * final_T / one_minus;
         const T dOG = oG < T(0.99) ? dalpha : T(0);
-        slot[5] += G * dOG;
-        const T dpower = oG * dOG;
+        const T dpower = oG * dOG;  // = dL/d(ln opacity) too
+        slot[5] += dpower;
         const T gx = -dpower * (2 * g[2] * dx + g[3] * dy);
         const T gy = -dpower * (g[3] * dx + 2 * g[4] * dy);
         slot[0] += gx;

@@ -7,6 +7,7 @@
 // Pixels per tile row and bits of "still alive" pixels per row.
 constexpr int kRow = ::pugs::raster::internal::kTileSize;
 using ::pugs::raster::internal::kGeoStride;
+constexpr float kLog2e = float(::pugs::raster::internal::kLog2e);
 using ::pugs::raster::internal::kSlotHeader;
 using ::pugs::raster::internal::TileArgs;
 // How many Gaussians ahead the kernels prefetch records.
@@ -78,24 +79,26 @@ void ForwardTileImpl(TileArgs<float>& a) {
     int r0, r1, px0, px1;
     if (!RowRange(g[1], g[6], a.y0, a.h, r0, r1)) continue;
     if (!RowRange(g[0], g[7], a.x0, a.w, px0, px1)) continue;
-    const int c0 = px0 / L, c1 = px1 / L;
-    const V mx = Isa::Set1(g[0]), g2 = Isa::Set1(g[2]), g3 = Isa::Set1(g[3]);
-    const V opacity = Isa::Set1(g[5]);
+    // With AVX-512 a tile row is one vector: a constant one-trip loop.
+    const int c0 = kRow == L ? 0 : px0 / L, c1 = kRow == L ? 0 : px1 / L;
+    // Base-2 exponent with the opacity folded in (see kGeoStride): opacity G = 2^(quadratic).
+    const V mx = Isa::Set1(g[0]), g8 = Isa::Set1(kLog2e * g[2]), g9 = Isa::Set1(kLog2e * g[3]);
+    const V g10 = Isa::Set1(kLog2e * g[4]), log2_opacity = Isa::Set1(g[5]);
     const float* col = a.channels + uint64_t(rank) * C;
     const V v_index = Isa::Set1(float(k + 1));
     unsigned observed = 0u;  // lanes where it contributes with transmittance > 0.5 in front
     for (int r = r0; r <= r1; ++r) {
       if (alive[r] == 0u) continue;
-      const float dy = float(a.y0 + r) + 0.5f - g[1];
-      const V g3dy = Isa::Mul(g3, Isa::Set1(dy));
-      const V g4dy2 = Isa::Set1(g[4] * dy * dy);
+      // The Backward kernel computes these with the same operations, so both see one alpha.
+      const V dy = Isa::Set1(float(a.y0 + r) + 0.5f - g[1]);
+      const V g9dy = Isa::Mul(g9, dy);
+      const V row_term = Isa::Fmadd(Isa::Mul(g10, dy), dy, log2_opacity);
       for (int c = c0; c <= c1; ++c) {
         const unsigned bits = (alive[r] >> (c * L)) & kChunkMask;
         if (bits == 0u) continue;
         evaluations += L;
         const V dx = Isa::Sub(lane_x[c], mx);
-        const V power = Isa::Fmadd(Isa::Fmadd(g2, dx, g3dy), dx, g4dy2);
-        const V alpha = Isa::Min(v_max_alpha, Isa::Mul(opacity, Isa::Exp(power)));
+        const V alpha = Isa::Min(v_max_alpha, Isa::Exp2(Isa::Fmadd(Isa::Fmadd(g8, dx, g9dy), dx, row_term)));
         M m = Isa::And(Isa::FromBits(bits), Isa::Ge(alpha, v_min_alpha));
         // No early exit on an empty mask here: that branch is unpredictable and costs more than
         // the few masked instructions it would skip.
@@ -146,7 +149,9 @@ void ForwardTileImpl(TileArgs<float>& a) {
   a.evaluations = evaluations;
 }
 
-template <int kC>
+// kAbs: also sum |dL/dmean2d| per pixel (AbsGS); the other position and conic gradients are
+// folded per row (see below), but absolute values must be taken pixel by pixel.
+template <int kC, bool kAbs>
 void BackwardTileImpl(TileArgs<float>& a) {
   using V = typename Isa::V;
   using M = typename Isa::M;
@@ -199,7 +204,7 @@ void BackwardTileImpl(TileArgs<float>& a) {
     lane_x[c] = Isa::Load(xs);
   }
   const V v_max_alpha = Isa::Set1(0.99f), v_min_alpha = Isa::Set1(1.f / 255.f);
-  const V v_one = Isa::Set1(1.f), v_zero = Isa::Set1(0.f), v_two = Isa::Set1(2.f);
+  const V v_one = Isa::Set1(1.f), v_zero = Isa::Set1(0.f);
   uint64_t evaluations = 0;
 
   for (int k = max_last - 1; k >= 0; --k) {
@@ -211,8 +216,14 @@ void BackwardTileImpl(TileArgs<float>& a) {
     const uint32_t rank = a.ranks[k];
     const float* g = a.geo + uint64_t(rank) * kGeoStride;
     float* slot = a.slot_grads + uint64_t(a.slots[k]) * stride;
-    V acc_mx = v_zero, acc_my = v_zero, acc_g2 = v_zero, acc_g3 = v_zero, acc_g4 = v_zero;
-    V acc_op = v_zero, acc_ax = v_zero, acc_ay = v_zero;
+    // With d_power = dL/dpower per pixel and power = g2 dx^2 + g3 dx dy + g4 dy^2:
+    //   dL/dg2 = sum d_power dx^2, dL/dg3 = sum d_power dx dy, dL/dg4 = sum d_power dy^2,
+    //   dL/dmean = -(2 g2 S1 + g3 Y0, g3 S1 + 2 g4 Y0) with S1 = sum d_power dx, Y0 = sum d_power dy,
+    //   dL/d(ln opacity) = sum opacity G dL/d(opacity G) = sum d_power.
+    // dy is constant along a row, so per pixel only sum d_power, sum d_power dx (per row) and
+    // sum d_power dx^2 are accumulated; the dy-weighted sums are formed once per row.
+    V acc_dx2 = v_zero, acc_ax = v_zero, acc_ay = v_zero;
+    V tot_s0 = v_zero, tot_s1 = v_zero, tot_dy_s0 = v_zero, tot_dy_s1 = v_zero, tot_dy2_s0 = v_zero;
     V acc_ch[kC > 0 ? kC : 1];
     if constexpr (kC > 0) {
       for (int ch = 0; ch < kC; ++ch) acc_ch[ch] = v_zero;
@@ -222,26 +233,29 @@ void BackwardTileImpl(TileArgs<float>& a) {
     bool touched = false;
     int r0, r1, px0, px1;
     if (RowRange(g[1], g[6], a.y0, a.h, r0, r1) && RowRange(g[0], g[7], a.x0, a.w, px0, px1)) {
-      const int c0 = px0 / L, c1 = px1 / L;
-      const V mx = Isa::Set1(g[0]), g2 = Isa::Set1(g[2]), g3 = Isa::Set1(g[3]);
-      const V g4 = Isa::Set1(g[4]);
-      const V opacity = Isa::Set1(g[5]);
+      // With AVX-512 a tile row is one vector: a constant one-trip loop.
+      const int c0 = kRow == L ? 0 : px0 / L, c1 = kRow == L ? 0 : px1 / L;
+      const V mx = Isa::Set1(g[0]), g8 = Isa::Set1(kLog2e * g[2]), g9 = Isa::Set1(kLog2e * g[3]);
+      const V g10 = Isa::Set1(kLog2e * g[4]), log2_opacity = Isa::Set1(g[5]);
+      const V two_g2 = Isa::Set1(2.f * g[2]), g3 = Isa::Set1(g[3]);
       const float* col = a.channels + uint64_t(rank) * C;
       const V v_k = Isa::Set1(float(k));
       for (int r = r0; r <= r1; ++r) {
         if (rows_alive[r] == 0u) continue;
-        const V dy = Isa::Set1(float(a.y0 + r) + 0.5f - g[1]);
-        const V g3dy = Isa::Mul(g3, dy);
-        const V g4dy2 = Isa::Mul(Isa::Mul(g4, dy), dy);
+        // As in the Forward kernel (the same operations: the same alpha).
+        const float dy_pixel = float(a.y0 + r) + 0.5f - g[1];
+        const V dy = Isa::Set1(dy_pixel);
+        const V g9dy = Isa::Mul(g9, dy);
+        const V row_term = Isa::Fmadd(Isa::Mul(g10, dy), dy, log2_opacity);
+        const V g3dy = Isa::Mul(g3, dy), two_g4dy = Isa::Set1(2.f * g[4] * dy_pixel);
+        V row_s0 = v_zero, row_s1 = v_zero;
         for (int c = c0; c <= c1; ++c) {
           const int offset = r * kRow + c * L;
           const M m0 = Isa::Lt(v_k, Isa::Load(last + offset));
           if (Isa::Bits(m0) == 0u) continue;
           evaluations += L;
           const V dx = Isa::Sub(lane_x[c], mx);
-          const V power = Isa::Fmadd(Isa::Fmadd(g2, dx, g3dy), dx, g4dy2);
-          const V G = Isa::Exp(power);
-          const V oG = Isa::Mul(opacity, G);
+          const V oG = Isa::Exp2(Isa::Fmadd(Isa::Fmadd(g8, dx, g9dy), dx, row_term));
           const V alpha = Isa::Min(v_max_alpha, oG);
           const M m = Isa::And(m0, Isa::Ge(alpha, v_min_alpha));
           // As in the forward kernel, no branch on an empty mask (unpredictable).
@@ -269,35 +283,38 @@ void BackwardTileImpl(TileArgs<float>& a) {
           const V dalpha = Isa::Fmadd(Isa::Sub(P, q), t, Isa::Mul(Isa::Load(extra + offset), inv_one_minus));
           Isa::MaskStore(behind + offset, m, Isa::Fmadd(alpha, P, Isa::Mul(one_minus, q)));
           Isa::MaskStore(trans + offset, m, t);
-          const V d_oG = Isa::Zero(Isa::And(m, Isa::Lt(oG, v_max_alpha)), dalpha);
-          acc_op = Isa::Fmadd(G, d_oG, acc_op);
-          const V d_power = Isa::Mul(oG, d_oG);
-          // d power / d mean = -(2 g2 dx + g3 dy, g3 dx + 2 g4 dy)
-          const V gx = Isa::Mul(d_power, Isa::Fmadd(Isa::Mul(v_two, g2), dx, g3dy));
-          const V gy = Isa::Mul(d_power, Isa::Fmadd(g3, dx, Isa::Mul(v_two, Isa::Mul(g4, dy))));
-          acc_mx = Isa::Sub(acc_mx, gx);
-          acc_my = Isa::Sub(acc_my, gy);
-          acc_ax = Isa::Add(acc_ax, Isa::Abs(gx));
-          acc_ay = Isa::Add(acc_ay, Isa::Abs(gy));
+          // dalpha/dpower = opacity G = alpha where the 0.99 clamp is not active.
+          const V d_power = Isa::Zero(Isa::And(m, Isa::Lt(oG, v_max_alpha)), Isa::Mul(oG, dalpha));
           const V dpdx = Isa::Mul(d_power, dx);
-          acc_g2 = Isa::Fmadd(dpdx, dx, acc_g2);
-          acc_g3 = Isa::Fmadd(dpdx, dy, acc_g3);
-          acc_g4 = Isa::Fmadd(Isa::Mul(d_power, dy), dy, acc_g4);
+          row_s0 = Isa::Add(row_s0, d_power);
+          row_s1 = Isa::Add(row_s1, dpdx);
+          acc_dx2 = Isa::Fmadd(dpdx, dx, acc_dx2);
+          if constexpr (kAbs) {
+            // dL/dmean = -d_power (2 g2 dx + g3 dy, g3 dx + 2 g4 dy)
+            acc_ax = Isa::Add(acc_ax, Isa::Abs(Isa::Mul(d_power, Isa::Fmadd(two_g2, dx, g3dy))));
+            acc_ay = Isa::Add(acc_ay, Isa::Abs(Isa::Mul(d_power, Isa::Fmadd(g3, dx, two_g4dy))));
+          }
         }
+        tot_s0 = Isa::Add(tot_s0, row_s0);
+        tot_s1 = Isa::Add(tot_s1, row_s1);
+        tot_dy_s0 = Isa::Fmadd(dy, row_s0, tot_dy_s0);
+        tot_dy_s1 = Isa::Fmadd(dy, row_s1, tot_dy_s1);
+        tot_dy2_s0 = Isa::Fmadd(Isa::Mul(dy, dy), row_s0, tot_dy2_s0);
       }
     }
     if (!touched) {
       for (int j = 0; j < stride; ++j) slot[j] = 0.f;
       continue;
     }
-    slot[0] = Isa::Sum(acc_mx);
-    slot[1] = Isa::Sum(acc_my);
-    slot[2] = Isa::Sum(acc_g2);
-    slot[3] = Isa::Sum(acc_g3);
-    slot[4] = Isa::Sum(acc_g4);
-    slot[5] = Isa::Sum(acc_op);
-    slot[6] = Isa::Sum(acc_ax);
-    slot[7] = Isa::Sum(acc_ay);
+    const float s1 = Isa::Sum(tot_s1), y0 = Isa::Sum(tot_dy_s0);
+    slot[0] = -(2.f * g[2] * s1 + g[3] * y0);
+    slot[1] = -(g[3] * s1 + 2.f * g[4] * y0);
+    slot[2] = Isa::Sum(acc_dx2);
+    slot[3] = Isa::Sum(tot_dy_s1);
+    slot[4] = Isa::Sum(tot_dy2_s0);
+    slot[5] = Isa::Sum(tot_s0);  // dL/d(ln opacity) = sum opacity G dL/d(opacity G)
+    slot[6] = kAbs ? Isa::Sum(acc_ax) : 0.f;
+    slot[7] = kAbs ? Isa::Sum(acc_ay) : 0.f;
     if constexpr (kC > 0) {
       for (int ch = 0; ch < kC; ++ch) slot[kSlotHeader + ch] = Isa::Sum(acc_ch[ch]);
     } else {
@@ -321,18 +338,26 @@ inline void ForwardDispatch(TileArgs<float>& a) {
   }
 }
 
-inline void BackwardDispatch(TileArgs<float>& a) {
+template <bool kAbs>
+inline void BackwardDispatchAbs(TileArgs<float>& a) {
   switch (a.num_channels) {
     case 3:
-      BackwardTileImpl<3>(a);
+      BackwardTileImpl<3, kAbs>(a);
       break;
     case 4:
-      BackwardTileImpl<4>(a);
+      BackwardTileImpl<4, kAbs>(a);
       break;
     default:
-      BackwardTileImpl<0>(a);
+      BackwardTileImpl<0, kAbs>(a);
       break;
   }
+}
+
+inline void BackwardDispatch(TileArgs<float>& a) {
+  if (a.abs_mean2d)
+    BackwardDispatchAbs<true>(a);
+  else
+    BackwardDispatchAbs<false>(a);
 }
 
 inline void ActivationsImpl(const float* log_scales, const float* logits, int64_t n, float* scales,

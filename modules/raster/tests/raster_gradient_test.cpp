@@ -262,5 +262,43 @@ TEST(RasterGradient, IdenticalAcrossRunsAndThreadCounts) {
   }
 }
 
+// RenderOptions::abs_mean2d = false skips only the |dL/dmean2d| sums: every other gradient is
+// bitwise the same (the kernels share all other operations), for every ISA.
+TEST(RasterGradient, AbsMean2dOffChangesNothingElse) {
+  SceneOptions so;
+  so.feature_dim = 3;
+  const Gaussians scene = ToFloat(RandomScene(300, 41, so));
+  const RasterCamera cam = MakeTestCamera(70, 50);
+  for (const char* isa : {"scalar", "avx2", "avx512"}) {
+    RasterizerOptions ro;
+    ro.isa = isa;
+    Rasterizer r(ro);
+    if (std::string(r.isa()) != isa) continue;
+    GaussianGradients with, without;
+    for (bool abs : {true, false}) {
+      RenderOptions opts = AllOutputs();
+      opts.abs_mean2d = abs;
+      RenderImages img;
+      ASSERT_TRUE(r.Forward(cam, scene, opts, &img).ok());
+      RenderImages w = img;
+      w.plane_depth.clear();
+      ASSERT_TRUE(r.Backward(cam, scene, w, abs ? &with : &without).ok());
+    }
+    EXPECT_EQ(with.mean2d_abs.size(), 2 * scene.size()) << isa;
+    EXPECT_TRUE(without.mean2d_abs.empty()) << isa;
+    double abs_sum = 0;
+    for (float v : with.mean2d_abs) abs_sum += v;
+    EXPECT_GT(abs_sum, 0) << isa;
+    EXPECT_EQ(with.params.positions, without.params.positions) << isa;
+    EXPECT_EQ(with.params.log_scales, without.params.log_scales) << isa;
+    EXPECT_EQ(with.params.rotations, without.params.rotations) << isa;
+    EXPECT_EQ(with.params.opacity_logits, without.params.opacity_logits) << isa;
+    EXPECT_EQ(with.params.sh_dc, without.params.sh_dc) << isa;
+    EXPECT_EQ(with.params.features, without.params.features) << isa;
+    EXPECT_EQ(with.mean2d, without.mean2d) << isa;
+    EXPECT_EQ(with.radii, without.radii) << isa;
+  }
+}
+
 }  // namespace
 }  // namespace pugs::raster::testing

@@ -209,6 +209,7 @@ IterationRecord Trainer::Step() {
   ro.normal = ro.plane_depth = geometry;
   // Only the densification statistics below read it (the max screen radius).
   ro.observed = options_.radius_from_observed && it < options_.densify_until;
+  ro.abs_mean2d = it < options_.densify_until;  // AbsGS's statistic, also read only below
   raster::RasterStatus st = rasterizer_.Forward(view.camera, gaussians_, ro, &images_);
   if (!st.ok()) throw DataError("rasterizer: " + st.message);
 

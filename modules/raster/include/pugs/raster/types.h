@@ -70,6 +70,11 @@ struct RenderOptions {
   /// default: it costs 5-7 % of the forward blend; the trainer asks for it only while it
   /// densifies.
   bool observed = false;
+  /// Sum |dL/d(mean2d)| pixel by pixel in the next Backward (GaussianGradients::mean2d_abs,
+  /// AbsGS's densification statistic). The only gradient that cannot be summed per tile row:
+  /// without it the backward blend does about a fifth less work. A trainer needs it only
+  /// while it densifies.
+  bool abs_mean2d = true;
   float background[3] = {0.f, 0.f, 0.f};  ///< RGB background colour.
 
   bool Check() const;
@@ -100,7 +105,8 @@ struct BasicGaussianGradients {
   /// dL/d(projected mean) in pixels, 2 per Gaussian. 3DGS's "viewspace" (NDC) gradient is
   /// this times (W / 2, H / 2).
   std::vector<T> mean2d;
-  /// AbsGS: per Gaussian, sum over pixels of |dL/d(mean2d)| per pixel, 2 per Gaussian.
+  /// AbsGS: per Gaussian, sum over pixels of |dL/d(mean2d)| per pixel, 2 per Gaussian. Empty
+  /// unless the forward pass had RenderOptions::abs_mean2d.
   std::vector<T> mean2d_abs;
   /// Screen radius in pixels of each Gaussian in the last forward (0 = not visible).
   std::vector<int> radii;
