@@ -3,8 +3,20 @@
 #include <cmath>
 
 #include "pugs/core/parallel.h"
+#include "tile_kernel_args.h"
 
 namespace pugs::raster {
+namespace {
+
+internal::AdamKernel SelectAdamKernel() {
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+      __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl"))
+    return &internal::AdamAvx512;
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return &internal::AdamAvx2;
+  return nullptr;
+}
+
+}  // namespace
 
 void AdamStep(const AdamOptions& o, float lr, const float* grads, size_t n, float* params, AdamMoments* mom) {
   if (mom->m.size() != n) {
@@ -19,6 +31,18 @@ void AdamStep(const AdamOptions& o, float lr, const float* grads, size_t n, floa
   const float inv_sqrt_bc2 = float(1.0 / std::sqrt(1.0 - std::pow(o.beta2, t)));
   float* m = mom->m.data();
   float* v = mom->v.data();
+  static const internal::AdamKernel kernel = SelectAdamKernel();
+  if (kernel != nullptr) {
+    // Element-wise and every element through the same vector code: any split gives the same
+    // result.
+    ParallelForRange(size_t(0), n, size_t(16384), [&](size_t begin, size_t end) {
+      const internal::AdamArgs args{
+          grads + begin, params + begin, m + begin, v + begin, int64_t(end - begin), b1, b2,
+          step_size,     inv_sqrt_bc2,   eps};
+      kernel(args);
+    });
+    return;
+  }
   // Element-wise, so the parallel split cannot change results.
   ParallelForRange(size_t(0), n, size_t(16384), [&](size_t begin, size_t end) {
     for (size_t i = begin; i != end; ++i) {

@@ -73,6 +73,21 @@ void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, fl
 void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, float* scales, float* opacity,
                        float* log_255_opacity);
 
+// One Adam step on params[0..n) (see adam.h): element-wise, every element through the same
+// vector operations (a short tail goes through a padded vector), so results do not depend on
+// how the array is split.
+struct AdamArgs {
+  const float* grads;
+  float* params;
+  float* m;
+  float* v;
+  int64_t n;
+  float beta1, beta2, step_size, inv_sqrt_bias2, eps;
+};
+using AdamKernel = void (*)(const AdamArgs& args);
+void AdamAvx2(const AdamArgs& args);
+void AdamAvx512(const AdamArgs& args);
+
 // Row ranges of the separable blur of the SSIM loss (see image_loss.cpp).
 using BlurRowsH = void (*)(const float* in, float* out, int W, int y0, int y1, const float* k, int K);
 using BlurRowsV = void (*)(const float* in, float* out, int W, int H, int y0, int y1, const float* k, int K);

@@ -18,6 +18,7 @@ struct Isa {
   static V Sub(V a, V b) { return _mm256_sub_ps(a, b); }
   static V Mul(V a, V b) { return _mm256_mul_ps(a, b); }
   static V Div(V a, V b) { return _mm256_div_ps(a, b); }
+  static V Sqrt(V a) { return _mm256_sqrt_ps(a); }
   static V Fmadd(V a, V b, V c) { return _mm256_fmadd_ps(a, b, c); }
   static V Min(V a, V b) { return _mm256_min_ps(a, b); }
   static V Abs(V a) { return _mm256_andnot_ps(_mm256_set1_ps(-0.f), a); }
@@ -128,6 +129,8 @@ void ActivationsAvx2(const float* log_scales, const float* logits, int64_t n, fl
                      float* log_255_opacity) {
   avx2::ActivationsImpl(log_scales, logits, n, scales, opacity, log_255_opacity);
 }
+
+void AdamAvx2(const AdamArgs& args) { avx2::AdamImpl(args); }
 
 void BlurRowsHAvx2(const float* in, float* out, int W, int y0, int y1, const float* k, int K) {
   avx2::BlurRowsHImpl(in, out, W, y0, y1, k, K);

@@ -22,6 +22,7 @@ struct Isa {
   static V Sub(V a, V b) { return _mm512_sub_ps(a, b); }
   static V Mul(V a, V b) { return _mm512_mul_ps(a, b); }
   static V Div(V a, V b) { return _mm512_div_ps(a, b); }
+  static V Sqrt(V a) { return _mm512_sqrt_ps(a); }
   static V Fmadd(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }
   static V Min(V a, V b) { return _mm512_min_ps(a, b); }
   static V Abs(V a) { return _mm512_abs_ps(a); }
@@ -116,6 +117,8 @@ void ActivationsAvx512(const float* log_scales, const float* logits, int64_t n, 
                        float* log_255_opacity) {
   avx512::ActivationsImpl(log_scales, logits, n, scales, opacity, log_255_opacity);
 }
+
+void AdamAvx512(const AdamArgs& args) { avx512::AdamImpl(args); }
 
 void BlurRowsHAvx512(const float* in, float* out, int W, int y0, int y1, const float* k, int K) {
   avx512::BlurRowsHImpl(in, out, W, y0, y1, k, K);

@@ -8,6 +8,7 @@
 constexpr int kRow = ::pugs::raster::internal::kTileSize;
 using ::pugs::raster::internal::kGeoStride;
 constexpr float kLog2e = float(::pugs::raster::internal::kLog2e);
+using ::pugs::raster::internal::AdamArgs;
 using ::pugs::raster::internal::kSlotHeader;
 using ::pugs::raster::internal::TileArgs;
 // How many Gaussians ahead the kernels prefetch records.
@@ -395,6 +396,42 @@ inline void ActivationsImpl(const float* log_scales, const float* logits, int64_
 
 // Rows [y0, y1) of the horizontal pass of a "same" convolution with zero padding:
 // out[x] = sum_j k[j] in[x + j - K/2].
+// m = b1 m + (1 - b1) g, v = b2 v + (1 - b2) g^2, p -= step m / (sqrt(v) / sqrt(1 - b2^t) + eps).
+inline void AdamVector(const AdamArgs& a, const float* g, float* p, float* m, float* v) {
+  using V = typename Isa::V;
+  const V gi = Isa::Load(g);
+  const V mi = Isa::Fmadd(Isa::Set1(a.beta1), Isa::Load(m), Isa::Mul(Isa::Set1(1.f - a.beta1), gi));
+  const V vi =
+      Isa::Fmadd(Isa::Set1(a.beta2), Isa::Load(v), Isa::Mul(Isa::Set1(1.f - a.beta2), Isa::Mul(gi, gi)));
+  const V denom = Isa::Fmadd(Isa::Sqrt(vi), Isa::Set1(a.inv_sqrt_bias2), Isa::Set1(a.eps));
+  Isa::Store(m, mi);
+  Isa::Store(v, vi);
+  Isa::Store(p, Isa::Sub(Isa::Load(p), Isa::Div(Isa::Mul(Isa::Set1(a.step_size), mi), denom)));
+}
+
+inline void AdamImpl(const AdamArgs& a) {
+  constexpr int L = Isa::kWidth;
+  int64_t i = 0;
+  for (; i + L <= a.n; i += L) AdamVector(a, a.grads + i, a.params + i, a.m + i, a.v + i);
+  if (i == a.n) return;
+  // The tail through the same vector code, padded with zeros (the padding's results unused).
+  float g[L], p[L], m[L], v[L];
+  const int rest = int(a.n - i);
+  for (int k = 0; k < L; ++k) {
+    const bool in = k < rest;
+    g[k] = in ? a.grads[i + k] : 0.f;
+    p[k] = in ? a.params[i + k] : 0.f;
+    m[k] = in ? a.m[i + k] : 0.f;
+    v[k] = in ? a.v[i + k] : 1.f;
+  }
+  AdamVector(a, g, p, m, v);
+  for (int k = 0; k < rest; ++k) {
+    a.params[i + k] = p[k];
+    a.m[i + k] = m[k];
+    a.v[i + k] = v[k];
+  }
+}
+
 inline void BlurRowsHImpl(const float* in, float* out, int W, int y0, int y1, const float* k, int K) {
   using V = typename Isa::V;
   constexpr int L = Isa::kWidth;
