@@ -45,9 +45,12 @@ if [[ -n "${data}" ]]; then
     echo "bench.sh: ${data}/transforms_train.json not found" >&2; exit 2
   fi
   data_args=(--data "${data}")
-  # Memory first, alone in its process.
+  # Memory first, alone in its process (a --benchmark_filter among the extra flags applies to
+  # the main run only).
+  memory_extra=()
+  for a in "${extra[@]}"; do [[ "${a}" == --benchmark_filter=* ]] || memory_extra+=("${a}"); done
   "${bench}" "${data_args[@]}" --benchmark_filter='BM_TrainStepMemory' \
-    --benchmark_out="${tmp}/memory.json" --benchmark_out_format=json "${extra[@]}"
+    --benchmark_out="${tmp}/memory.json" --benchmark_out_format=json "${memory_extra[@]}"
 fi
 "${bench}" "${data_args[@]}" --benchmark_filter='-BM_TrainStepMemory' \
   --benchmark_out="${tmp}/main.json" --benchmark_out_format=json "${extra[@]}"

@@ -39,10 +39,12 @@ using namespace pugs::raster;
 
 std::string g_data_dir;
 
-// PUGS_BENCH_THREADS=n limits the rasterizer's arena (default: all cores).
+// PUGS_BENCH_THREADS=n limits the rasterizer's arena (default: all cores); PUGS_BENCH_ISA
+// (auto, avx512, avx2, scalar) picks its kernels, e.g. to time the AVX2 path on an AVX-512 CPU.
 RasterizerOptions BenchRasterizerOptions() {
   RasterizerOptions o;
   if (const char* t = std::getenv("PUGS_BENCH_THREADS")) o.num_threads = std::atoi(t);
+  if (const char* isa = std::getenv("PUGS_BENCH_ISA")) o.isa = isa;
   return o;
 }
 
