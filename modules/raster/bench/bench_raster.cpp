@@ -258,22 +258,9 @@ std::unique_ptr<Trainer> MakeLegoTrainer(int resolution, int max_views, bool den
   return std::make_unique<Trainer>(MakeRandomGaussians(kNumGaussians, 42), std::move(views), densifying);
 }
 
-// BM_TrainStep plus the densification statistics (the cost of a densifying step).
-void BM_TrainStepDensifying(benchmark::State& state) {
-  auto trainer = MakeLegoTrainer(int(state.range(0)), 100, true);
-  if (!trainer) {
-    state.SkipWithError("could not load the views");
-    return;
-  }
-  for (int i = 0; i < 3; ++i) trainer->Step();  // warm the workspace
-  LoopClock clock;
-  for (auto _ : state) trainer->Step();
-  clock.Pause();
-  AddCounters(state, trainer->raster(), true, true, clock);
-}
-
-void BM_TrainStep(benchmark::State& state) {
-  auto trainer = MakeLegoTrainer(int(state.range(0)), 100);
+// Training steps on the lego views; densifying: with the densification statistics.
+void RunTrainSteps(benchmark::State& state, bool densifying) {
+  auto trainer = MakeLegoTrainer(int(state.range(0)), 100, densifying);
   if (!trainer) {
     state.SkipWithError("could not load the views");
     return;
@@ -285,6 +272,10 @@ void BM_TrainStep(benchmark::State& state) {
   AddCounters(state, trainer->raster(), true, true, clock);
   state.counters["loss"] = trainer->last_loss();
 }
+
+void BM_TrainStep(benchmark::State& state) { RunTrainSteps(state, false); }
+// BM_TrainStep plus the densification statistics (the cost of a densifying step).
+void BM_TrainStepDensifying(benchmark::State& state) { RunTrainSteps(state, true); }
 
 void BM_TrainStepMemory(benchmark::State& state) {
   // Few views so that the peak is the rasterizer's, not the dataset's.

@@ -219,6 +219,18 @@ TEST(RasterGradient, FloatKernelsMatchDoublePath) {
   }
 }
 
+// Bitwise equal parameter gradients, mean2d and radii (not the |mean2d| sums).
+void ExpectSameGradients(const GaussianGradients& a, const GaussianGradients& b, const std::string& what) {
+  EXPECT_EQ(a.params.positions, b.params.positions) << what;
+  EXPECT_EQ(a.params.log_scales, b.params.log_scales) << what;
+  EXPECT_EQ(a.params.rotations, b.params.rotations) << what;
+  EXPECT_EQ(a.params.opacity_logits, b.params.opacity_logits) << what;
+  EXPECT_EQ(a.params.sh_dc, b.params.sh_dc) << what;
+  EXPECT_EQ(a.params.features, b.params.features) << what;
+  EXPECT_EQ(a.mean2d, b.mean2d) << what;
+  EXPECT_EQ(a.radii, b.radii) << what;
+}
+
 TEST(RasterGradient, IdenticalAcrossRunsAndThreadCounts) {
   SceneOptions so;
   so.feature_dim = 3;
@@ -248,15 +260,8 @@ TEST(RasterGradient, IdenticalAcrossRunsAndThreadCounts) {
       EXPECT_EQ(img.rgb, first_img.rgb) << threads;
       EXPECT_EQ(img.depth, first_img.depth) << threads;
       EXPECT_EQ(img.features, first_img.features) << threads;
-      EXPECT_EQ(g.params.positions, first_grad.params.positions) << threads;
-      EXPECT_EQ(g.params.log_scales, first_grad.params.log_scales) << threads;
-      EXPECT_EQ(g.params.rotations, first_grad.params.rotations) << threads;
-      EXPECT_EQ(g.params.opacity_logits, first_grad.params.opacity_logits) << threads;
-      EXPECT_EQ(g.params.sh_dc, first_grad.params.sh_dc) << threads;
-      EXPECT_EQ(g.params.features, first_grad.params.features) << threads;
-      EXPECT_EQ(g.mean2d, first_grad.mean2d) << threads;
+      ExpectSameGradients(g, first_grad, std::to_string(threads) + " threads");
       EXPECT_EQ(g.mean2d_abs, first_grad.mean2d_abs) << threads;
-      EXPECT_EQ(g.radii, first_grad.radii) << threads;
       EXPECT_EQ(g.observed, first_grad.observed) << threads;
     }
   }
@@ -289,14 +294,7 @@ TEST(RasterGradient, AbsMean2dOffChangesNothingElse) {
     double abs_sum = 0;
     for (float v : with.mean2d_abs) abs_sum += v;
     EXPECT_GT(abs_sum, 0) << isa;
-    EXPECT_EQ(with.params.positions, without.params.positions) << isa;
-    EXPECT_EQ(with.params.log_scales, without.params.log_scales) << isa;
-    EXPECT_EQ(with.params.rotations, without.params.rotations) << isa;
-    EXPECT_EQ(with.params.opacity_logits, without.params.opacity_logits) << isa;
-    EXPECT_EQ(with.params.sh_dc, without.params.sh_dc) << isa;
-    EXPECT_EQ(with.params.features, without.params.features) << isa;
-    EXPECT_EQ(with.mean2d, without.mean2d) << isa;
-    EXPECT_EQ(with.radii, without.radii) << isa;
+    ExpectSameGradients(with, without, isa);
   }
 }
 
