@@ -11,14 +11,15 @@
 
 namespace pugs::raster::internal {
 
-/// Alpha of the Gaussian of record g (see kGeoStride) at the pixel centre (X, Y): the
-/// blending rule every forward path follows (a pair below 1/255 is skipped by the caller).
+/// opacity exp(power) of the Gaussian of record g (see kGeoStride) at the pixel centre (X, Y).
 template <typename T>
 inline T PixelOpacityG(const T* g, T X, T Y) {
   const T dx = X - g[0], dy = Y - g[1];
   const T power = g[2] * dx * dx + g[3] * dx * dy + g[4] * dy * dy;
   return std::exp2(T(kLog2e) * power + g[5]);  // opacity exp(power)
 }
+/// Alpha of that Gaussian at (X, Y): the blending rule every forward path follows (a pair
+/// below 1/255 is skipped by the caller).
 template <typename T>
 inline T PixelAlpha(const T* g, T X, T Y) {
   return std::min(T(0.99), PixelOpacityG(g, X, Y));

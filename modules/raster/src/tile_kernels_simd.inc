@@ -394,8 +394,6 @@ inline void ActivationsImpl(const float* log_scales, const float* logits, int64_
   }
 }
 
-// Rows [y0, y1) of the horizontal pass of a "same" convolution with zero padding:
-// out[x] = sum_j k[j] in[x + j - K/2].
 // m = b1 m + (1 - b1) g, v = b2 v + (1 - b2) g^2, p -= step m / (sqrt(v) / sqrt(1 - b2^t) + eps).
 inline void AdamVector(const AdamArgs& a, const float* g, float* p, float* m, float* v) {
   using V = typename Isa::V;
@@ -414,7 +412,8 @@ inline void AdamImpl(const AdamArgs& a) {
   int64_t i = 0;
   for (; i + L <= a.n; i += L) AdamVector(a, a.grads + i, a.params + i, a.m + i, a.v + i);
   if (i == a.n) return;
-  // The tail through the same vector code, padded with zeros (the padding's results unused).
+  // The tail through the same vector code, padded (v with ones, so the square root stays
+  // away from 0; the padding's results are unused).
   float g[L], p[L], m[L], v[L];
   const int rest = int(a.n - i);
   for (int k = 0; k < L; ++k) {
@@ -432,6 +431,8 @@ inline void AdamImpl(const AdamArgs& a) {
   }
 }
 
+// Rows [y0, y1) of the horizontal pass of a "same" convolution with zero padding:
+// out[x] = sum_j k[j] in[x + j - K/2].
 inline void BlurRowsHImpl(const float* in, float* out, int W, int y0, int y1, const float* k, int K) {
   using V = typename Isa::V;
   constexpr int L = Isa::kWidth;
