@@ -9,10 +9,8 @@ namespace pugs::raster {
 namespace {
 
 internal::AdamKernel SelectAdamKernel() {
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-      __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl"))
-    return &internal::AdamAvx512;
-  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return &internal::AdamAvx2;
+  if (internal::CpuHasAvx512()) return &internal::AdamAvx512;
+  if (internal::CpuHasAvx2()) return &internal::AdamAvx2;
   return nullptr;
 }
 

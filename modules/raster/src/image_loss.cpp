@@ -17,11 +17,8 @@ struct BlurKernels {
 };
 
 BlurKernels SelectBlurKernels() {
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-      __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl"))
-    return {&internal::BlurRowsHAvx512, &internal::BlurRowsVAvx512};
-  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
-    return {&internal::BlurRowsHAvx2, &internal::BlurRowsVAvx2};
+  if (internal::CpuHasAvx512()) return {&internal::BlurRowsHAvx512, &internal::BlurRowsVAvx512};
+  if (internal::CpuHasAvx2()) return {&internal::BlurRowsHAvx2, &internal::BlurRowsVAvx2};
   return {};
 }
 

@@ -156,10 +156,8 @@ struct Activations {
   const T* log_255_opacity = nullptr;
 };
 
-/// Forward projection of Gaussian i. Returns false (not visible) when culled. act may hold
-/// precomputed activations (null pointers: computed here).
-// GCC's straight-line (SLP) vectoriser turns these small 3x3 and 2x3 products into stores of
-// single floats followed by 8-byte loads that span two of those stores, which defeats
+// GCC's straight-line (SLP) vectoriser turns ProjectGaussian's and BackwardGaussian's small 3x3 and 2x3
+// products into stores of single floats followed by 8-byte loads that span two of those stores, which defeats
 // store-to-load forwarding: measured, 40% of ProjectGaussian's time sat on one such load.
 #if defined(__GNUC__) && !defined(__clang__)
 #define PUGS_NO_SLP_VECTORIZE __attribute__((optimize("no-tree-slp-vectorize")))
@@ -167,6 +165,8 @@ struct Activations {
 #define PUGS_NO_SLP_VECTORIZE
 #endif
 
+/// Forward projection of Gaussian i. Returns false (not visible) when culled. act may hold
+/// precomputed activations (null pointers: computed here).
 template <typename T>
 PUGS_NO_SLP_VECTORIZE bool ProjectGaussian(const CameraT<T>& cam, const BasicGaussians<T>& g, size_t i,
                                            const ChannelLayout& layout, Projected<T>& p, T* geo, T* channels,
@@ -180,47 +180,39 @@ PUGS_NO_SLP_VECTORIZE bool ProjectGaussian(const CameraT<T>& cam, const BasicGau
   if (!(z >= cam.near_plane) || !(z <= cam.far_plane)) return false;
 
   const T* q = &g.rotations[4 * i];
-  const T qnorm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-  T qn[4], Rq[9], s[3], Sigma3[9], Tm[6];
-  for (int k = 0; k < 4; ++k) qn[k] = q[k] / qnorm;
-  QuatToRot(qn, Rq);
-  for (int k = 0; k < 3; ++k) s[k] = act.scales ? act.scales[3 * i + k] : std::exp(g.log_scales[3 * i + k]);
+  p.qnorm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  for (int k = 0; k < 4; ++k) p.qn[k] = q[k] / p.qnorm;
+  QuatToRot(p.qn, p.Rq);
+  for (int k = 0; k < 3; ++k) p.s[k] = act.scales ? act.scales[3 * i + k] : std::exp(g.log_scales[3 * i + k]);
   // Sigma3 = M M^T, M = Rq diag(s).
   T M[9];
   for (int r = 0; r < 3; ++r)
-    for (int k = 0; k < 3; ++k) M[3 * r + k] = Rq[3 * r + k] * s[k];
+    for (int k = 0; k < 3; ++k) M[3 * r + k] = p.Rq[3 * r + k] * p.s[k];
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c)
-      Sigma3[3 * r + c] = M[3 * r] * M[3 * c] + M[3 * r + 1] * M[3 * c + 1] + M[3 * r + 2] * M[3 * c + 2];
+      p.Sigma3[3 * r + c] = M[3 * r] * M[3 * c] + M[3 * r + 1] * M[3 * c + 1] + M[3 * r + 2] * M[3 * c + 2];
 
   // EWA: J of the perspective map at the (frustum-clamped) mean.
   const T xz = p.pc[0] / z, yz = p.pc[1] / z;
-  const T txz = std::min(cam.lim_x_hi, std::max(cam.lim_x_lo, xz));
-  const T tyz = std::min(cam.lim_y_hi, std::max(cam.lim_y_lo, yz));
-  const T J00 = cam.fx / z, J02 = -cam.fx * txz / z;
-  const T J11 = cam.fy / z, J12 = -cam.fy * tyz / z;
+  p.txz = std::min(cam.lim_x_hi, std::max(cam.lim_x_lo, xz));
+  p.tyz = std::min(cam.lim_y_hi, std::max(cam.lim_y_lo, yz));
+  p.clamp_x = p.txz != xz;
+  p.clamp_y = p.tyz != yz;
+  const T J00 = cam.fx / z, J02 = -cam.fx * p.txz / z;
+  const T J11 = cam.fy / z, J12 = -cam.fy * p.tyz / z;
   for (int k = 0; k < 3; ++k) {
-    Tm[k] = J00 * R[k] + J02 * R[6 + k];
-    Tm[3 + k] = J11 * R[3 + k] + J12 * R[6 + k];
+    p.Tm[k] = J00 * R[k] + J02 * R[6 + k];
+    p.Tm[3 + k] = J11 * R[3 + k] + J12 * R[6 + k];
   }
   T TS[6];  // Tm * Sigma3
   for (int r = 0; r < 2; ++r)
     for (int c = 0; c < 3; ++c)
-      TS[3 * r + c] = Tm[3 * r] * Sigma3[c] + Tm[3 * r + 1] * Sigma3[3 + c] + Tm[3 * r + 2] * Sigma3[6 + c];
+      TS[3 * r + c] =
+          p.Tm[3 * r] * p.Sigma3[c] + p.Tm[3 * r + 1] * p.Sigma3[3 + c] + p.Tm[3 * r + 2] * p.Sigma3[6 + c];
   // The 0.3 px^2 low-pass of 3DGS keeps every splat at least about a pixel wide.
-  p.a = TS[0] * Tm[0] + TS[1] * Tm[1] + TS[2] * Tm[2] + T(0.3);
-  p.b = TS[0] * Tm[3] + TS[1] * Tm[4] + TS[2] * Tm[5];
-  p.c = TS[3] * Tm[3] + TS[4] * Tm[4] + TS[5] * Tm[5] + T(0.3);
-  p.qnorm = qnorm;
-  std::copy_n(qn, 4, p.qn);
-  std::copy_n(Rq, 9, p.Rq);
-  std::copy_n(s, 3, p.s);
-  std::copy_n(Sigma3, 9, p.Sigma3);
-  std::copy_n(Tm, 6, p.Tm);
-  p.txz = txz;
-  p.tyz = tyz;
-  p.clamp_x = txz != xz;
-  p.clamp_y = tyz != yz;
+  p.a = TS[0] * p.Tm[0] + TS[1] * p.Tm[1] + TS[2] * p.Tm[2] + T(0.3);
+  p.b = TS[0] * p.Tm[3] + TS[1] * p.Tm[4] + TS[2] * p.Tm[5];
+  p.c = TS[3] * p.Tm[3] + TS[4] * p.Tm[4] + TS[5] * p.Tm[5] + T(0.3);
   const T det = p.a * p.c - p.b * p.b;
   if (!(det > 0) || !std::isfinite(det)) return false;
   p.conic[0] = p.c / det;
@@ -297,7 +289,8 @@ PUGS_NO_SLP_VECTORIZE bool ProjectGaussian(const CameraT<T>& cam, const BasicGau
     if (ls[2] < ls[k]) k = 2;
     p.normal_axis = k;
     T n[3];
-    for (int r = 0; r < 3; ++r) n[r] = R[3 * r] * Rq[k] + R[3 * r + 1] * Rq[3 + k] + R[3 * r + 2] * Rq[6 + k];
+    for (int r = 0; r < 3; ++r)
+      n[r] = R[3 * r] * p.Rq[k] + R[3 * r + 1] * p.Rq[3 + k] + R[3 * r + 2] * p.Rq[6 + k];
     const T dot = n[0] * p.pc[0] + n[1] * p.pc[1] + n[2] * p.pc[2];
     p.normal_sign = dot > 0 ? T(-1) : T(1);
     for (int r = 0; r < 3; ++r) p.normal[r] = p.normal_sign * n[r];

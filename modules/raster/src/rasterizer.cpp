@@ -97,13 +97,15 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
 #define PUGS_STAGE_CLOCK std::chrono::steady_clock
 #endif
 
+}  // namespace
+
+namespace internal {
 bool CpuHasAvx2() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
 bool CpuHasAvx512() {
   return CpuHasAvx2() && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl");
 }
-
-}  // namespace
+}  // namespace internal
 
 template <typename T>
 struct BasicRasterizer<T>::Impl {
@@ -159,12 +161,12 @@ struct BasicRasterizer<T>::Impl {
     if constexpr (std::is_same_v<T, float>) {
       const bool want512 = o.isa == "auto" || o.isa == "avx512";
       const bool want2 = want512 || o.isa == "avx2";
-      if (want512 && CpuHasAvx512()) {
+      if (want512 && internal::CpuHasAvx512()) {
         isa_name = "avx512";
         forward_kernel = &internal::ForwardTileAvx512;
         backward_kernel = &internal::BackwardTileAvx512;
         activation_kernel = &internal::ActivationsAvx512;
-      } else if (want2 && CpuHasAvx2()) {
+      } else if (want2 && internal::CpuHasAvx2()) {
         isa_name = "avx2";
         forward_kernel = &internal::ForwardTileAvx2;
         backward_kernel = &internal::BackwardTileAvx2;

@@ -58,6 +58,11 @@ struct TileArgs {
 
 using TileKernel = void (*)(TileArgs<float>& args);
 
+// What the CPU runs, for choosing among the kernels below (defined in rasterizer.cpp, a TU
+// compiled for the baseline ISA, so no wide-SIMD copy of them exists).
+bool CpuHasAvx2();    // AVX2 and FMA
+bool CpuHasAvx512();  // that plus AVX-512 F, DQ, BW and VL
+
 // SIMD kernels (defined in tile_kernels_avx2.cpp / tile_kernels_avx512.cpp).
 void ForwardTileAvx2(TileArgs<float>& args);
 void BackwardTileAvx2(TileArgs<float>& args);
