@@ -108,7 +108,8 @@ TEST(PugsRun, RefusesBadOptionsWithExitTwo) {
   for (const std::string& args :
        {std::string(""), scene, "--method nearest " + scene + " " + out,
         "--iterations many " + scene + " " + out, "--alpha-loss-form soft " + scene + " " + out,
-        "--support-plane down " + scene + " " + out, "--frobnicate " + scene + " " + out}) {
+        "--geometry-from late " + scene + " " + out, "--support-plane down " + scene + " " + out,
+        "--frobnicate " + scene + " " + out}) {
     const Result r = RunShell(RunScript(args), dir);
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
     EXPECT_NE(r.output.find("pugs_run.sh: "), std::string::npos) << r.output;
@@ -134,8 +135,9 @@ TEST(PugsRun, HelpDescribesEveryOption) {
   TempDir dir("pugs_run_help");
   const Result r = RunShell(RunScript("--help"), dir);
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* option : {"--bin", "--answer", "--vlm", "--clip-image-encoder", "--part-labels", "--method",
-                             "--no-region-features", "--iterations", "--threads", "--force"})
+  for (const char* option : {"--bin", "--answer", "--vlm", "--clip-image-encoder", "--part-labels",
+                             "--method", "--no-region-features", "--iterations", "--alpha-loss-form",
+                             "--geometry-from", "--threads", "--force"})
     EXPECT_NE(r.output.find(option), std::string::npos) << option;
 }
 
