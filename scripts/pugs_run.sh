@@ -28,7 +28,7 @@
 #   --alpha-loss-form F    reconstruction's 0/1 loss: image (reference code, default) or opacity
 #                          (the paper's per-Gaussian form; docs/reconstruct.md measures both)
 #   --geometry-from N      reconstruction's depth-normal loss after iteration N (default:
-#                          pugs_reconstruct's, 700; 1500 = after densification, docs/reconstruct.md)
+#                          pugs_reconstruct's; 1500 = after densification, docs/reconstruct.md)
 #   --cap-up AXIS          up axis for capping open vessels in the enclosed volume: +z (default,
 #                          the samples and ABO-500), -y, ... or none
 #   --support-plane SIDE   the object stands on a plane through the origin, on this side of it
