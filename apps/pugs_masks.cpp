@@ -57,6 +57,7 @@ nlohmann::json ProviderOptions(const MasksAppOptions& o) {
           {"colour_weight", o.classic.colour_weight},
           {"texture_weight", o.classic.texture_weight},
           {"min_area", o.classic.min_area},
+          {"reference_side", o.classic.reference_side},
           {"object_mask", o.classic.object_mask}};
 }
 
@@ -114,6 +115,12 @@ int main(int argc, char** argv) {
       ->capture_default_str()->group(classic);
   cli.add_option("--min-area", options.classic.min_area, "Smallest region written as a mask, pixels")
       ->capture_default_str()->group(classic);
+  cli.add_option(
+         "--reference-side", options.classic.reference_side,
+         "--superpixel-size and --min-area are for images of this longer side; larger images scale "
+         "them (size linearly, area squared) so the mask count does not grow with resolution (0 = never)")
+      ->capture_default_str()
+      ->group(classic);
   cli.add_flag("--object-mask", options.classic.object_mask, "Also write the whole object as a level-0 mask")
       ->group(classic);
 
@@ -133,49 +140,49 @@ int main(int argc, char** argv) {
       models.LogDone(2, "models");
     }
 
+    // Each image's masks are written to the staging folder as soon as they are made, so memory
+    // holds one image's masks (hundreds of full-size masks each on 800x800 images).
     pugs::TicToc compute;
     pugs::LogHighlight("Masks (" + options.provider + ") ");
-    std::vector<pugs::masks::MaskSet> sets;
     std::size_t total = 0;
     bool warned_alpha = false;
-    {
-      pugs::ProgressReporter progress("  images", scene.views.size());
-      for (std::size_t v = 0; v < scene.views.size(); ++v) {
-        const pugs::io::View& view = scene.views[v];
-        pugs::masks::MaskSet set;
-        if (options.provider == "import") {
-          set = pugs::masks::ImportSamMasks(options.import_path, view.name, view.camera.width, view.camera.height);
-        } else {
-          const pugs::io::Image image = pugs::io::LoadViewImage(view);
-          set.image = view.name;
-          set.width = image.rgb.cols;
-          set.height = image.rgb.rows;
-          if (options.provider == "classic") {
-            if (!image.has_alpha() && !warned_alpha) {
-              pugs::LogWarn(view.image_path.string() + ": no alpha channel; the whole image is the object");
-              warned_alpha = true;
-            }
-            set.masks = pugs::masks::ClassicMasks(image.rgb, image.alpha, options.classic);
-          } else {
-            set.masks = sam->Generate(image.rgb);
+    pugs::ProgressReporter progress("  images", scene.views.size());
+    auto make = [&](std::size_t v) {
+      const pugs::io::View& view = scene.views[v];
+      pugs::masks::MaskSet set;
+      if (options.provider == "import") {
+        set = pugs::masks::ImportSamMasks(options.import_path, view.name, view.camera.width,
+                                          view.camera.height);
+      } else {
+        const pugs::io::Image image = pugs::io::LoadViewImage(view);
+        set.image = view.name;
+        set.width = image.rgb.cols;
+        set.height = image.rgb.rows;
+        if (options.provider == "classic") {
+          if (!image.has_alpha() && !warned_alpha) {
+            pugs::LogWarn(view.image_path.string() + ": no alpha channel; the whole image is the object");
+            warned_alpha = true;
           }
-          if (set.masks.empty()) pugs::LogWarn(view.name + ": no masks");
+          set.masks = pugs::masks::ClassicMasks(image.rgb, image.alpha, options.classic);
+        } else {
+          set.masks = sam->Generate(image.rgb);
         }
-        total += set.masks.size();
-        sets.push_back(std::move(set));
-        progress.Update(v + 1, std::to_string(total) + " masks");
+        if (set.masks.empty()) pugs::LogWarn(view.name + ": no masks");
       }
-    }
-    if (total == 0) throw pugs::DataError(scene_path, "no masks for any image (empty mask set); nothing written");
-    compute.LogDone(total, "masks");
-
-    pugs::TicToc save;
-    pugs::LogHighlight("Saving " + outdir + " ");
-    pugs::masks::WriteMaskSets(outdir, sets,
+      total += set.masks.size();
+      progress.Update(v + 1, std::to_string(total) + " masks");
+      // Thrown before masks.json is written: the staging folder goes, nothing is left.
+      if (v + 1 == scene.views.size() && total == 0)
+        throw pugs::DataError(scene_path, "no masks for any image (empty mask set); nothing written");
+      return set;
+    };
+    pugs::masks::WriteMaskSets(outdir, scene.views.size(), make,
                                {{"provider", options.provider},
                                 {"options", ProviderOptions(options)},
                                 {"scene", scene_path},
                                 {"tool", "pugs_masks " + pugs::VersionString()}});
-    save.LogDone(sets.size(), "mask sets");
+    progress.Finish();
+    compute.LogDone(total,
+                    "masks in " + std::to_string(scene.views.size()) + " mask sets, written to " + outdir);
   });
 }

@@ -110,8 +110,7 @@ int main(int argc, char** argv) {
     timer.LogDone(scene.views.size(), "views");
     timer.Tic();
     pugs::LogHighlight("Loading " + masks_dir + " ");
-    const std::vector<pugs::masks::MaskSet> sets = pugs::masks::ReadMaskSets(masks_dir);
-    const std::vector<pugs::region::FeatureView> views = pugs::region::MatchMasksToViews(scene, sets, masks_dir);
+    const std::vector<pugs::region::FeatureView> views = pugs::region::MatchMasksToViews(scene, masks_dir);
     std::size_t num_masks = 0;
     for (const auto& v : views) num_masks += v.masks.size();
     timer.LogDone(num_masks, "masks in " + std::to_string(views.size()) + " views");

@@ -27,6 +27,7 @@ bool ClassicOptions::Check() const {
   PUGS_CHECK_OPTION_GE(colour_weight, 0.0);
   PUGS_CHECK_OPTION_GE(texture_weight, 0.0);
   PUGS_CHECK_OPTION_GE(min_area, 1);
+  PUGS_CHECK_OPTION_GE(reference_side, 0);
   return true;
 }
 
@@ -164,6 +165,11 @@ std::vector<Mask> ClassicMasks(const cv::Mat& rgb, const cv::Mat& alpha, const C
   if (!alpha.empty() && (alpha.type() != CV_32FC1 || alpha.size() != rgb.size()))
     throw std::invalid_argument("ClassicMasks: alpha must be CV_32FC1 of the image's size");
   const int width = rgb.cols, height = rgb.rows;
+  const double scale = options.reference_side > 0
+                           ? std::max(1.0, double(std::max(width, height)) / options.reference_side)
+                           : 1.0;
+  const int superpixel_size = std::max(2, static_cast<int>(std::lround(options.superpixel_size * scale)));
+  const int min_area = std::max(1, static_cast<int>(std::lround(options.min_area * scale * scale)));
   cv::Mat1b object = alpha.empty() ? cv::Mat1b(rgb.size(), 255) : cv::Mat1b(alpha >= options.alpha_threshold);
   std::vector<Mask> masks;
   if (cv::countNonZero(object) == 0) return masks;
@@ -183,7 +189,7 @@ std::vector<Mask> ClassicMasks(const cv::Mat& rgb, const cv::Mat& alpha, const C
   filled.setTo(mean_rgb, ~object);
   filled.convertTo(rgb8, CV_8UC3, 255.0);
   cv::cvtColor(rgb8, lab8, cv::COLOR_RGB2Lab);
-  auto slic = cv::ximgproc::createSuperpixelSLIC(lab8, cv::ximgproc::SLICO, options.superpixel_size);
+  auto slic = cv::ximgproc::createSuperpixelSLIC(lab8, cv::ximgproc::SLICO, superpixel_size);
   slic->iterate(10);
   slic->enforceLabelConnectivity();
   cv::Mat1i labels;
@@ -223,7 +229,7 @@ std::vector<Mask> ClassicMasks(const cv::Mat& rgb, const cv::Mat& alpha, const C
   // Cut the hierarchy fine to coarse, then emit coarse to fine, each distinct region once.
   std::vector<double> thresholds = options.levels;
   std::sort(thresholds.begin(), thresholds.end());
-  Merger merger(std::move(regions), options.colour_weight, options.texture_weight, options.min_area);
+  Merger merger(std::move(regions), options.colour_weight, options.texture_weight, min_area);
   struct Cut {
     std::vector<int> region_of_superpixel;
     std::vector<std::pair<int, int>> regions;

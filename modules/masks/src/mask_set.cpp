@@ -85,6 +85,18 @@ std::filesystem::path WithoutTrailingSlash(const std::filesystem::path& dir) {
   return normal;
 }
 
+// Throws std::invalid_argument for a set WriteMaskSets cannot write; `dirs` collects the folder
+// names of the sets checked so far (two images with one stem would share a folder).
+void CheckMaskSet(const MaskSet& set, std::set<std::string>* dirs) {
+  const std::string name = MaskSetDirName(set.image);
+  if (!IsPlainName(name)) throw std::invalid_argument("image \"" + set.image + "\" has no usable file stem");
+  if (!dirs->insert(name).second)
+    throw std::invalid_argument("two images share the stem \"" + name + "\" (mask folders would collide)");
+  if (set.width <= 0 || set.height <= 0) throw std::invalid_argument(set.image + ": image size not set");
+  for (std::size_t m = 0; m < set.masks.size(); ++m)
+    ValidateMask(set.masks[m], set.width, set.height, set.image + " mask " + std::to_string(m));
+}
+
 }  // namespace
 
 std::optional<long long> IntegerInRange(const nlohmann::json& value, long long lo, long long hi) {
@@ -117,6 +129,12 @@ std::string MaskSetDirName(const std::string& image) {
 }
 
 std::vector<MaskSet> ReadMaskSets(const std::filesystem::path& dir) {
+  std::vector<MaskSet> sets;
+  ReadMaskSets(dir, [&](MaskSet&& set) { sets.push_back(std::move(set)); });
+  return sets;
+}
+
+void ReadMaskSets(const std::filesystem::path& dir, const std::function<void(MaskSet&&)>& take) {
   const std::filesystem::path index_file = dir / "masks.json";
   if (!std::filesystem::is_directory(dir)) throw DataError(dir, "not a mask folder (no such folder)");
   if (!std::filesystem::exists(index_file)) throw DataError(index_file, "missing: not a pugs_masks output folder");
@@ -130,7 +148,6 @@ std::vector<MaskSet> ReadMaskSets(const std::filesystem::path& dir) {
   if (!images.is_array()) throw DataError(index_file, "\"images\" must be an array");
   if (images.empty()) throw DataError(index_file, "lists no images");
 
-  std::vector<MaskSet> sets;
   std::set<std::string> dirs;
   for (std::size_t i = 0; i < images.size(); ++i) {
     const std::string where = "images[" + std::to_string(i) + "]: ";
@@ -201,27 +218,26 @@ std::vector<MaskSet> ReadMaskSets(const std::filesystem::path& dir) {
         throw DataError(set_file, mwhere + "bbox does not match the pixels of " + file);
       set.masks.push_back(std::move(mask));
     }
-    sets.push_back(std::move(set));
+    take(std::move(set));
   }
-  return sets;
 }
 
-void WriteMaskSets(const std::filesystem::path& dir_in, const std::vector<MaskSet>& sets,
+void WriteMaskSets(const std::filesystem::path& dir, const std::vector<MaskSet>& sets,
                    const nlohmann::json& provenance) {
+  if (sets.empty()) throw std::invalid_argument("WriteMaskSets: no mask sets");
+  // Everything is checked before anything is written.
+  std::set<std::string> dirs;
+  for (const MaskSet& set : sets) CheckMaskSet(set, &dirs);
+  WriteMaskSets(
+      dir, sets.size(), [&](std::size_t i) { return sets[i]; }, provenance);
+}
+
+void WriteMaskSets(const std::filesystem::path& dir_in, std::size_t count,
+                   const std::function<MaskSet(std::size_t)>& make, const nlohmann::json& provenance) {
   if (!provenance.is_object() || !provenance.contains("provider") || !provenance["provider"].is_string() ||
       !provenance.contains("options") || !provenance["options"].is_object())
     throw std::invalid_argument("WriteMaskSets: provenance needs \"provider\" (string) and \"options\" (object)");
-  if (sets.empty()) throw std::invalid_argument("WriteMaskSets: no mask sets");
-  std::set<std::string> dirs;
-  for (const MaskSet& set : sets) {
-    const std::string name = MaskSetDirName(set.image);
-    if (!IsPlainName(name)) throw std::invalid_argument("image \"" + set.image + "\" has no usable file stem");
-    if (!dirs.insert(name).second)
-      throw std::invalid_argument("two images share the stem \"" + name + "\" (mask folders would collide)");
-    if (set.width <= 0 || set.height <= 0) throw std::invalid_argument(set.image + ": image size not set");
-    for (std::size_t m = 0; m < set.masks.size(); ++m)
-      ValidateMask(set.masks[m], set.width, set.height, set.image + " mask " + std::to_string(m));
-  }
+  if (count == 0) throw std::invalid_argument("WriteMaskSets: no mask sets");
 
   const std::filesystem::path dir = WithoutTrailingSlash(dir_in);
   std::error_code ec;
@@ -244,7 +260,11 @@ void WriteMaskSets(const std::filesystem::path& dir_in, const std::vector<MaskSe
         nlohmann::json index = provenance;
         index["format"] = kSetsFormat;
         index["images"] = nlohmann::json::array();
-        for (const MaskSet& set : sets) {
+        std::set<std::string> dirs;
+        for (std::size_t i = 0; i < count; ++i) {
+          // One set at a time: a scene of hundreds of large images never holds all its masks.
+          const MaskSet set = make(i);
+          CheckMaskSet(set, &dirs);
           const std::string name = MaskSetDirName(set.image);
           const std::filesystem::path set_dir = staging / name;
           std::filesystem::create_directories(set_dir, create_ec);

@@ -73,6 +73,31 @@ TEST(ClassicMasks, ObjectMaskOptionAndEmptyAlpha) {
   EXPECT_TRUE(ClassicMasks(rgb, cv::Mat::zeros(96, 96, CV_32FC1), options).empty());
 }
 
+TEST(ClassicMasks, SuperpixelSizeAndMinAreaScaleWithTheImage) {
+  // The two-part disc with per-pixel noise, then the same image 4x larger (nearest neighbour).
+  cv::Mat rgb, alpha;
+  cv::Mat1b left, right;
+  TwoPartDisc(rgb, alpha, left, right);
+  cv::Mat noise(rgb.size(), CV_32FC3);
+  cv::RNG rng(7);
+  rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.06);
+  rgb += noise;
+  cv::Mat big_rgb, big_alpha;
+  cv::resize(rgb, big_rgb, cv::Size(), 4, 4, cv::INTER_NEAREST);
+  cv::resize(alpha, big_alpha, cv::Size(), 4, 4, cv::INTER_NEAREST);
+  ClassicOptions options;
+  options.reference_side = 96;  // the small image is at the reference size: nothing scales
+  const auto small = ClassicMasks(rgb, alpha, options);
+  const auto big = ClassicMasks(big_rgb, big_alpha, options);
+  ASSERT_FALSE(small.empty());
+  for (const Mask& mask : big) EXPECT_GE(mask.area, 16 * options.min_area);
+  EXPECT_NEAR(double(big.size()), double(small.size()), 0.25 * small.size())
+      << small.size() << " vs " << big.size();
+  options.reference_side = 0;  // never scale: the fixed superpixels resolve the noise blocks
+  const auto unscaled = ClassicMasks(big_rgb, big_alpha, options);
+  EXPECT_GT(unscaled.size(), 2 * big.size()) << unscaled.size() << " vs " << big.size();
+}
+
 TEST(ClassicMasks, OptionsAreChecked) {
   ClassicOptions options;
   EXPECT_NO_THROW(CheckOptions(options));
@@ -82,6 +107,9 @@ TEST(ClassicMasks, OptionsAreChecked) {
   EXPECT_THROW(CheckOptions(options), OptionError);
   options = {};
   options.superpixel_size = 1;
+  EXPECT_THROW(CheckOptions(options), OptionError);
+  options = {};
+  options.reference_side = -1;
   EXPECT_THROW(CheckOptions(options), OptionError);
 }
 

@@ -141,6 +141,49 @@ TEST_F(MaskSetTest, WriterRefusesInconsistentSetsAndForeignFolders) {
   EXPECT_TRUE(std::filesystem::exists(dir_ / "home/precious.txt"));
 }
 
+TEST_F(MaskSetTest, SetsAreWrittenAndReadOneAtATime) {
+  // Made one at a time while the staging folder is written: the same folder as from the vector.
+  const auto example = Example();
+  std::vector<std::size_t> made;
+  WriteMaskSets(
+      dir_ / "s", example.size(),
+      [&](std::size_t i) {
+        made.push_back(i);
+        return example[i];
+      },
+      Provenance());
+  EXPECT_EQ(made, (std::vector<std::size_t>{0, 1}));
+  Write();
+  for (const char* file : {"masks.json", "view_00/index.json", "view_00/000.png", "view_00/001.png"})
+    EXPECT_EQ(ReadTextFile(dir_ / "s" / file), ReadTextFile(dir_ / "m" / file)) << file;
+  // Read one at a time, in masks.json's order.
+  std::vector<std::string> images;
+  std::vector<std::size_t> counts;
+  ReadMaskSets(dir_ / "s",
+               [&](MaskSet&& set) { images.push_back(set.image), counts.push_back(set.masks.size()); });
+  EXPECT_EQ(images, (std::vector<std::string>{"view_00.png", "images/view_01.jpg"}));
+  EXPECT_EQ(counts, (std::vector<std::size_t>{2, 0}));
+  // A failing producer, or a bad set made late, leaves the previous folder as it was.
+  const std::string before = ReadTextFile(dir_ / "s/masks.json");
+  auto failing = [&](std::size_t i) {
+    if (i == 1) throw DataError("the second image", "cannot be read");
+    return example[i];
+  };
+  EXPECT_THROW(WriteMaskSets(dir_ / "s", 2, failing, Provenance()), DataError);
+  auto same_stem = [&](std::size_t i) {
+    MaskSet set = example[i];
+    if (i == 1) set.image = "other/view_00.png";
+    return set;
+  };
+  EXPECT_THROW(WriteMaskSets(dir_ / "s", 2, same_stem, Provenance()), std::invalid_argument);
+  EXPECT_EQ(ReadTextFile(dir_ / "s/masks.json"), before);
+  EXPECT_EQ(ReadMaskSets(dir_ / "s").size(), 2u);
+  std::size_t entries = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir_))
+    entries += entry.path().filename().string().size() > 1;
+  EXPECT_EQ(entries, 0u);  // no staging folder left behind
+}
+
 TEST_F(MaskSetTest, ReaderNamesTheBadFile) {
   EXPECT_NE(ErrorOf(dir_ / "none").find("none"), std::string::npos);
   Write();

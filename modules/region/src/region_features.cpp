@@ -37,11 +37,48 @@ bool RegionFeatureOptions::Check() const {
   return true;
 }
 
-std::vector<FeatureView> MatchMasksToViews(const io::Scene& scene, const std::vector<masks::MaskSet>& sets,
-                                           const std::string& masks_dir) {
+ViewMask ViewMask::FromFull(const cv::Mat1b& full) {
+  ViewMask mask;
+  mask.image_width = full.cols;
+  mask.image_height = full.rows;
+  mask.box = cv::boundingRect(full);
+  if (!mask.box.empty()) mask.pixels = full(mask.box).clone();
+  return mask;
+}
+
+cv::Mat1b ViewMask::Full() const {
+  cv::Mat1b full(image_height, image_width, uchar(0));
+  if (!pixels.empty()) full(box).setTo(255, pixels);
+  return full;
+}
+
+namespace {
+
+// A mask set with its masks cropped (ViewMask), as the matching below keeps it.
+struct CroppedSet {
+  std::string image;
+  int width = 0, height = 0;
+  std::vector<ViewMask> masks;
+  std::vector<cv::Size> full_sizes;  // each mask's pixel size as read (checked against the set)
+};
+
+CroppedSet Crop(const masks::MaskSet& set) {
+  CroppedSet cropped;
+  cropped.image = set.image;
+  cropped.width = set.width;
+  cropped.height = set.height;
+  for (const auto& mask : set.masks) {
+    cropped.full_sizes.push_back(mask.pixels.size());
+    if (mask.area > 0) cropped.masks.push_back(ViewMask::FromFull(mask.pixels));
+  }
+  return cropped;
+}
+
+std::vector<FeatureView> MatchCroppedSets(const io::Scene& scene, std::vector<CroppedSet> sets,
+                                          const std::string& masks_dir) {
   if (sets.empty()) throw DataError(masks_dir, "no mask sets: the mask folder lists no images");
-  std::map<std::string, const masks::MaskSet*> by_name;
-  for (const auto& set : sets) by_name[set.image] = &set;
+  std::map<std::string, CroppedSet*> by_name;
+  for (auto& set : sets) by_name[set.image] = &set;
   std::size_t total_masks = 0;
   std::vector<FeatureView> views;
   std::map<std::string, bool> used;
@@ -55,23 +92,22 @@ std::vector<FeatureView> MatchMasksToViews(const io::Scene& scene, const std::ve
       LogWarn("no masks for view " + view.name + ": left out of the feature training");
       continue;
     }
-    const masks::MaskSet& set = *it->second;
+    const CroppedSet& set = *it->second;
     used[set.image] = true;
     if (set.width != view.camera.width || set.height != view.camera.height)
       throw DataError(std::filesystem::path(masks_dir) / masks::MaskSetDirName(set.image),
                       "masks are " + std::to_string(set.width) + "x" + std::to_string(set.height) + " but image " +
                           view.name + " is " + std::to_string(view.camera.width) + "x" +
                           std::to_string(view.camera.height));
+    for (const cv::Size& size : set.full_sizes)
+      if (size.width != set.width || size.height != set.height)
+        throw DataError(std::filesystem::path(masks_dir) / masks::MaskSetDirName(set.image),
+                        "a mask is " + std::to_string(size.width) + "x" + std::to_string(size.height) +
+                            ", the set " + std::to_string(set.width) + "x" + std::to_string(set.height));
     FeatureView fv;
     fv.name = view.name;
     fv.camera = raster::ToRasterCamera(view.camera, view.cam_from_world);
-    for (const auto& mask : set.masks) {
-      if (mask.pixels.cols != set.width || mask.pixels.rows != set.height)
-        throw DataError(std::filesystem::path(masks_dir) / masks::MaskSetDirName(set.image),
-                        "a mask is " + std::to_string(mask.pixels.cols) + "x" + std::to_string(mask.pixels.rows) +
-                            ", the set " + std::to_string(set.width) + "x" + std::to_string(set.height));
-      if (mask.area > 0) fv.masks.push_back(mask.pixels);
-    }
+    fv.masks = set.masks;  // shares the crops' pixels (cv::Mat)
     total_masks += fv.masks.size();
     views.push_back(std::move(fv));
   }
@@ -82,22 +118,44 @@ std::vector<FeatureView> MatchMasksToViews(const io::Scene& scene, const std::ve
   return views;
 }
 
-std::vector<float> MaskScales(const std::vector<cv::Mat1b>& masks, const std::vector<float>& depth,
-                              const std::vector<float>& alpha, const raster::RasterCamera& camera, double min_alpha,
-                              int min_points) {
-  const int W = camera.width, H = camera.height;
+}  // namespace
+
+std::vector<FeatureView> MatchMasksToViews(const io::Scene& scene, const std::vector<masks::MaskSet>& sets,
+                                           const std::string& masks_dir) {
+  std::vector<CroppedSet> cropped;
+  for (const auto& set : sets) cropped.push_back(Crop(set));
+  return MatchCroppedSets(scene, std::move(cropped), masks_dir);
+}
+
+std::vector<FeatureView> MatchMasksToViews(const io::Scene& scene, const std::string& masks_dir) {
+  std::vector<CroppedSet> cropped;
+  masks::ReadMaskSets(masks_dir, [&](masks::MaskSet&& set) { cropped.push_back(Crop(set)); });
+  return MatchCroppedSets(scene, std::move(cropped), masks_dir);
+}
+
+std::vector<float> MaskScales(const std::vector<ViewMask>& masks, const std::vector<float>& depth,
+                              const std::vector<float>& alpha, const raster::RasterCamera& camera,
+                              double min_alpha, int min_points) {
+  const int W = camera.width;
   std::vector<float> scales(masks.size(), std::numeric_limits<float>::quiet_NaN());
   for (std::size_t m = 0; m < masks.size(); ++m) {
+    const ViewMask& mask = masks[m];
+    if (mask.pixels.empty()) continue;
+    // The erosion's 3x3 count over the crop with a one-pixel frame: outside the tight box the
+    // mask is empty, as the full image's constant border is.
     cv::Mat1f inside;
-    masks[m].convertTo(inside, CV_32F, 1.0 / 255.0);
+    mask.pixels.convertTo(inside, CV_32F, 1.0 / 255.0);
     cv::threshold(inside, inside, 0.0, 1.0, cv::THRESH_BINARY);
+    cv::Mat1f framed;
+    cv::copyMakeBorder(inside, framed, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0.0);
     cv::Mat1f count;
-    cv::boxFilter(inside, count, CV_32F, cv::Size(3, 3), cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+    cv::boxFilter(framed, count, CV_32F, cv::Size(3, 3), cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
     double n = 0;
     Eigen::Vector3d sum = Eigen::Vector3d::Zero(), sum2 = Eigen::Vector3d::Zero();
-    for (int y = 0; y < H; ++y)
-      for (int x = 0; x < W; ++x) {
-        if (inside(y, x) == 0 || count(y, x) < 4.5f) continue;
+    for (int cy = 0; cy < mask.box.height; ++cy)
+      for (int cx = 0; cx < mask.box.width; ++cx) {
+        if (inside(cy, cx) == 0 || count(cy + 1, cx + 1) < 4.5f) continue;
+        const int x = mask.box.x + cx, y = mask.box.y + cy;
         const float a = alpha[static_cast<std::size_t>(y) * W + x];
         if (a < min_alpha) continue;
         const double z = depth[static_cast<std::size_t>(y) * W + x] / a;
@@ -183,9 +241,11 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
   for (const FeatureView& view : views) {
     report.masks_total += static_cast<int>(view.masks.size());
     for (const auto& m : view.masks)
-      if (m.cols != view.camera.width || m.rows != view.camera.height)
-        throw DataError("view " + view.name + ": a mask is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
-                        ", the camera " + std::to_string(view.camera.width) + "x" + std::to_string(view.camera.height));
+      if (m.image_width != view.camera.width || m.image_height != view.camera.height ||
+          (m.box & cv::Rect(0, 0, m.image_width, m.image_height)) != m.box || m.pixels.size() != m.box.size())
+        throw DataError("view " + view.name + ": a mask is of a " + std::to_string(m.image_width) + "x" +
+                        std::to_string(m.image_height) + " image (or its box is not inside it), the camera " +
+                        std::to_string(view.camera.width) + "x" + std::to_string(view.camera.height));
     CheckRaster(rasterizer.Forward(view.camera, gaussians, depth_options, &images), "depth of " + view.name);
     const std::vector<float> scales =
         MaskScales(view.masks, images.depth, images.alpha, view.camera, options.min_alpha, options.min_mask_points);
@@ -197,12 +257,13 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
       if (!std::isfinite(scales[m])) continue;
       pv.masks.push_back(static_cast<int>(m));
       pv.scale.push_back(std::max(scales[m], 1e-6f));
-      pv.area.push_back(static_cast<float>(cv::countNonZero(view.masks[m])));
+      const ViewMask& mask = view.masks[m];
+      pv.area.push_back(static_cast<float>(mask.Area()));
       all_scales.push_back(pv.scale.back());
-      for (int y = 0; y < H; ++y) {
-        const std::uint8_t* row = view.masks[m].ptr<std::uint8_t>(y);
-        for (int x = 0; x < W; ++x)
-          if (row[x]) covered[static_cast<std::size_t>(y) * W + x] = 1;
+      for (int cy = 0; cy < mask.box.height; ++cy) {
+        const std::uint8_t* row = mask.pixels.ptr<std::uint8_t>(cy);
+        for (int cx = 0; cx < mask.box.width; ++cx)
+          if (row[cx]) covered[static_cast<std::size_t>(mask.box.y + cy) * W + mask.box.x + cx] = 1;
       }
     }
     for (std::size_t i = 0; i < covered.size(); ++i)
@@ -298,9 +359,9 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
     for (std::size_t m = 0; m < pv.masks.size(); ++m) {
       sampled.scale[m] = pv.scale[m];
       sampled.area[m] = pv.area[m];
-      const cv::Mat1b& mask = view.masks[pv.masks[m]];
+      const ViewMask& mask = view.masks[pv.masks[m]];
       for (int p = 0; p < P; ++p)
-        if (mask(pixels[p] / W, pixels[p] % W)) sampled.Set(p, static_cast<int>(m));
+        if (mask.Contains(pixels[p] % W, pixels[p] / W)) sampled.Set(p, static_cast<int>(m));
     }
     // Scales: random masks' scales jittered towards the next smaller one, the smallest, and one
     // above every mask (all masks merge).

@@ -71,7 +71,7 @@ class RegionApps : public ::testing::Test {
       masks::MaskSet set;
       set.image = v.name;
       set.width = set.height = 40;
-      for (const auto& m : v.masks) set.masks.push_back(masks::MakeMask(m));
+      for (const auto& m : v.masks) set.masks.push_back(masks::MakeMask(m.Full()));
       sets.push_back(set);
     }
     io::WriteSceneAsTransforms(scene, dir_ / "scene/transforms.json");

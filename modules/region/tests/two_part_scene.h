@@ -81,7 +81,7 @@ inline std::vector<FeatureView> TwoPartViews(const GaussianCloud& cloud, int vie
         (images.rgb[i] > images.rgb[plane + i] ? red : green)(y, x) = 255;
       }
     for (const cv::Mat1b& m : {red, green, all})
-      if (cv::countNonZero(m) > 0) view.masks.push_back(m);
+      if (cv::countNonZero(m) > 0) view.masks.push_back(ViewMask::FromFull(m));
     out.push_back(view);
   }
   return out;

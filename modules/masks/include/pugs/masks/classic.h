@@ -30,6 +30,11 @@ struct ClassicOptions {
   /// Regions smaller than this (pixels) are merged into their most similar neighbour first and
   /// never written as masks.
   int min_area = 32;
+  /// superpixel_size and min_area are for images of this longer side (the samples' 256); on a
+  /// larger image they grow with it (the size linearly, the area with its square), so that the
+  /// number of masks per image, and their memory, do not grow with the resolution (an 800x800
+  /// view gives 2,000 masks at 8 px superpixels). 0 = never scale.
+  int reference_side = 256;
   /// Also write the whole object (alpha mask) as one mask at level 0; levels then start at 1.
   bool object_mask = false;
   bool Check() const;

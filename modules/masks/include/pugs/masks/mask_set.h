@@ -21,6 +21,7 @@
 #include <opencv2/core.hpp>
 
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -63,6 +64,11 @@ std::optional<long long> IntegerInRange(const nlohmann::json& value, long long l
 /// Throws DataError naming the offending file.
 std::vector<MaskSet> ReadMaskSets(const std::filesystem::path& dir);
 
+/// \brief The same, one set at a time: each set is validated, then handed to `take`, so that a
+/// reader keeping less than the full-size masks (the region stage crops them) never holds them
+/// all. Sets come in masks.json's order; an error after some sets were taken still throws.
+void ReadMaskSets(const std::filesystem::path& dir, const std::function<void(MaskSet&&)>& take);
+
 /// \brief Writes `sets` to `dir` as a whole (core's WriteFolderAtomically): a staging sibling that
 /// replaces `dir` (if any) only when complete, so a failure leaves the previous `dir` or none;
 /// files other tools put in `dir` are carried over. A non-empty `dir` without masks.json is
@@ -72,5 +78,12 @@ std::vector<MaskSet> ReadMaskSets(const std::filesystem::path& dir);
 /// bbox not matching the pixels, duplicate image stems) and DataError when writing fails.
 void WriteMaskSets(const std::filesystem::path& dir, const std::vector<MaskSet>& sets,
                    const nlohmann::json& provenance);
+
+/// \brief The same for `count` sets made one at a time by `make(0)`, ..., `make(count - 1)` while
+/// the staging folder is written, so that only one image's masks are in memory (pugs_masks on
+/// hundreds of large images). A set that fails the checks above, or an exception from `make`,
+/// discards the staging folder: the previous `dir` (or none) stays.
+void WriteMaskSets(const std::filesystem::path& dir, std::size_t count,
+                   const std::function<MaskSet(std::size_t)>& make, const nlohmann::json& provenance);
 
 }  // namespace pugs::masks

@@ -5,7 +5,7 @@
 /// contrastive_loss.h through it.
 ///
 /// \code
-///   std::vector<pugs::region::FeatureView> views = pugs::region::MatchMasksToViews(scene, mask_sets);
+///   std::vector<pugs::region::FeatureView> views = pugs::region::MatchMasksToViews(scene, "out/masks");
 ///   pugs::region::RegionFeatureReport report;
 ///   pugs::GaussianCloud trained = pugs::region::TrainRegionFeatures(cloud, views, options, &report);
 /// \endcode
@@ -25,11 +25,29 @@
 
 namespace pugs::region {
 
-/// \brief One posed view with its masks (each mask camera.width x camera.height, non-zero inside).
+/// \brief A binary mask of an image kept as the crop of its tight box, so that a view's
+/// hundreds of masks cost their boxes rather than hundreds of full images (a 100-view scene at
+/// 800x800 with 300 masks per view is 19 GB as full masks, a few hundred MB as crops).
+struct ViewMask {
+  int image_width = 0, image_height = 0;  ///< Size of the image the mask belongs to.
+  cv::Rect box;                           ///< Tight box of the inside pixels; empty when none.
+  cv::Mat1b pixels;                       ///< box.height x box.width, non-zero inside.
+
+  /// \brief The crop of a full-image mask (any non-zero value is inside).
+  static ViewMask FromFull(const cv::Mat1b& full);
+  bool Contains(int x, int y) const {
+    return box.contains(cv::Point(x, y)) && pixels(y - box.y, x - box.x) != 0;
+  }
+  int Area() const { return pixels.empty() ? 0 : cv::countNonZero(pixels); }
+  /// \brief The mask as a full image (255 inside, 0 outside).
+  cv::Mat1b Full() const;
+};
+
+/// \brief One posed view with its masks (each of an image camera.width x camera.height).
 struct FeatureView {
   std::string name;
   raster::RasterCamera camera;
-  std::vector<cv::Mat1b> masks;
+  std::vector<ViewMask> masks;
 };
 
 /// \brief Pairs each scene view with its mask set by image file name. Views without a mask
@@ -37,6 +55,10 @@ struct FeatureView {
 /// naming no view, or masks whose size differs from their view's image (naming both sizes).
 std::vector<FeatureView> MatchMasksToViews(const io::Scene& scene, const std::vector<masks::MaskSet>& sets,
                                            const std::string& masks_dir);
+
+/// \brief The same, reading `masks_dir` (masks::ReadMaskSets, with its checks) one set at a
+/// time and cropping each mask as it comes, so that the full-size masks are never all in memory.
+std::vector<FeatureView> MatchMasksToViews(const io::Scene& scene, const std::string& masks_dir);
 
 struct RegionFeatureOptions {
   ContrastiveLossOptions loss;
@@ -79,9 +101,9 @@ GaussianCloud TrainRegionFeatures(const GaussianCloud& cloud, const std::vector<
 /// pixels with alpha >= min_alpha are back-projected with depth / alpha, and the scale is
 /// |2 std(points)|; NaN for masks with fewer than min_points such pixels. `depth` and `alpha`
 /// are rendered images of `camera` (row-major).
-std::vector<float> MaskScales(const std::vector<cv::Mat1b>& masks, const std::vector<float>& depth,
-                              const std::vector<float>& alpha, const raster::RasterCamera& camera, double min_alpha,
-                              int min_points);
+std::vector<float> MaskScales(const std::vector<ViewMask>& masks, const std::vector<float>& depth,
+                              const std::vector<float>& alpha, const raster::RasterCamera& camera,
+                              double min_alpha, int min_points);
 
 /// \brief Empirical CDF of fitted values with linear interpolation between order statistics
 /// (as scikit-learn's QuantileTransformer with a uniform output): fitted values map to
