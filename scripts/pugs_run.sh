@@ -25,6 +25,8 @@
 #   --method M             propagation: softmax (reference code, default), argmax (paper), knn, local (softmax over the nearest sources)
 #   --no-region-features   skip masks and region features; propagate by nearest source (knn)
 #   --iterations N         reconstruction iterations (default: pugs_reconstruct's)
+#   --downscale N          train the reconstruction on images downscaled N times (default 1);
+#                          the later stages use the images as they are (docs/reconstruct.md)
 #   --alpha-loss-form F    reconstruction's 0/1 loss: image (reference code, default) or opacity
 #                          (the paper's per-Gaussian form; docs/reconstruct.md measures both)
 #   --geometry-from N      reconstruction's depth-normal loss after iteration N (default:
@@ -46,7 +48,7 @@ die_usage() { echo "pugs_run.sh: $1 (see --help)" >&2; exit 2; }
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin="$root/build/bin"
-answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" alpha_form="" geometry_from="" threads="" force=0 cap_up="+z" support=auto
+answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" downscale="" alpha_form="" geometry_from="" threads="" force=0 cap_up="+z" support=auto
 clip_args=()
 prompt_args=() grasp_args=()
 positionals=()
@@ -66,6 +68,7 @@ while [ $# -gt 0 ]; do
     --method) method="${2:?}"; shift ;;
     --no-region-features) region=0 ;;
     --iterations) iterations="${2:?}"; shift ;;
+    --downscale) downscale="${2:?}"; shift ;;
     --alpha-loss-form) alpha_form="${2:?}"; shift ;;
     --geometry-from) geometry_from="${2:?}"; shift ;;
     --cap-up) cap_up="${2:?}"; shift ;;
@@ -83,6 +86,7 @@ out="${positionals[1]%/}"
 case "$method" in softmax|argmax|knn|local) ;; *) die_usage "--method must be softmax, argmax, knn or local" ;; esac
 [ $region = 1 ] || method=knn
 [ -z "$iterations" ] || [[ "$iterations" =~ ^[0-9]+$ ]] || die_usage "--iterations must be a number"
+[ -z "$downscale" ] || [[ "$downscale" =~ ^[1-9][0-9]*$ ]] || die_usage "--downscale must be a whole number >= 1"
 [ -z "$geometry_from" ] || [[ "$geometry_from" =~ ^[0-9]+$ ]] || die_usage "--geometry-from must be a number"
 case "$alpha_form" in ""|image|opacity) ;; *) die_usage "--alpha-loss-form must be image or opacity" ;; esac
 case "$support" in auto|none|[+-][xyz]|[xyz]) ;; *) die_usage "--support-plane must be auto, none or an axis such as +z" ;; esac
@@ -144,6 +148,7 @@ run_stage() {
 
 recon_args=()
 [ -z "$iterations" ] || recon_args+=(--iterations "$iterations")
+[ -z "$downscale" ] || recon_args+=(--downscale "$downscale")
 [ -z "$geometry_from" ] || recon_args+=(--geometry-from "$geometry_from")
 [ -z "$alpha_form" ] || recon_args+=(--alpha-loss-form "$alpha_form")
 run_stage reconstruct "$out/reconstruct/gaussians.pcd" "$scene" "$bin/pugs_reconstruct" -- \

@@ -108,7 +108,8 @@ TEST(PugsRun, RefusesBadOptionsWithExitTwo) {
   for (const std::string& args :
        {std::string(""), scene, "--method nearest " + scene + " " + out,
         "--iterations many " + scene + " " + out, "--alpha-loss-form soft " + scene + " " + out,
-        "--geometry-from late " + scene + " " + out, "--support-plane down " + scene + " " + out,
+        "--geometry-from late " + scene + " " + out, "--downscale 0 " + scene + " " + out,
+        "--downscale half " + scene + " " + out, "--support-plane down " + scene + " " + out,
         "--frobnicate " + scene + " " + out}) {
     const Result r = RunShell(RunScript(args), dir);
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
@@ -136,8 +137,8 @@ TEST(PugsRun, HelpDescribesEveryOption) {
   const Result r = RunShell(RunScript("--help"), dir);
   EXPECT_EQ(r.exit_code, 0);
   for (const char* option : {"--bin", "--answer", "--vlm", "--clip-image-encoder", "--part-labels",
-                             "--method", "--no-region-features", "--iterations", "--alpha-loss-form",
-                             "--geometry-from", "--threads", "--force"})
+                             "--method", "--no-region-features", "--iterations", "--downscale",
+                             "--alpha-loss-form", "--geometry-from", "--threads", "--force"})
     EXPECT_NE(r.output.find(option), std::string::npos) << option;
 }
 
