@@ -37,6 +37,9 @@
 #                          (+z, ...; none): the enclosed volume closes the bottom no camera
 #                          sees. Default auto: +z for a capture whose capture.json puts the
 #                          table at z = 0 (scripts/capture_to_scene.sh), else none
+#   --metric M             is the scene in metres (pugs_volume --metric): auto (default: a
+#                          transforms.json scene yes, a COLMAP model no), yes or no (e.g. the
+#                          NeRF-synthetic scenes); the geometric and thickness estimates need it
 #   --threads N            worker threads per stage (default: all cores)
 #   --force                rerun every stage
 #   -h, --help             this text
@@ -48,7 +51,7 @@ die_usage() { echo "pugs_run.sh: $1 (see --help)" >&2; exit 2; }
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin="$root/build/bin"
-answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" downscale="" alpha_form="" geometry_from="" threads="" force=0 cap_up="+z" support=auto
+answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" downscale="" alpha_form="" geometry_from="" threads="" force=0 cap_up="+z" support=auto metric=auto
 clip_args=()
 prompt_args=() grasp_args=()
 positionals=()
@@ -73,6 +76,7 @@ while [ $# -gt 0 ]; do
     --geometry-from) geometry_from="${2:?}"; shift ;;
     --cap-up) cap_up="${2:?}"; shift ;;
     --support-plane) support="${2:?}"; shift ;;
+    --metric) metric="${2:?}"; shift ;;
     --threads) threads="${2:?}"; shift ;;
     --force) force=1 ;;
     --*) die_usage "unknown option '$1'" ;;
@@ -89,6 +93,7 @@ case "$method" in softmax|argmax|knn|local) ;; *) die_usage "--method must be so
 [ -z "$downscale" ] || [[ "$downscale" =~ ^[1-9][0-9]*$ ]] || die_usage "--downscale must be a whole number >= 1"
 [ -z "$geometry_from" ] || [[ "$geometry_from" =~ ^[0-9]+$ ]] || die_usage "--geometry-from must be a number"
 case "$alpha_form" in ""|image|opacity) ;; *) die_usage "--alpha-loss-form must be image or opacity" ;; esac
+case "$metric" in auto|yes|no) ;; *) die_usage "--metric must be auto, yes or no" ;; esac
 case "$support" in auto|none|[+-][xyz]|[xyz]) ;; *) die_usage "--support-plane must be auto, none or an axis such as +z" ;; esac
 [ -z "$threads" ] || [[ "$threads" =~ ^[0-9]+$ ]] || die_usage "--threads must be a number"
 [ -d "$scene" ] || { echo "pugs_run.sh: $scene: no such scene folder" >&2; exit 1; }
@@ -192,6 +197,7 @@ sys.exit(0 if plane == "z = 0, normal +z" else 1)' "$scene/capture.json" 2>/dev/
   fi
 fi
 [ "$support" = none ] || volume_args+=(--support-plane "$support")
+[ "$metric" = auto ] || volume_args+=(--metric "$metric")
 run_stage volume "$out/volume/report.json" "$out/propagate/gaussians.pcd" "$materials" "$bin/pugs_volume" -- \
   "$bin/pugs_volume" "$out/propagate/gaussians.pcd" "$out/volume" --materials "$materials" --scene "$scene" \
   --material-maps "$out/propagate" "${volume_args[@]}" "${grasp_args[@]}" "${common[@]}"

@@ -109,8 +109,8 @@ TEST(PugsRun, RefusesBadOptionsWithExitTwo) {
        {std::string(""), scene, "--method nearest " + scene + " " + out,
         "--iterations many " + scene + " " + out, "--alpha-loss-form soft " + scene + " " + out,
         "--geometry-from late " + scene + " " + out, "--downscale 0 " + scene + " " + out,
-        "--downscale half " + scene + " " + out, "--support-plane down " + scene + " " + out,
-        "--frobnicate " + scene + " " + out}) {
+        "--downscale half " + scene + " " + out, "--metric maybe " + scene + " " + out,
+        "--support-plane down " + scene + " " + out, "--frobnicate " + scene + " " + out}) {
     const Result r = RunShell(RunScript(args), dir);
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
     EXPECT_NE(r.output.find("pugs_run.sh: "), std::string::npos) << r.output;
@@ -138,7 +138,7 @@ TEST(PugsRun, HelpDescribesEveryOption) {
   EXPECT_EQ(r.exit_code, 0);
   for (const char* option : {"--bin", "--answer", "--vlm", "--clip-image-encoder", "--part-labels",
                              "--method", "--no-region-features", "--iterations", "--downscale",
-                             "--alpha-loss-form", "--geometry-from", "--threads", "--force"})
+                             "--alpha-loss-form", "--geometry-from", "--metric", "--threads", "--force"})
     EXPECT_NE(r.output.find(option), std::string::npos) << option;
 }
 
