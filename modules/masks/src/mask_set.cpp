@@ -224,10 +224,7 @@ void ReadMaskSets(const std::filesystem::path& dir, const std::function<void(Mas
 
 void WriteMaskSets(const std::filesystem::path& dir, const std::vector<MaskSet>& sets,
                    const nlohmann::json& provenance) {
-  if (sets.empty()) throw std::invalid_argument("WriteMaskSets: no mask sets");
-  // Everything is checked before anything is written.
-  std::set<std::string> dirs;
-  for (const MaskSet& set : sets) CheckMaskSet(set, &dirs);
+  // Each set is checked as it is written; a bad one discards the staging folder.
   WriteMaskSets(
       dir, sets.size(), [&](std::size_t i) { return sets[i]; }, provenance);
 }

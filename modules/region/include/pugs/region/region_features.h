@@ -27,7 +27,8 @@ namespace pugs::region {
 
 /// \brief A binary mask of an image kept as the crop of its tight box, so that a view's
 /// hundreds of masks cost their boxes rather than hundreds of full images (a 100-view scene at
-/// 800x800 with 300 masks per view is 19 GB as full masks, a few hundred MB as crops).
+/// 800x800 with 300 masks per view is 19 GB as full masks; the NeRF-synthetic lego's whole
+/// region stage peaks at 768 MB with crops).
 struct ViewMask {
   int image_width = 0, image_height = 0;  ///< Size of the image the mask belongs to.
   cv::Rect box;                           ///< Tight box of the inside pixels; empty when none.
