@@ -32,6 +32,7 @@ namespace {
 struct ReconstructAppOptions {
   double max_minutes = 0;  ///< 0 = no time limit.
   int downscale = 1;
+  int max_image_side = 1600;  ///< Longer image side trained on at most (0 = no limit), as 3DGS.
   std::string background = "black";
   std::string geometry_weight_form = "code";  ///< code | paper
   std::string alpha_loss_form = "image";      ///< image (code) | opacity (paper)
@@ -46,6 +47,7 @@ struct ReconstructAppOptions {
   bool Check() const {
     PUGS_CHECK_OPTION_GE(max_minutes, 0.0);
     PUGS_CHECK_OPTION_GE(downscale, 1);
+    PUGS_CHECK_OPTION_GE(max_image_side, 0);
     PUGS_CHECK_OPTION_GE(eval_hold_every, 2);
     PUGS_CHECK_OPTION_GE(checkpoint_every, 0);
     PUGS_CHECK_OPTION(geometry_weight_form == "code" || geometry_weight_form == "paper",
@@ -190,6 +192,9 @@ int main(int argc, char** argv) {
   cli.add_option("--iterations", train.iterations, "Training iterations (reference 30000)");
   cli.add_option("--max-minutes", opt.max_minutes, "Stop after this many minutes of training (0 = no limit)");
   cli.add_option("--downscale", opt.downscale, "Integer image downscale factor");
+  cli.add_option("--max-image-side", opt.max_image_side,
+                 "Raise the downscale factor until every image's longer side is at most this many pixels "
+                 "(0 = no limit; 3DGS rescales to 1600 too)");
   cli.add_option("--background", opt.background, "Background colour: black (reference), white or r,g,b");
   cli.add_option("--seed", train.seed, "Random seed (results are deterministic given seed and --threads)");
   cli.add_option("--init", init.method, "Initial points: auto, colmap, hull (alpha masks), volume (cameras)");
@@ -255,12 +260,27 @@ int main(int argc, char** argv) {
     TicToc timer;
     LogHighlight("Loading scene " + scene_path);
     const io::Scene scene = io::LoadScene(scene_path);
-    std::vector<TrainingView> all = LoadTrainingViews(scene, opt.downscale, train.background);
-    timer.LogDone(all.size(), "views");
+    // One factor for every view, so that a camera shared by several views stays one camera.
+    int downscale = opt.downscale;
+    for (const io::View& v : scene.views)
+      downscale = std::max(
+          downscale, io::DownscaleToFit(v.camera.width, v.camera.height, opt.max_image_side, opt.downscale));
+    if (downscale > opt.downscale)
+      LogInfo("  downscaling the images " + std::to_string(downscale) + "x (--downscale " +
+              std::to_string(opt.downscale) + ") so that no side exceeds --max-image-side " +
+              std::to_string(opt.max_image_side));
+    std::vector<TrainingView> all = LoadTrainingViews(scene, downscale, train.background);
+    size_t image_bytes = 0;
+    for (const TrainingView& v : all)
+      image_bytes += (v.rgb.size() * 4 / 3 + v.alpha.size()) * sizeof(float);  // + the edge weight
+    timer.LogDone(all.size(), "views (" + std::to_string(image_bytes >> 20) + " MB of images)");
+    // Moved, not copied: the images are most of the memory a large scene needs.
     std::vector<TrainingView> train_views, test_views;
     for (size_t i = 0; i < all.size(); ++i)
-      (opt.eval && i % opt.eval_hold_every == 0 ? test_views : train_views).push_back(all[i]);
+      (opt.eval && i % opt.eval_hold_every == 0 ? test_views : train_views).push_back(std::move(all[i]));
+    std::vector<TrainingView>().swap(all);
     if (train_views.empty()) throw DataError(scene.root, "no training views left after holding out views for --eval");
+    const size_t num_train_views = train_views.size();
     const double load_ms = timer.TocMs();
 
     timer.Tic();
@@ -272,7 +292,7 @@ int main(int argc, char** argv) {
       throw DataError(scene.root, "camera of view " + train_views[blind[0]].name + " sees none of the " +
                                       std::to_string(xyz.size() / 3) + " initial points (" + init_used + ")");
     const double extent = CameraExtent(train_views);
-    Trainer trainer(train, train_views, extent, InitialGaussians(xyz, rgb, init.opacity));
+    Trainer trainer(train, std::move(train_views), extent, InitialGaussians(xyz, rgb, init.opacity));
     timer.LogDone(xyz.size() / 3, "initial points (" + init_used + ")");
     const fs::path checkpoint = outdir / "checkpoint.bin";
     if (opt.resume || !opt.resume_from.empty()) {
@@ -287,7 +307,8 @@ int main(int argc, char** argv) {
     CheckWritableFolder(outdir);
 
     timer.Tic();
-    LogHighlight("Training " + std::to_string(train.iterations) + " iterations on " + std::to_string(train_views.size()) + " views");
+    LogHighlight("Training " + std::to_string(train.iterations) + " iterations on " +
+                 std::to_string(num_train_views) + " views");
     bool stopped_by_time = false;
     {
       ProgressReporter progress("  iteration", size_t(train.iterations));
@@ -337,9 +358,9 @@ int main(int argc, char** argv) {
         ssim_sum += ssim.last_ssim();
         nlohmann::ordered_json entry = {{"name", v.name}, {"psnr", p}, {"ssim", ssim.last_ssim()}};
         if (depth_scale_m > 0) {
-          const auto depth = LoadGtPlane(scene.root / "gt" / "depth" / v.name, opt.downscale, 1, 65535.0 * depth_scale_m, 0,
-                                         v.camera.width, v.camera.height);
-          const auto normal = LoadGtPlane(scene.root / "gt" / "normal" / v.name, opt.downscale, 3, 2.0, -1.0,
+          const auto depth = LoadGtPlane(scene.root / "gt" / "depth" / v.name, downscale, 1,
+                                         65535.0 * depth_scale_m, 0, v.camera.width, v.camera.height);
+          const auto normal = LoadGtPlane(scene.root / "gt" / "normal" / v.name, downscale, 3, 2.0, -1.0,
                                           v.camera.width, v.camera.height);
           if (!depth.empty() && !normal.empty()) {
             const GeometryErrors e = CompareGeometry(im, depth, normal);
@@ -404,6 +425,7 @@ int main(int argc, char** argv) {
     j["options"] = {{"iterations", train.iterations},
                     {"max_minutes", opt.max_minutes},
                     {"downscale", opt.downscale},
+                    {"max_image_side", opt.max_image_side},
                     {"background", {train.background[0], train.background[1], train.background[2]}},
                     {"seed", train.seed},
                     {"threads", train.threads},
@@ -437,7 +459,8 @@ int main(int argc, char** argv) {
     j["init_method"] = init_used;
     j["initial_points"] = xyz.size() / 3;
     j["scene_extent"] = extent;
-    j["train_views"] = train_views.size();
+    j["downscale_used"] = downscale;
+    j["train_views"] = num_train_views;
     j["iterations_done"] = trainer.iteration();
     j["stopped_by_time"] = stopped_by_time;
     j["num_gaussians"] = g.size();

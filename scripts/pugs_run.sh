@@ -26,7 +26,8 @@
 #   --no-region-features   skip masks and region features; propagate by nearest source (knn)
 #   --iterations N         reconstruction iterations (default: pugs_reconstruct's)
 #   --downscale N          train the reconstruction on images downscaled N times (default 1);
-#                          the later stages use the images as they are (docs/reconstruct.md)
+#                          the later stages use the images as they are (docs/reconstruct.md);
+#                          pugs_reconstruct raises it until no side exceeds 1600 pixels
 #   --alpha-loss-form F    reconstruction's 0/1 loss: image (reference code, default) or opacity
 #                          (the paper's per-Gaussian form; docs/reconstruct.md measures both)
 #   --geometry-from N      reconstruction's depth-normal loss after iteration N (default:

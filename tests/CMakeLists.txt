@@ -13,6 +13,9 @@ pugs_add_test(NAME colmap_run_test SRCS colmap_run_test.cpp LINK pugs::io LABELS
 pugs_add_test(NAME apps_test SRCS apps_test.cpp LINK pugs::io)
 if(TARGET apps_test)
   add_dependencies(apps_test pugs_info pugs_convert)
+  if(TARGET pugs_reconstruct)
+    add_dependencies(apps_test pugs_reconstruct)
+  endif()
 endif()
 
 # The Snakemake workflow (dry runs) and scripts/pugs_run.sh's option and data checks.

@@ -88,6 +88,35 @@ TEST(Apps, ConvertRoundTripsPlyPcdPlyAndWritesSplat) {
   EXPECT_NE(ply_info.out.find("\"f_rest_23\""), std::string::npos) << ply_info.out;  // degree 2: 24 f_rest
 }
 
+// Large photos are trained downscaled, as 3DGS does above 1.6K: the factor is raised until the
+// longer side fits --max-image-side, never lowered below --downscale.
+TEST(Apps, ReconstructDownscalesImagesToFitTheLargestSide) {
+  const std::string app = std::string(PUGS_BINARY_DIR) + "/bin/pugs_reconstruct";
+  if (!std::filesystem::exists(app)) GTEST_SKIP() << "pugs_reconstruct is not built";
+  TempDir dir("apps_max_side");
+  const std::string mug = std::string(PUGS_SOURCE_DIR) + "/samples/scenes/pugs_mug_0001";  // 256 x 256
+  auto used = [&](const std::string& name, const std::string& options) {
+    const Result r = RunApp(
+        "pugs_reconstruct",
+        mug + " " + (dir / name).string() + " --iterations 2 --init-points 500 --threads 1 " + options, dir);
+    EXPECT_EQ(r.exit_code, 0) << options << "\n" << r.err;
+    const std::string json = ReadBytes(dir / name / "training.json");
+    const auto at = json.find("\"downscale_used\": ");
+    if (at == std::string::npos) return std::make_pair(-1, r.err);
+    return std::make_pair(std::stoi(json.substr(at + 18)), r.err);
+  };
+  const auto [fit, fit_log] = used("fit", "--max-image-side 100");  // 256 / 3 = 85 <= 100 < 128
+  EXPECT_EQ(fit, 3);
+  EXPECT_NE(fit_log.find("--max-image-side 100"), std::string::npos) << fit_log;
+  EXPECT_EQ(used("kept", "--downscale 4 --max-image-side 100").first, 4);
+  EXPECT_EQ(used("default", "--downscale 2").first, 2);  // 1600 leaves the samples alone
+  EXPECT_EQ(used("unlimited", "--max-image-side 0 -q").first, 1);
+  const Result bad =
+      RunApp("pugs_reconstruct", "-q " + mug + " " + (dir / "bad").string() + " --max-image-side -1", dir);
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_FALSE(std::filesystem::exists(dir / "bad"));
+}
+
 TEST(Apps, ConvertSceneToColmapAndTransforms) {
   TempDir dir("apps_scene");
   const pugs::io::Scene scene = pugs::io::testing::SyntheticScene(3, dir / "s" / "images");

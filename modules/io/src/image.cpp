@@ -1,5 +1,6 @@
 #include "pugs/io/image.h"
 
+#include <algorithm>
 #include <fstream>
 
 #include <opencv2/calib3d.hpp>
@@ -72,6 +73,15 @@ Image LoadImage(const std::filesystem::path& path, int downscale) {
     if (image.has_alpha()) cv::resize(image.alpha, image.alpha, size, 0, 0, cv::INTER_AREA);
   }
   return image;
+}
+
+int DownscaleToFit(int width, int height, int max_side, int requested) {
+  if (requested < 1) throw OptionError("downscale factor must be >= 1, got " + std::to_string(requested));
+  if (max_side < 0) throw OptionError("the largest image side must be >= 0, got " + std::to_string(max_side));
+  const int side = std::max(width, height);
+  if (max_side == 0 || side <= max_side) return requested;
+  // floor(side / f) <= max_side  <=>  f > side / (max_side + 1).
+  return std::max(requested, side / (max_side + 1) + 1);
 }
 
 Image LoadViewImage(const View& view, int downscale, Camera* camera_out) {

@@ -41,6 +41,26 @@ TEST(Image, SixteenBitGreyAndAreaDownscale) {
   EXPECT_THROW(LoadImage(dir / "g.png", 0), OptionError);
 }
 
+TEST(Image, DownscaleToFitTheLongerSide) {
+  EXPECT_EQ(DownscaleToFit(256, 256, 1600), 1);
+  EXPECT_EQ(DownscaleToFit(1600, 900, 1600), 1);
+  EXPECT_EQ(DownscaleToFit(1601, 900, 1600), 2);
+  EXPECT_EQ(DownscaleToFit(900, 4000, 1600), 3);      // the longer side, whichever it is
+  EXPECT_EQ(DownscaleToFit(6000, 4000, 1600, 2), 4);  // raised above the requested factor
+  EXPECT_EQ(DownscaleToFit(6000, 4000, 1600, 8), 8);  // never lowered
+  EXPECT_EQ(DownscaleToFit(6000, 4000, 0, 2), 2);     // 0: no limit
+  for (int side = 1; side < 5000; side += 37)
+    for (int max_side : {1, 16, 100, 1024}) {
+      const int f = DownscaleToFit(side, 1, max_side);
+      EXPECT_LE(side / f, max_side);  // fits, as LoadImage rounds the size down
+      if (f > 1) {
+        EXPECT_GT(side / (f - 1), max_side);  // and is the smallest factor that does
+      }
+    }
+  EXPECT_THROW(DownscaleToFit(10, 10, 5, 0), OptionError);
+  EXPECT_THROW(DownscaleToFit(10, 10, -1), OptionError);
+}
+
 TEST(Image, MissingCorruptAndMismatchedImages) {
   TempDir dir("image_bad");
   EXPECT_THROW(LoadImage(dir / "none.png"), DataError);

@@ -157,8 +157,7 @@ ObservedFreeSpace::ObservedFreeSpace(const GaussianCloud& cloud, const io::Scene
   depth_options.estimator = filters::DepthEstimator::kMedian;
   depth_options.threads = options.threads;
   for (const auto& view : scene.views) {
-    const int side = std::max(view.camera.width, view.camera.height);
-    const int downscale = std::max(1, (side + options.max_image_side - 1) / options.max_image_side);
+    const int downscale = io::DownscaleToFit(view.camera.width, view.camera.height, options.max_image_side);
     io::Camera camera;
     View v;
     v.mask = LoadMaskView(view, downscale, options.alpha_threshold, "the free space", &camera);

@@ -21,6 +21,11 @@ struct Image {
 /// area averaging (factor 1 = full size). Throws DataError naming the file.
 Image LoadImage(const std::filesystem::path& path, int downscale = 1);
 
+/// \brief The smallest integer downscale factor (at least `requested`, itself >= 1) at which a
+/// `width` x `height` image's longer side is at most `max_side` pixels; `max_side` 0 = no limit.
+/// LoadImage and LoadViewImage give floor(side / factor) pixels.
+int DownscaleToFit(int width, int height, int max_side, int requested = 1);
+
 /// \brief Loads a view's image, undistorted to `view.camera` if the view has a distorted
 /// camera, and downscaled; `camera_out` (optional) receives the matching camera.
 Image LoadViewImage(const View& view, int downscale = 1, Camera* camera_out = nullptr);
