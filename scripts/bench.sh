@@ -1,27 +1,32 @@
 #!/usr/bin/env bash
-# Builds and runs the rasterizer benchmarks, writing Google Benchmark JSON.
+# Builds and runs the rasterizer benchmarks (and, with --masks, the mask-set I/O ones), writing Google Benchmark JSON.
 #
-#   scripts/bench.sh [--data DIR] [--out FILE.json] [--threads N] [-- extra benchmark flags]
+#   scripts/bench.sh [--data DIR] [--out FILE.json] [--threads N] [--masks] [-- extra benchmark flags]
 #
 # --data DIR: a NeRF-synthetic scene (transforms_train.json + train/*.png), e.g.
 #   ../shared/data/nerf_synthetic_lego; adds BM_TrainStep/200 and /400 (one full training step:
 #   forward, L1 + 0.2 SSIM, backward, Adam, 100k random Gaussians), forward-only and
 #   backward-only benchmarks and the 800x800 peak-memory run (in its own process, so that its
 #   peak RSS is not inflated by the other runs). Without --data those are skipped.
-# The build goes to build-bench/ (Release, only the core, io and raster modules).
+# --masks: also the mask-set reading and writing benchmarks (bench_masks: BM_ReadMaskSets and
+#   BM_WriteMaskSets at 256 and 800 px, on sets the benchmark writes to a temporary folder), in
+#   the same JSON.
+# The build goes to build-bench/ (Release, only the core, io, raster and masks modules).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 data=""
 out="${root}/build-bench/bench_raster.json"
 threads=""
+masks=0
 extra=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --data) data="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --threads) threads="$2"; shift 2 ;;
+    --masks) masks=1; shift ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     *) echo "bench.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -29,10 +34,12 @@ done
 build="${root}/build-bench"
 mkdir -p "${build}"
 cmake -S "${root}" -B "${build}" -G Ninja -DCMAKE_BUILD_TYPE=Release \
-  -DPUGS_MODULES='core;io;raster' -DPUGS_BUILD_APPS=OFF -DPUGS_BUILD_TESTS=OFF \
+  -DPUGS_MODULES='core;io;raster;masks' -DPUGS_BUILD_APPS=OFF -DPUGS_BUILD_TESTS=OFF \
   -DPUGS_BUILD_BENCHMARKS=ON > "${build}/configure.log" 2>&1 || {
   cat "${build}/configure.log" >&2; exit 1; }
-cmake --build "${build}" --target bench_raster -j"$(nproc)"
+targets=(bench_raster)
+[[ "${masks}" == 1 ]] && targets+=(bench_masks)
+cmake --build "${build}" --target "${targets[@]}" -j"$(nproc)"
 bench="${build}/bench/bench_raster"
 
 [[ -n "${threads}" ]] && export PUGS_BENCH_THREADS="${threads}"
@@ -55,15 +62,16 @@ fi
 "${bench}" "${data_args[@]}" --benchmark_filter='-BM_TrainStepMemory' \
   --benchmark_out="${tmp}/main.json" --benchmark_out_format=json "${extra[@]}"
 
-if [[ -f "${tmp}/memory.json" ]]; then
-  python3 - "${tmp}/main.json" "${tmp}/memory.json" "${out}" <<'PY'
-import json, sys
-main = json.load(open(sys.argv[1]))
-mem = json.load(open(sys.argv[2]))
-main["benchmarks"].extend(mem["benchmarks"])
-json.dump(main, open(sys.argv[3], "w"), indent=2)
-PY
-else
-  cp "${tmp}/main.json" "${out}"
+if [[ "${masks}" == 1 ]]; then
+  "${build}/bench/bench_masks" --benchmark_out="${tmp}/masks.json" --benchmark_out_format=json "${extra[@]}"
 fi
+# One JSON: the main run's context, every run's benchmarks.
+python3 - "${out}" "${tmp}/main.json" "${tmp}/memory.json" "${tmp}/masks.json" <<'PY'
+import json, os, sys
+main = json.load(open(sys.argv[2]))
+for extra in sys.argv[3:]:
+    if os.path.exists(extra):
+        main["benchmarks"].extend(json.load(open(extra))["benchmarks"])
+json.dump(main, open(sys.argv[1], "w"), indent=2)
+PY
 echo "bench.sh: results in ${out}"

@@ -7,11 +7,13 @@
 #include <cstdint>
 #include <cstdio>
 #include <limits>
+#include <optional>
 #include <set>
 #include <stdexcept>
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
+#include "pugs/core/parallel.h"
 
 namespace pugs::masks {
 namespace {
@@ -97,6 +99,57 @@ void CheckMaskSet(const MaskSet& set, std::set<std::string>* dirs) {
     ValidateMask(set.masks[m], set.width, set.height, set.image + " mask " + std::to_string(m));
 }
 
+// Decodes one mask PNG and checks it against its index entry (size, 0/255 values, area, box) in
+// one pass over the pixels. Returns the error instead of throwing, for the parallel reader.
+std::optional<DataError> ReadMaskPixels(const std::filesystem::path& png,
+                                        const std::filesystem::path& set_file, const std::string& where,
+                                        int width, int height, Mask* mask) {
+  if (!std::filesystem::exists(png)) return DataError(png, "missing (listed in " + set_file.string() + ")");
+  const cv::Mat pixels = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
+  if (pixels.empty()) return DataError(png, "cannot be decoded as an image");
+  if (pixels.type() != CV_8UC1)
+    return DataError(png, "must be 8-bit single-channel (got " + std::to_string(pixels.channels()) +
+                              " channels, depth " + std::to_string(pixels.depth()) + ")");
+  if (pixels.cols != width || pixels.rows != height)
+    return DataError(png, "is " + std::to_string(pixels.cols) + "x" + std::to_string(pixels.rows) +
+                              ", the image is " + std::to_string(width) + "x" + std::to_string(height));
+  long long inside = 0;
+  bool other_values = false;
+  int x_min = width, x_max = -1, y_min = height, y_max = -1;
+  for (int y = 0; y < height; ++y) {
+    const uchar* row = pixels.ptr<uchar>(y);
+    // Most rows of a mask are empty: an OR over the row (vectorised) skips them.
+    uchar any = 0;
+    for (int x = 0; x < width; ++x) any |= row[x];
+    if (any == 0) continue;
+    int first = -1, last = -1, row_inside = 0;
+    for (int x = 0; x < width; ++x) {
+      const uchar v = row[x];
+      if (v == 0) continue;
+      other_values |= v != 255;
+      ++row_inside;
+      if (first < 0) first = x;
+      last = x;
+    }
+    inside += row_inside;
+    x_min = std::min(x_min, first);
+    x_max = std::max(x_max, last);
+    y_min = std::min(y_min, y);
+    y_max = y;
+  }
+  if (other_values) return DataError(png, "values other than 0 and 255");
+  if (inside != mask->area)
+    return DataError(set_file, where + "area " + std::to_string(mask->area) + " but " +
+                                   png.filename().string() + " has " + std::to_string(inside) +
+                                   " inside pixels");
+  // cv::boundingRect's answer for the 0/255 image: (0, 0, 0, 0) when it is empty.
+  const cv::Rect box = y_max < 0 ? cv::Rect() : cv::Rect(x_min, y_min, x_max - x_min + 1, y_max - y_min + 1);
+  if (box != mask->bbox)
+    return DataError(set_file, where + "bbox does not match the pixels of " + png.filename().string());
+  mask->pixels = pixels;
+  return std::nullopt;
+}
+
 }  // namespace
 
 std::optional<long long> IntegerInRange(const nlohmann::json& value, long long lo, long long hi) {
@@ -179,14 +232,19 @@ void ReadMaskSets(const std::filesystem::path& dir, const std::function<void(Mas
     if (static_cast<long long>(masks.size()) != count)
       throw DataError(set_file, "holds " + std::to_string(masks.size()) + " masks, masks.json says " +
                                     std::to_string(count));
+    // The index entries first, in order; then the PNGs, decoded and checked in parallel (most of
+    // the reading time: every mask is a full-image PNG). The error reported is the first in
+    // index order whatever the thread count.
     std::set<std::string> files;
+    std::vector<std::string> mask_files(masks.size());
+    set.masks.resize(masks.size());
     for (std::size_t m = 0; m < masks.size(); ++m) {
       const std::string mwhere = "masks[" + std::to_string(m) + "]: ";
       const auto& entry = masks[m];
       const std::string file = StringField(entry, "file", set_file, mwhere);
       if (!IsPlainName(file)) throw DataError(set_file, mwhere + "\"file\" must be a plain file name");
       if (!files.insert(file).second) throw DataError(set_file, mwhere + "file \"" + file + "\" listed twice");
-      Mask mask;
+      Mask& mask = set.masks[m];
       mask.area = IntField(entry, "area", set_file, mwhere);
       const auto& bbox = Field(entry, "bbox", set_file, mwhere);
       auto in_image = [](const nlohmann::json& v) { return IntegerInRange(v, 0, 1 << 16).has_value(); };
@@ -197,27 +255,15 @@ void ReadMaskSets(const std::filesystem::path& dir, const std::function<void(Mas
       mask.stability_score = static_cast<float>(NumberField(entry, "stability_score", set_file, mwhere));
       mask.level = IntField(entry, "level", set_file, mwhere);
       if (mask.level < 0) throw DataError(set_file, mwhere + "\"level\" must be >= 0");
-
-      const std::filesystem::path png = dir / set_dir / file;
-      if (!std::filesystem::exists(png)) throw DataError(png, "missing (listed in " + set_file.string() + ")");
-      const cv::Mat pixels = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
-      if (pixels.empty()) throw DataError(png, "cannot be decoded as an image");
-      if (pixels.type() != CV_8UC1)
-        throw DataError(png, "must be 8-bit single-channel (got " + std::to_string(pixels.channels()) + " channels, depth " +
-                                 std::to_string(pixels.depth()) + ")");
-      if (pixels.cols != set.width || pixels.rows != set.height)
-        throw DataError(png, "is " + std::to_string(pixels.cols) + "x" + std::to_string(pixels.rows) + ", the image is " +
-                                 std::to_string(set.width) + "x" + std::to_string(set.height));
-      const int inside = cv::countNonZero(pixels == 255);
-      if (inside != cv::countNonZero(pixels)) throw DataError(png, "values other than 0 and 255");
-      mask.pixels = pixels;
-      if (inside != mask.area)
-        throw DataError(set_file, mwhere + "area " + std::to_string(mask.area) + " but " + file + " has " +
-                                      std::to_string(inside) + " inside pixels");
-      if (cv::boundingRect(mask.pixels) != mask.bbox)
-        throw DataError(set_file, mwhere + "bbox does not match the pixels of " + file);
-      set.masks.push_back(std::move(mask));
+      mask_files[m] = file;
     }
+    std::vector<std::optional<DataError>> errors(masks.size());
+    ParallelFor(std::size_t(0), masks.size(), [&](std::size_t m) {
+      errors[m] = ReadMaskPixels(dir / set_dir / mask_files[m], set_file,
+                                 "masks[" + std::to_string(m) + "]: ", set.width, set.height, &set.masks[m]);
+    });
+    for (auto& error : errors)
+      if (error) throw *error;
     take(std::move(set));
   }
 }
@@ -271,12 +317,21 @@ void WriteMaskSets(const std::filesystem::path& dir_in, std::size_t count,
                                      {"width", set.width},
                                      {"height", set.height},
                                      {"masks", nlohmann::json::array()}};
+          // PNG encoding is most of the writing time: in parallel, the first failure reported.
+          std::vector<char> written(set.masks.size(), 0);
+          ParallelFor(std::size_t(0), set.masks.size(), [&](std::size_t m) {
+            try {
+              written[m] =
+                  cv::imwrite((set_dir / MaskFileName(m)).string(), cv::Mat(set.masks[m].pixels != 0));
+            } catch (const cv::Exception&) {
+              written[m] = 0;
+            }
+          });
+          for (std::size_t m = 0; m < set.masks.size(); ++m)
+            if (!written[m]) throw DataError(set_dir / MaskFileName(m), "cannot write");
           for (std::size_t m = 0; m < set.masks.size(); ++m) {
             const Mask& mask = set.masks[m];
             const std::string file = MaskFileName(m);
-            const std::filesystem::path png = set_dir / file;
-            cv::Mat binary = mask.pixels != 0;
-            if (!cv::imwrite(png.string(), binary)) throw DataError(png, "cannot write");
             set_json["masks"].push_back(
                 {{"file", file},
                  {"area", mask.area},

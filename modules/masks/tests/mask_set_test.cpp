@@ -10,6 +10,7 @@
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
+#include "pugs/core/parallel.h"
 #include "pugs/masks/mask_set.h"
 
 namespace pugs::masks {
@@ -237,6 +238,43 @@ TEST_F(MaskSetTest, ReaderNamesTheBadFile) {
   index["images"] = nlohmann::json::array();
   WriteTextAtomically(m / "masks.json", index.dump());
   EXPECT_NE(ErrorOf(m).find("lists no images"), std::string::npos) << ErrorOf(m);
+}
+
+// The PNGs of a set are decoded in parallel; with several bad ones the error is still the first
+// in index order, on any number of threads. The one-pass pixel check also finds a box that does
+// not match and an empty mask's (0, 0, 0, 0) box.
+TEST_F(MaskSetTest, ParallelReaderReportsTheFirstBadMaskInOrder) {
+  std::vector<MaskSet> sets(1);
+  sets[0].image = "many.png";
+  sets[0].width = 64;
+  sets[0].height = 48;
+  for (int m = 0; m < 40; ++m) {
+    cv::Mat1b pixels = cv::Mat1b::zeros(48, 64);
+    if (m != 7) cv::rectangle(pixels, cv::Rect(m % 50, m % 30, 5 + m % 9, 4 + m % 7), 255, -1);  // 7: empty
+    sets[0].masks.push_back(MakeMask(pixels));
+  }
+  const auto m = dir_ / "many";
+  WriteMaskSets(m, sets, Provenance());
+  std::vector<MaskSet> read = ReadMaskSets(m);
+  ASSERT_EQ(read.size(), 1u);
+  ASSERT_EQ(read[0].masks.size(), 40u);
+  for (int i = 0; i < 40; ++i) {
+    EXPECT_EQ(read[0].masks[i].bbox, sets[0].masks[i].bbox) << i;
+    EXPECT_EQ(cv::countNonZero(read[0].masks[i].pixels != sets[0].masks[i].pixels), 0) << i;
+  }
+  EXPECT_EQ(read[0].masks[7].bbox, cv::Rect());
+  // Masks 31, 12 and 25 broken in three ways: 12 is named, whatever the threads.
+  cv::imwrite((m / "many/031.png").string(), cv::Mat3b::zeros(48, 64));
+  std::filesystem::remove(m / "many/025.png");
+  cv::Mat1b moved = cv::Mat1b::zeros(48, 64);
+  moved(sets[0].masks[12].bbox + cv::Point(1, 0)).setTo(255);  // same area, box shifted
+  cv::imwrite((m / "many/012.png").string(), moved);
+  for (int threads : {1, 2, 4}) {
+    ParallelArena arena(threads);
+    const std::string error = arena.Execute([&] { return ErrorOf(m); });
+    EXPECT_NE(error.find("masks[12]: bbox does not match the pixels of 012.png"), std::string::npos)
+        << threads << ": " << error;
+  }
 }
 
 TEST(MaskIntegers, InRangeNeverWraps) {

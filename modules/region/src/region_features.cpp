@@ -12,6 +12,7 @@
 #include "pugs/core/error.h"
 #include "pugs/core/log.h"
 #include "pugs/core/options.h"
+#include "pugs/core/parallel.h"
 #include "pugs/raster/adam.h"
 #include "pugs/raster/gaussian_cloud.h"
 #include "pugs/raster/rasterizer.h"
@@ -67,9 +68,14 @@ CroppedSet Crop(const masks::MaskSet& set) {
   cropped.image = set.image;
   cropped.width = set.width;
   cropped.height = set.height;
-  for (const auto& mask : set.masks) {
-    cropped.full_sizes.push_back(mask.pixels.size());
-    if (mask.area > 0) cropped.masks.push_back(ViewMask::FromFull(mask.pixels));
+  // One pass over each full-size mask: in parallel, kept in the set's order.
+  std::vector<ViewMask> crops(set.masks.size());
+  ParallelFor(std::size_t(0), set.masks.size(), [&](std::size_t m) {
+    if (set.masks[m].area > 0) crops[m] = ViewMask::FromFull(set.masks[m].pixels);
+  });
+  for (std::size_t m = 0; m < set.masks.size(); ++m) {
+    cropped.full_sizes.push_back(set.masks[m].pixels.size());
+    if (set.masks[m].area > 0) cropped.masks.push_back(std::move(crops[m]));
   }
   return cropped;
 }
