@@ -61,41 +61,38 @@ const fs::path& MaskSetsOfSide(int side) {
   return folder->dir;
 }
 
-void BM_ReadMaskSets(benchmark::State& state) {
-  const int side = int(state.range(0));
-  const fs::path& dir = MaskSetsOfSide(side);
+// Times `once()` (which returns the masks it handled) in the benchmark's thread arena.
+template <typename F>
+void TimeMasks(benchmark::State& state, const F& once) {
   int threads = 0;
   if (const char* t = std::getenv("PUGS_BENCH_THREADS")) threads = std::atoi(t);
   pugs::ParallelArena arena(threads);
   std::size_t masks = 0;
-  for (auto _ : state) {
-    arena.Execute([&] {
-      pugs::masks::ReadMaskSets(dir, [&](pugs::masks::MaskSet&& set) { masks += set.masks.size(); });
-    });
-  }
+  for (auto _ : state) masks += arena.Execute(once);
   state.SetItemsProcessed(int64_t(masks));
+}
+
+void BM_ReadMaskSets(benchmark::State& state) {
+  const fs::path& dir = MaskSetsOfSide(int(state.range(0)));
+  TimeMasks(state, [&] {
+    std::size_t masks = 0;
+    pugs::masks::ReadMaskSets(dir, [&](pugs::masks::MaskSet&& set) { masks += set.masks.size(); });
+    return masks;
+  });
 }
 BENCHMARK(BM_ReadMaskSets)->Arg(256)->Arg(800)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The same sets written (WriteMaskSets: PNG encoding into a staging folder, then the swap).
 void BM_WriteMaskSets(benchmark::State& state) {
-  const int side = int(state.range(0));
-  std::vector<pugs::masks::MaskSet> sets;
-  pugs::masks::ReadMaskSets(MaskSetsOfSide(side), [&](pugs::masks::MaskSet&& set) { sets.push_back(std::move(set)); });
-  const fs::path out = MaskSetsOfSide(side).string() + "_written";
-  int threads = 0;
-  if (const char* t = std::getenv("PUGS_BENCH_THREADS")) threads = std::atoi(t);
-  pugs::ParallelArena arena(threads);
-  std::size_t masks = 0;
-  for (auto _ : state) {
-    arena.Execute([&] {
-      pugs::masks::WriteMaskSets(out, sets, {{"provider", "bench"}, {"options", nlohmann::json::object()}});
-    });
-    masks += sets[0].masks.size() + sets[1].masks.size();
-  }
+  const fs::path& dir = MaskSetsOfSide(int(state.range(0)));
+  std::vector<pugs::masks::MaskSet> sets = pugs::masks::ReadMaskSets(dir);
+  const fs::path out = dir.string() + "_written";
+  TimeMasks(state, [&] {
+    pugs::masks::WriteMaskSets(out, sets, {{"provider", "bench"}, {"options", nlohmann::json::object()}});
+    return sets[0].masks.size() + sets[1].masks.size();
+  });
   std::error_code ec;
   fs::remove_all(out, ec);
-  state.SetItemsProcessed(int64_t(masks));
 }
 BENCHMARK(BM_WriteMaskSets)->Arg(256)->Arg(800)->Unit(benchmark::kMillisecond)->UseRealTime();
 
