@@ -12,10 +12,12 @@ pugs_add_test(NAME colmap_run_test SRCS colmap_run_test.cpp LINK pugs::io LABELS
 
 pugs_add_test(NAME apps_test SRCS apps_test.cpp LINK pugs::io)
 if(TARGET apps_test)
-  add_dependencies(apps_test pugs_info pugs_convert)
-  if(TARGET pugs_reconstruct)
-    add_dependencies(apps_test pugs_reconstruct)
-  endif()
+  # The apps it runs, where they are built (PUGS_BUILD_APPS, PUGS_MODULES); it skips the others.
+  foreach(app pugs_info pugs_convert pugs_reconstruct)
+    if(TARGET ${app})
+      add_dependencies(apps_test ${app})
+    endif()
+  endforeach()
 endif()
 
 # The Snakemake workflow (dry runs) and scripts/pugs_run.sh's option and data checks.
