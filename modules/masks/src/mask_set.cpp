@@ -99,8 +99,8 @@ void CheckMaskSet(const MaskSet& set, std::set<std::string>* dirs) {
     ValidateMask(set.masks[m], set.width, set.height, set.image + " mask " + std::to_string(m));
 }
 
-// Decodes one mask PNG and checks it against its index entry (size, 0/255 values, area, box) in
-// one pass over the pixels. Returns the error instead of throwing, for the parallel reader.
+// Decodes one mask PNG and checks it against its index entry (size, 0/255 values, area, box).
+// Returns the error instead of throwing, for the parallel reader.
 std::optional<DataError> ReadMaskPixels(const std::filesystem::path& png,
                                         const std::filesystem::path& set_file, const std::string& where,
                                         int width, int height, Mask* mask) {
@@ -113,38 +113,13 @@ std::optional<DataError> ReadMaskPixels(const std::filesystem::path& png,
   if (pixels.cols != width || pixels.rows != height)
     return DataError(png, "is " + std::to_string(pixels.cols) + "x" + std::to_string(pixels.rows) +
                               ", the image is " + std::to_string(width) + "x" + std::to_string(height));
-  long long inside = 0;
-  bool other_values = false;
-  int x_min = width, x_max = -1, y_min = height, y_max = -1;
-  for (int y = 0; y < height; ++y) {
-    const uchar* row = pixels.ptr<uchar>(y);
-    // Most rows of a mask are empty: an OR over the row (vectorised) skips them.
-    uchar any = 0;
-    for (int x = 0; x < width; ++x) any |= row[x];
-    if (any == 0) continue;
-    int first = -1, last = -1, row_inside = 0;
-    for (int x = 0; x < width; ++x) {
-      const uchar v = row[x];
-      if (v == 0) continue;
-      other_values |= v != 255;
-      ++row_inside;
-      if (first < 0) first = x;
-      last = x;
-    }
-    inside += row_inside;
-    x_min = std::min(x_min, first);
-    x_max = std::max(x_max, last);
-    y_min = std::min(y_min, y);
-    y_max = y;
-  }
-  if (other_values) return DataError(png, "values other than 0 and 255");
+  const int inside = cv::countNonZero(pixels == 255);
+  if (inside != cv::countNonZero(pixels)) return DataError(png, "values other than 0 and 255");
   if (inside != mask->area)
     return DataError(set_file, where + "area " + std::to_string(mask->area) + " but " +
                                    png.filename().string() + " has " + std::to_string(inside) +
                                    " inside pixels");
-  // cv::boundingRect's answer for the 0/255 image: (0, 0, 0, 0) when it is empty.
-  const cv::Rect box = y_max < 0 ? cv::Rect() : cv::Rect(x_min, y_min, x_max - x_min + 1, y_max - y_min + 1);
-  if (box != mask->bbox)
+  if (cv::boundingRect(pixels) != mask->bbox)
     return DataError(set_file, where + "bbox does not match the pixels of " + png.filename().string());
   mask->pixels = pixels;
   return std::nullopt;
