@@ -4,7 +4,8 @@
 #   scripts/setup.sh            build + test dependencies
 #   scripts/setup.sh --batch    also Snakemake (batch workflow, large: ~700 MB)
 #   scripts/setup.sh --blender  also Blender + Xvfb (only to regenerate sample data)
-#   scripts/setup.sh --models   also python3-onnx (only to regenerate the tiny test ONNX models)
+#   scripts/setup.sh --models   also python3-onnx (scripts/prepare_onnx_model.py, its test, and
+#                               regenerating the tiny test ONNX models)
 set -euo pipefail
 
 packages=(
@@ -23,7 +24,7 @@ for arg in "$@"; do
     --batch) packages+=(snakemake) ;;
     --blender) packages+=(blender xvfb python3-numpy) ;;
     --models) packages+=(python3-onnx python3-numpy) ;;
-    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
     *) echo "setup.sh: unknown option '$arg'" >&2; exit 2 ;;
   esac
 done

@@ -5,8 +5,9 @@
 #   scripts/test.sh [ctest args...]     e.g. scripts/test.sh -L unit   or   -LE slow
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-# --batch: Snakemake, which the workflow tests (tests/pipeline_test.cpp) run.
-bash "$root/scripts/setup.sh" --batch
+# --batch: Snakemake, which the workflow tests (tests/pipeline_test.cpp) run; --models:
+# python3-onnx, which the scripts/prepare_onnx_model.py test runs.
+bash "$root/scripts/setup.sh" --batch --models
 build_dir="${PUGS_BUILD_DIR:-$root/build}"
 # Strict: a module listing a missing source file fails here instead of being skipped.
 bash "$root/scripts/build.sh" "$build_dir" -DPUGS_BUILD_TESTS=ON -DPUGS_ALLOW_INCOMPLETE=OFF -DPUGS_MODULES=

@@ -542,7 +542,7 @@ def stage_cases():
 
     masks = ["pugs_masks", "{good}/stage_scene", "{out}/m"]
     case("masks_onnx_not_a_model", write("models/not_onnx.onnx", "garbage\n"),
-         masks + ["--provider", "onnx", "--encoder", "{in}", "--decoder", "{in}"], 1, "not an ONNX model")
+         masks + ["--provider", "onnx", "--encoder", "{in}", "--decoder", "{in}"], 1, "cannot import this SAM encoder model")
     write("sam_import/csv_header/view/0.png", png_grey(lambda x, y: 0, 64, 48))
     write("sam_import/csv_header/view/metadata.csv", "id,area,bbox_x0\n0,5,0\n")
     case("masks_import_csv_header", "sam_import/csv_header", masks + ["--provider", "import", "--import", "{in}"], 1,

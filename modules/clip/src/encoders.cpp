@@ -1,7 +1,6 @@
 #include "pugs/clip/encoders.h"
 
 #include <nlohmann/json.hpp>
-#include <opencv2/core/utils/logger.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -13,41 +12,10 @@
 #include "pugs/core/error.h"
 #include "pugs/core/log.h"
 #include "pugs/core/options.h"
+#include "pugs/io/onnx_model.h"
 
 namespace pugs::clip {
 namespace {
-
-// OpenCV DNN logs its own [ERROR] lines before it throws; the exceptions carry the same text
-// and we report them (or fall back) ourselves, so its log is silenced while we call it.
-class QuietOpenCvLog {
- public:
-  QuietOpenCvLog() : previous_(cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT)) {}
-  ~QuietOpenCvLog() { cv::utils::logging::setLogLevel(previous_); }
-
- private:
-  cv::utils::logging::LogLevel previous_;
-};
-
-cv::dnn::Net ImportOnnx(const std::string& path, const char* what) {
-  if (path.empty()) throw OptionError(std::string("no ") + what + " model given");
-  if (!std::filesystem::is_regular_file(path)) throw DataError(path, std::string("no such ") + what + " model file");
-  try {
-    QuietOpenCvLog quiet;
-    cv::dnn::Net net = cv::dnn::readNetFromONNX(path);
-    if (net.empty()) throw DataError(path, "OpenCV DNN imported an empty network");
-    net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
-    net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
-    return net;
-  } catch (const cv::Exception& e) {
-    // The importer's message names the node it cannot handle; keep its first line.
-    std::string message = e.what();
-    const auto node = message.find("Node [");
-    if (node != std::string::npos) message = message.substr(node);
-    message = message.substr(0, message.find('\n', 200));
-    throw DataError(path, std::string("OpenCV ") + CV_VERSION + " cannot import this " + what +
-                              " model: " + message);
-  }
-}
 
 // The name OpenCV's ONNX importer gives the layer producing tensor `tensor`.
 std::string LayerNameOf(const cv::dnn::Net& net, const std::string& tensor) {
@@ -65,7 +33,7 @@ std::string ShortName(const std::string& layer) {
 }
 
 cv::Mat RunForward(cv::dnn::Net& net, const cv::Mat& blob, const std::string& input, const std::string& output) {
-  QuietOpenCvLog quiet;
+  io::QuietOpenCvLog quiet;
   net.setInput(blob, input);
   return net.forward(output);
 }
@@ -124,7 +92,7 @@ bool ImageEncoderOptions::Check() const {
 
 ImageEncoder::ImageEncoder(const ImageEncoderOptions& options) : options_(options), batch_(options.batch) {
   CheckOptions(options_);
-  net_ = ImportOnnx(options_.model, "image encoder");
+  net_ = io::ReadOnnxModel(options_.model, "image encoder");
   output_ = ChooseOutput(net_, options_.output_name, {"image_embeds", "image_features", "embeds"}, options_.model);
 }
 
@@ -224,7 +192,7 @@ TextEncoder::TextEncoder(const TextEncoderOptions& options)
                                                     options_.vocab + " has " + std::to_string(tokenizer_.vocab_size()) +
                                                     " ids");
   }
-  net_ = ImportOnnx(options_.model, "text encoder");
+  net_ = io::ReadOnnxModel(options_.model, "text encoder");
   output_ = ChooseOutput(net_, options_.output_name, {"text_embeds", "text_features", "embeds"}, options_.model);
 }
 

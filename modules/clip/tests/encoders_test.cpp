@@ -3,9 +3,13 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include <cmath>
-#include <filesystem>
+#include <sys/wait.h>
+
 #include <unistd.h>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <limits>
 
 #include "pugs/clip/encoders.h"
 #include "pugs/core/atomic_file.h"
@@ -31,6 +35,26 @@ cv::Mat FormulaImage(int b) {
   return image;
 }
 
+// The features of the three formula images from `model` at `batch`: the largest difference
+// from the reference's `want` ([3][8]), and the batch the encoder ended up using.
+double WorstFeatureError(const std::string& model, int batch, const nlohmann::json& want, int* used_batch) {
+  ImageEncoderOptions options;
+  options.model = (kData / model).string();
+  options.batch = batch;
+  ImageEncoder encoder(options);
+  const cv::Mat f = encoder.Encode({FormulaImage(0), FormulaImage(1), FormulaImage(2)});
+  *used_batch = encoder.batch();
+  EXPECT_EQ(f.rows, 3);
+  EXPECT_EQ(f.cols, 8);
+  if (f.rows != 3 || f.cols != 8) return std::numeric_limits<double>::infinity();
+  EXPECT_EQ(encoder.dim(), 8);
+  double worst = 0;
+  for (int b = 0; b < 3; ++b)
+    for (int e = 0; e < 8; ++e)
+      worst = std::max(worst, std::abs(f.at<float>(b, e) - want[b][e].get<double>()));
+  return worst;
+}
+
 TEST(PreprocessClipImage, NormalisesAndResizes) {
   std::vector<float> out(3 * 224 * 224);
   PreprocessClipImage(FormulaImage(1), 224, out.data());
@@ -50,21 +74,100 @@ TEST(PreprocessClipImage, NormalisesAndResizes) {
 }
 
 TEST(ImageEncoder, TinyModelMatchesReferenceAtEveryBatchSize) {
-  const auto ref = Reference()["image"];
-  std::vector<cv::Mat> images = {FormulaImage(0), FormulaImage(1), FormulaImage(2)};
+  int used = 0;
   for (int batch : {1, 2, 3, 16}) {
-    ImageEncoderOptions options;
-    options.model = (kData / "tiny_image_encoder.onnx").string();
-    options.batch = batch;
-    ImageEncoder encoder(options);
-    const cv::Mat f = encoder.Encode(images);
-    ASSERT_EQ(f.rows, 3);
-    ASSERT_EQ(f.cols, 8);
-    EXPECT_EQ(encoder.dim(), 8);
-    EXPECT_EQ(encoder.batch(), batch);  // no fallback: the tiny model runs at any batch
-    for (int b = 0; b < 3; ++b)
-      for (int e = 0; e < 8; ++e) EXPECT_NEAR(f.at<float>(b, e), ref["features"][b][e].get<float>(), 2e-4) << batch;
+    EXPECT_LT(WorstFeatureError("tiny_image_encoder.onnx", batch, Reference()["image"]["features"], &used),
+              2e-4)
+        << batch;
+    EXPECT_EQ(used, batch);  // no fallback: the tiny model runs at any batch
   }
+}
+
+TEST(ImageEncoder, Opset17LayerNormalizationModelMatchesReferenceAtEveryBatchSize) {
+  // Every LayerNorm as the ONNX operator, as opset-17 exports write it (OpenCV 4.6 has no such
+  // layer; pugs/io/onnx_model.h adds one).
+  int used = 0;
+  for (int batch : {1, 3}) {
+    EXPECT_LT(WorstFeatureError("tiny_image_encoder_opset17.onnx", batch,
+                                Reference()["image_opset17"]["features"], &used),
+              2e-4)
+        << batch;
+    EXPECT_EQ(used, batch);
+  }
+}
+
+TEST(ImageEncoder, TorchFormModelRunsOnceThroughPrepareOnnxModel) {
+  // torch.onnx's opset-14 forms (LayerNorm's gamma Mul, the scale after the scores' MatMul):
+  // OpenCV 4.6 refuses or miscomputes them, scripts/prepare_onnx_model.py rewrites them.
+  const auto want = Reference()["image_torch_form"]["features"];
+  int used = 0;
+  for (int batch : {1, 3}) {
+    EXPECT_LT(WorstFeatureError("torch_form_image_encoder_prepared.onnx", batch, want, &used), 2e-4) << batch;
+    EXPECT_EQ(used, batch);
+  }
+  if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+    double raw = 0;
+    try {
+      raw = WorstFeatureError("torch_form_image_encoder.onnx", 1, want, &used);
+    } catch (const DataError&) {
+      raw = std::numeric_limits<double>::infinity();  // refused: the gamma Mul fails at forward
+    }
+    EXPECT_GT(raw, 1e-2) << "OpenCV " CV_VERSION " now runs the raw form: update docs/clip.md";
+  }
+}
+
+// scripts/prepare_onnx_model.py itself (needs python3-onnx, which only `scripts/setup.sh
+// --models` installs): it reproduces the committed prepared files, refuses bad input with
+// exit 1 or 2 and writes nothing then.
+TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
+  // Debian's Python, where python3-onnx installs (a python3 earlier on PATH may lack it).
+  const std::string python = std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
+  if (std::system((python + " -c 'import onnx' >/dev/null 2>&1").c_str()) != 0)
+    GTEST_SKIP() << "python3-onnx is not installed (scripts/setup.sh --models)";
+  const std::filesystem::path root = PUGS_SOURCE_DIR;
+  const std::string tool = python + " " + (root / "scripts/prepare_onnx_model.py").string() + " ";
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("pugs_prepare_onnx_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path masks = root / "modules/masks/tests/data";
+  const struct {
+    std::filesystem::path raw, committed;
+    std::string options;
+  } cases[] = {
+      {kData / "torch_form_image_encoder.onnx", kData / "torch_form_image_encoder_prepared.onnx", ""},
+      {kData / "torch_form_text_encoder.onnx", kData / "torch_form_text_encoder_prepared.onnx", ""},
+      {masks / "tiny_sam_encoder_official_ln2d.onnx", masks / "tiny_sam_encoder_official_ln2d_prepared.onnx",
+       ""},
+      {masks / "tiny_sam_decoder_official_postprocess.onnx",
+       masks / "tiny_sam_decoder_official_prepared.onnx",
+       " --set-input has_mask_input=0 --outputs iou_predictions,low_res_masks"}};
+  for (const auto& [raw, committed, options] : cases) {
+    const auto out = dir / committed.filename();
+    ASSERT_EQ(std::system((tool + raw.string() + " " + out.string() + options + " >/dev/null").c_str()), 0)
+        << raw;
+    EXPECT_EQ(ReadTextFile(out), ReadTextFile(committed))
+        << committed << " is not what the script writes now";
+  }
+  // The text encoder's cut also writes its table beside the model.
+  EXPECT_EQ(ReadTextFile(dir / "torch_form_text_encoder_prepared_token_embedding.npy"),
+            ReadTextFile(kData / "torch_form_text_encoder_prepared_token_embedding.npy"));
+  const auto status = [](const std::string& command) {
+    const int rc = std::system((command + " 2>/dev/null >/dev/null").c_str());
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  };
+  EXPECT_EQ(status(tool), 2);
+  EXPECT_EQ(status(tool + (dir / "missing.onnx").string() + " " + (dir / "a.onnx").string()), 1);
+  const auto garbage = dir / "garbage.onnx";
+  WriteTextAtomically(garbage, "not a protobuf at all");
+  EXPECT_EQ(status(tool + garbage.string() + " " + (dir / "b.onnx").string()), 1);
+  const std::string decoder = (masks / "tiny_sam_decoder_official_postprocess.onnx").string() + " ";
+  EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --set-input has_mask_input"), 2);
+  EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --outputs no_such_output"), 1);
+  EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --set-input point_coords=0"),
+            1);  // not fixed
+  EXPECT_FALSE(std::filesystem::exists(dir / "a.onnx"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "b.onnx"));
+  std::filesystem::remove_all(dir);
 }
 
 TEST(ImageEncoder, FallsBackToBatchOneWhenTheModelOnlyRunsThere) {
@@ -140,19 +243,53 @@ TEST(TextEncoder, TinyModelOnTokenEmbeddingsMatchesReference) {
   EXPECT_NEAR(cv::norm(g.row(0) - f.row(1)), 0.0, 1e-6);
 }
 
+// The pooled features of the reference's two texts from a text model (on token embeddings
+// from `table`, or on the ids when `table` is empty): the largest difference from `want` ([2][8]).
+double WorstTextFeatureError(const std::string& model, const std::string& table, const nlohmann::json& want) {
+  TextEncoderOptions options;
+  options.model = (kData / model).string();
+  options.vocab = (kData / "tiny_bpe_vocab.txt.gz").string();
+  if (!table.empty()) options.token_embedding = (kData / table).string();
+  TextEncoder encoder(options);
+  const cv::Mat f = encoder.Encode(Reference()["text"]["texts"].get<std::vector<std::string>>());
+  EXPECT_EQ(f.rows, 2);
+  EXPECT_EQ(f.cols, 8);
+  if (f.rows != 2 || f.cols != 8) return std::numeric_limits<double>::infinity();
+  double worst = 0;
+  for (int r = 0; r < 2; ++r)
+    for (int e = 0; e < 8; ++e)
+      worst = std::max(worst, std::abs(f.at<float>(r, e) - want[r][e].get<double>()));
+  return worst;
+}
+
+TEST(TextEncoder, Opset17LayerNormalizationModelMatchesReference) {
+  EXPECT_LT(WorstTextFeatureError("tiny_text_encoder_opset17.onnx", "tiny_token_embedding.npy",
+                                  Reference()["text_opset17"]["pooled"]),
+            2e-4);
+}
+
+TEST(TextEncoder, ExportFormModelRunsOnceCutByPrepareOnnxModel) {
+  // open_clip's export form (a Gather of the table on the int64 ids, ArgMax/Range pooling):
+  // OpenCV 4.6 cannot import it; scripts/prepare_onnx_model.py cuts it to the token-embedding
+  // form, which gives the reference's pooled features.
+  const auto ref = Reference();
+  TextEncoderOptions options;
+  options.vocab = (kData / "tiny_bpe_vocab.txt.gz").string();
+  options.model = (kData / "torch_form_text_encoder.onnx").string();
+  if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+    EXPECT_THROW(TextEncoder{options}, DataError);
+  }
+  EXPECT_LT(WorstTextFeatureError("torch_form_text_encoder_prepared.onnx",
+                                  "torch_form_text_encoder_prepared_token_embedding.npy",
+                                  ref["text_torch_form"]["pooled"]),
+            2e-4);
+}
+
 TEST(TextEncoder, TokenIdInputForm) {
   // Without a token-embedding table the ids themselves are the input (int64 in the file,
   // fed as float); the per-token output is pooled at the end-of-text position.
-  const auto ref = Reference();
-  TextEncoderOptions options;
-  options.model = (kData / "ids_text_encoder.onnx").string();
-  options.vocab = (kData / "tiny_bpe_vocab.txt.gz").string();
-  TextEncoder encoder(options);
-  const cv::Mat f = encoder.Encode(ref["text"]["texts"].get<std::vector<std::string>>());
-  ASSERT_EQ(f.rows, 2);
-  ASSERT_EQ(f.cols, 8);
-  for (int r = 0; r < 2; ++r)
-    for (int e = 0; e < 8; ++e) EXPECT_NEAR(f.at<float>(r, e), ref["text_ids_model"]["pooled"][r][e].get<float>(), 1e-5);
+  EXPECT_LT(WorstTextFeatureError("ids_text_encoder.onnx", "", Reference()["text_ids_model"]["pooled"]),
+            1e-5);
 }
 
 TEST(TextEncoder, TableMustMatchVocabulary) {

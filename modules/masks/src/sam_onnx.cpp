@@ -10,6 +10,7 @@
 
 #include "pugs/core/error.h"
 #include "pugs/core/options.h"
+#include "pugs/io/onnx_model.h"
 
 namespace pugs::masks {
 
@@ -105,19 +106,7 @@ struct SamOnnxGenerator::Impl {
   SamOnnxOptions options;
   cv::dnn::Net encoder, decoder;
   int embedding_channels = 0, embedding_size = 0;
-
-  static cv::dnn::Net Load(const std::string& path) {
-    if (!std::filesystem::exists(path)) throw DataError(path, "model file not found");
-    try {
-      cv::dnn::Net net = cv::dnn::readNetFromONNX(path);
-      if (net.empty()) throw DataError(path, "OpenCV DNN read no layers from it");
-      net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
-      net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
-      return net;
-    } catch (const cv::Exception& e) {
-      throw DataError(path, "not an ONNX model OpenCV DNN can import: " + std::string(e.err));
-    }
-  }
+  bool has_has_mask_input = true, has_orig_im_size = true;  // the decoder's optional inputs
 
   cv::Mat Encode(const cv::Mat& blob) {
     try {
@@ -149,16 +138,18 @@ struct SamOnnxGenerator::Impl {
       decoder.setInput(coords, "point_coords");
       decoder.setInput(labels, "point_labels");
       decoder.setInput(mask_input, "mask_input");
-      decoder.setInput(has_mask, "has_mask_input");
-      decoder.setInput(size.reshape(1, 1), "orig_im_size");
+      // A decoder through scripts/prepare_onnx_model.py may have these two fixed or unused.
+      if (has_has_mask_input) decoder.setInput(has_mask, "has_mask_input");
+      if (has_orig_im_size) decoder.setInput(size.reshape(1, 1), "orig_im_size");
       std::vector<cv::Mat> outs;
       decoder.forward(outs, std::vector<cv::String>{"iou_predictions", "low_res_masks"});
       iou = outs[0].clone();
       low_res = outs[1].clone();
     } catch (const cv::Exception& e) {
       throw DataError(options.decoder,
-                      "decoder needs inputs image_embeddings, point_coords, point_labels, mask_input, "
-                      "has_mask_input, orig_im_size and outputs iou_predictions, low_res_masks: " +
+                      "decoder needs inputs image_embeddings, point_coords, point_labels, mask_input "
+                      "(has_mask_input, orig_im_size if it has them) and outputs iou_predictions, "
+                      "low_res_masks: " +
                           std::string(e.err));
     }
     if (low_res.dims != 4 || low_res.size[0] != 1 || low_res.size[2] != low || low_res.size[3] != low ||
@@ -181,8 +172,12 @@ struct SamOnnxGenerator::Impl {
 SamOnnxGenerator::SamOnnxGenerator(const SamOnnxOptions& options) : impl_(std::make_unique<Impl>()) {
   CheckOptions(options);
   impl_->options = options;
-  impl_->encoder = Impl::Load(options.encoder);
-  impl_->decoder = Impl::Load(options.decoder);
+  impl_->encoder = io::ReadOnnxModel(options.encoder, "SAM encoder");
+  impl_->decoder = io::ReadOnnxModel(options.decoder, "SAM decoder");
+  // The importer's input layer knows the graph inputs it kept (it drops unused ones).
+  const cv::Ptr<cv::dnn::Layer> inputs = impl_->decoder.getLayer(0);
+  impl_->has_has_mask_input = inputs->outputNameToIndex("has_mask_input") >= 0;
+  impl_->has_orig_im_size = inputs->outputNameToIndex("orig_im_size") >= 0;
   // Dry run: shapes must agree before any image is processed.
   const int s = options.image_size;
   const int shape[] = {1, 3, s, s};

@@ -150,7 +150,9 @@ TEST_F(MasksApp, BadInputsExitNonZeroWithoutOutputs) {
                     (kData / "tiny_sam_decoder.onnx").string() + " --image-size 64",
                 &error),
             1);
-  EXPECT_NE(error.find("not_onnx.onnx: not an ONNX model"), std::string::npos) << error;
+  EXPECT_NE(error.find("not_onnx.onnx: OpenCV " CV_VERSION " cannot import this SAM encoder model"),
+            std::string::npos)
+      << error;
   EXPECT_EQ(Run(Out("c") + " --provider onnx --encoder " + (kData / "tiny_sam_encoder.onnx").string() + " --decoder " +
                     (kData / "tiny_sam_encoder.onnx").string() + " --image-size 64",
                 &error),

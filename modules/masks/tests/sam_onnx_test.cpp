@@ -14,6 +14,7 @@
 
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
+#include "pugs/io/onnx_model.h"
 #include "pugs/masks/sam_onnx.h"
 
 namespace pugs::masks {
@@ -102,6 +103,39 @@ void ExpectDiscsOnGrid(const std::vector<Mask>& masks, int width, int height, in
   }
 }
 
+// Runs a tiny decoder on the reference's embedding and prompt (point (20, 30) and the padding
+// point, no mask, a 48x64 image) and checks iou_predictions and low_res_masks against the
+// reference's `iou_key` and `low_key`. has_mask_input is fed only where the decoder has it.
+void ExpectTinyDecoderMatches(cv::dnn::Net& decoder, const nlohmann::json& expected,
+                              const std::string& iou_key, const std::string& low_key) {
+  const auto want_embedding = expected["image_embeddings"].get<std::vector<double>>();
+  const int embedding_shape[] = {1, 8, 8, 8};
+  cv::Mat embedding(4, embedding_shape, CV_32F);
+  ASSERT_EQ(embedding.total(), want_embedding.size());
+  for (std::size_t i = 0; i < want_embedding.size(); ++i)
+    embedding.ptr<float>()[i] = static_cast<float>(want_embedding[i]);
+  float coords[] = {20.0f, 30.0f, 0.0f, 0.0f}, labels[] = {1.0f, -1.0f};
+  const int coords_shape[] = {1, 2, 2}, labels_shape[] = {1, 2}, mask_shape[] = {1, 1, 32, 32};
+  decoder.setInput(embedding, "image_embeddings");
+  decoder.setInput(cv::Mat(3, coords_shape, CV_32F, coords), "point_coords");
+  decoder.setInput(cv::Mat(2, labels_shape, CV_32F, labels), "point_labels");
+  decoder.setInput(cv::Mat(4, mask_shape, CV_32F, cv::Scalar(0)), "mask_input");
+  if (decoder.getLayer(0)->outputNameToIndex("has_mask_input") >= 0)
+    decoder.setInput(cv::Mat(1, 1, CV_32F, cv::Scalar(0)), "has_mask_input");
+  const cv::Mat orig_size = (cv::Mat_<float>(1, 2) << 48.0f, 64.0f);
+  decoder.setInput(orig_size, "orig_im_size");
+  std::vector<cv::Mat> outs;
+  decoder.forward(outs, std::vector<cv::String>{"iou_predictions", "low_res_masks"});
+  const auto want_iou = expected[iou_key].get<std::vector<double>>();
+  const auto want_low = expected[low_key].get<std::vector<double>>();
+  ASSERT_EQ(outs[0].total(), want_iou.size());
+  ASSERT_EQ(outs[1].total(), want_low.size());
+  for (std::size_t i = 0; i < want_iou.size(); ++i) EXPECT_NEAR(outs[0].ptr<float>()[i], want_iou[i], 1e-6);
+  for (std::size_t i = 0; i < want_low.size(); ++i)
+    ASSERT_NEAR(outs[1].ptr<float>()[i], want_low[i], 1e-5 * (1.0 + std::abs(want_low[i])))
+        << "low-res logit " << i;
+}
+
 // OpenCV DNN's numbers against the generator's plain-numpy evaluation of the same graphs
 // (tiny_sam_expected.json): every operator of the tiny models computes what ONNX specifies.
 TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
@@ -135,29 +169,18 @@ TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
   if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
     EXPECT_GT(worst, 1e-2);
   }
+  // The same model through scripts/prepare_onnx_model.py (LayerNorm2d on the NHWC-transposed
+  // tensor as LayerNormalization, which pugs registers): the ONNX semantics' numbers.
+  cv::dnn::Net prepared =
+      pugs::io::ReadOnnxModel(kData / "tiny_sam_encoder_official_ln2d_prepared.onnx", "SAM encoder");
+  prepared.setInput(image, "image");
+  const cv::Mat prepared_embedding = prepared.forward("image_embeddings").clone();
+  ASSERT_EQ(prepared_embedding.total(), want_official.size());
+  for (std::size_t i = 0; i < want_official.size(); ++i)
+    ASSERT_NEAR(prepared_embedding.ptr<float>()[i], want_official[i], 1e-4) << "prepared embedding " << i;
 
   cv::dnn::Net decoder = cv::dnn::readNetFromONNX((kData / "tiny_sam_decoder.onnx").string());
-  cv::Mat reference_embedding(4, embedding.size.p, CV_32F);
-  for (std::size_t i = 0; i < want_embedding.size(); ++i)
-    reference_embedding.ptr<float>()[i] = static_cast<float>(want_embedding[i]);
-  float coords[] = {20.0f, 30.0f, 0.0f, 0.0f}, labels[] = {1.0f, -1.0f};
-  const int coords_shape[] = {1, 2, 2}, labels_shape[] = {1, 2}, mask_shape[] = {1, 1, 32, 32};
-  decoder.setInput(reference_embedding, "image_embeddings");
-  decoder.setInput(cv::Mat(3, coords_shape, CV_32F, coords), "point_coords");
-  decoder.setInput(cv::Mat(2, labels_shape, CV_32F, labels), "point_labels");
-  decoder.setInput(cv::Mat(4, mask_shape, CV_32F, cv::Scalar(0)), "mask_input");
-  decoder.setInput(cv::Mat(1, 1, CV_32F, cv::Scalar(0)), "has_mask_input");
-  const cv::Mat orig_size = (cv::Mat_<float>(1, 2) << 48.0f, 64.0f);
-  decoder.setInput(orig_size, "orig_im_size");
-  std::vector<cv::Mat> outs;
-  decoder.forward(outs, std::vector<cv::String>{"iou_predictions", "low_res_masks"});
-  const auto want_iou = expected["iou_predictions"].get<std::vector<double>>();
-  const auto want_low = expected["low_res_masks"].get<std::vector<double>>();
-  ASSERT_EQ(outs[0].total(), want_iou.size());
-  ASSERT_EQ(outs[1].total(), want_low.size());
-  for (std::size_t i = 0; i < want_iou.size(); ++i) EXPECT_NEAR(outs[0].ptr<float>()[i], want_iou[i], 1e-6);
-  for (std::size_t i = 0; i < want_low.size(); ++i)
-    ASSERT_NEAR(outs[1].ptr<float>()[i], want_low[i], 1e-5 * (1.0 + std::abs(want_low[i]))) << "low-res logit " << i;
+  ExpectTinyDecoderMatches(decoder, expected, "iou_predictions", "low_res_masks");
 }
 
 TEST(SamOnnx, RunsEndToEndOnTheTinyModels) {
@@ -169,6 +192,26 @@ TEST(SamOnnx, RunsEndToEndOnTheTinyModels) {
   // Stability: an unclipped level-0 disc (radius 8, offset 1: (64 - 4) / (64 + 4) = 0.88) fails 0.9;
   // discs clipped by the image border can pass.
   for (const Mask& m : masks) EXPECT_GE(m.stability_score, 0.9f);
+}
+
+// The official decoder export's forms (has_mask_input multiply, mask post-processing sized at
+// run time) do not import in OpenCV 4.6; after scripts/prepare_onnx_model.py --set-input
+// has_mask_input=0 --outputs iou_predictions,low_res_masks they do, give the numpy evaluation's
+// numbers, and the generator runs on them without feeding the fixed input.
+TEST(SamOnnx, OfficialDecoderRunsOncePrepared) {
+  const auto expected = nlohmann::json::parse(ReadTextFile(kData / "tiny_sam_expected.json"));
+  cv::dnn::Net decoder =
+      pugs::io::ReadOnnxModel(kData / "tiny_sam_decoder_official_prepared.onnx", "SAM decoder");
+  EXPECT_LT(decoder.getLayer(0)->outputNameToIndex("has_mask_input"), 0);
+  ExpectTinyDecoderMatches(decoder, expected, "iou_predictions_official_prepared",
+                           "low_res_masks_official_prepared");
+
+  SamOnnxOptions o = TinyOptions();
+  o.decoder = (kData / "tiny_sam_decoder_official_prepared.onnx").string();
+  SamOnnxGenerator generator(o);
+  cv::Mat rgb(48, 64, CV_32FC3);
+  cv::randu(rgb, 0.0f, 1.0f);
+  ExpectDiscsOnGrid(generator.Generate(rgb), 64, 48, 4);  // the same analytic discs as the tiny decoder's
 }
 
 TEST(SamOnnx, ScalesMasksToTheImage) {
@@ -199,19 +242,22 @@ TEST(SamOnnx, RefusesBadModelsNamingTheFile) {
   const auto text = std::filesystem::temp_directory_path() / "pugs_masks_not_onnx.onnx";
   std::ofstream(text) << "this is not a protobuf";
   o.encoder = text.string();
-  EXPECT_NE(LoadError(o).find("pugs_masks_not_onnx.onnx: not an ONNX model OpenCV DNN can import"), std::string::npos)
+  EXPECT_NE(LoadError(o).find("pugs_masks_not_onnx.onnx: OpenCV " CV_VERSION
+                              " cannot import this SAM encoder model"),
+            std::string::npos)
       << LoadError(o);
   std::filesystem::remove(text);
   o = TinyOptions();
   o.decoder = (kData / "missing.onnx").string();
-  EXPECT_NE(LoadError(o).find("missing.onnx: model file not found"), std::string::npos);
+  EXPECT_NE(LoadError(o).find("missing.onnx: no such SAM decoder model file"), std::string::npos);
   // The encoder given as decoder: wrong inputs.
   o.decoder = o.encoder;
   EXPECT_NE(LoadError(o).find("tiny_sam_encoder.onnx: decoder needs inputs"), std::string::npos) << LoadError(o);
   // The decoder as the official export writes it: OpenCV 4.6 cannot import it.
   o = TinyOptions();
   o.decoder = (kData / "tiny_sam_decoder_official_postprocess.onnx").string();
-  EXPECT_NE(LoadError(o).find("tiny_sam_decoder_official_postprocess.onnx: not an ONNX model OpenCV DNN can import"),
+  EXPECT_NE(LoadError(o).find("tiny_sam_decoder_official_postprocess.onnx: OpenCV " CV_VERSION
+                              " cannot import this SAM decoder model"),
             std::string::npos)
       << LoadError(o);
   // Wrong encoder input size.

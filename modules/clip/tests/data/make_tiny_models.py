@@ -12,15 +12,30 @@ reference outputs the C++ tests compare against. Needs python3-onnx and numpy
   tiny_reference.json      inputs (by formula / token ids) and expected outputs
   ids_text_encoder.onnx    a non-CLIP model on the token-id input form (tests that path)
   batch1_image_encoder.onnx, gather_on_ids.onnx  constructs OpenCV 4.6 limits (see below)
+  tiny_image_encoder_opset17.onnx, tiny_text_encoder_opset17.onnx  the same two encoders
+                           (other weights) with every LayerNorm as the ONNX LayerNormalization
+                           operator (opset 17), which pugs adds to OpenCV 4.6
+                           (pugs/io/onnx_model.h)
+  torch_form_image_encoder.onnx  the image encoder (other weights) in torch.onnx's opset-14
+                           forms: LayerNorm as ReduceMean ... Mul by [D] gamma, the attention
+                           scale after the scores' MatMul (OpenCV 4.6 fails or is wrong)
+  torch_form_image_encoder_prepared.onnx  that file through scripts/prepare_onnx_model.py
+  torch_form_text_encoder.onnx  a text encoder as open_clip exports it (int64 ids, Gather of
+                           the table, end-of-text pooling by ArgMax/Range/flat Gather), which
+                           OpenCV 4.6 cannot import; torch_form_text_encoder_prepared.onnx and
+                           ..._prepared_token_embedding.npy: the script's cut of it to the
+                           token-embedding form
 
 Every op is recorded twice, as an ONNX node and as the numpy computation it stands for, so
 the reference outputs are what the graph computes. The graphs use the op types of real CLIP
 ONNX exports (Conv patch embedding, Reshape/Transpose, MatMul, Split, Softmax attention with
 a constant causal mask, Erf GELU or Sigmoid*Mul QuickGELU, Sqrt/Div layer norm, Gather of the
-class token), restricted to the forms OpenCV 4.6's importer runs at any batch size; what it
-cannot run is listed in docs/clip.md ("Real CLIP exports and OpenCV 4.6").
+class token), restricted to the forms OpenCV 4.6's importer runs at any batch size (with
+pugs' LayerNormalization layer); what it cannot run is listed in docs/clip.md ("Real CLIP
+exports and OpenCV 4.6").
 """
 import gzip
+import importlib.util
 import json
 import math
 import os
@@ -40,8 +55,12 @@ CONTEXT = 77
 class Graph:
     """Builds an ONNX graph and evaluates it in numpy at the same time."""
 
-    def __init__(self):
+    def __init__(self, layer_norm="decomposed"):
         self.nodes, self.inits, self.vals, self.n = [], [], {}, 0
+        # "decomposed": the forms OpenCV 4.6 runs; "operator": ONNX LayerNormalization (opset
+        # 17); "torch": torch.onnx's own opset < 17 pattern, with the attention scale after the
+        # scores' MatMul (both wrong or failing in OpenCV 4.6 until prepare_onnx_model.py).
+        self.layer_norm_form = layer_norm
 
     def name(self, stem):
         self.n += 1
@@ -81,6 +100,23 @@ class Graph:
         return self.op("Add", [x, y], lambda a, b: a + b)
 
     def layer_norm(self, x, tokens, gamma, beta, eps=1e-5):
+        if self.layer_norm_form == "operator":
+            # ONNX LayerNormalization (opset 17), as PyTorch >= 2 and opset-17 HF exports write
+            # every LayerNorm; OpenCV 4.6 has no such layer, pugs registers one.
+            def fn(a, g, b):
+                mu = a.mean(-1, keepdims=True)
+                return (a - mu) / np.sqrt(((a - mu) ** 2).mean(-1, keepdims=True) + eps) * g + b
+            return self.op("LayerNormalization", [x, self.const(gamma, "gamma"), self.const(beta, "beta")], fn,
+                           axis=-1, epsilon=eps)
+        if self.layer_norm_form == "torch":
+            mean = self.op("ReduceMean", [x], lambda a: a.mean(-1, keepdims=True), axes=[-1], keepdims=1)
+            xc = self.op("Sub", [x, mean], lambda a, b: a - b)
+            sq = self.op("Pow", [xc, self.const(np.float32(2.0), "two")], lambda a, b: a ** b)
+            var = self.op("ReduceMean", [sq], lambda a: a.mean(-1, keepdims=True), axes=[-1], keepdims=1)
+            ve = self.op("Add", [var, self.const(np.float32(eps), "eps")], lambda a, b: a + b)
+            xn = self.op("Div", [xc, self.op("Sqrt", [ve], np.sqrt)], lambda a, b: a / b)
+            g = self.op("Mul", [xn, self.const(gamma, "gamma")], lambda a, b: a * b)
+            return self.op("Add", [g, self.const(beta, "beta")], lambda a, b: a + b)
         # Mean and variance over the last axis as MatMuls with constant averaging matrices (a
         # ReduceMean/Sub pair changes rank at batch > 1 in OpenCV 4.6), gamma as a [tokens, D]
         # constant (OpenCV 4.6 maps Mul by a [D] vector onto axis 1).
@@ -119,8 +155,12 @@ class Graph:
             heads.append(self.op("Transpose", [r], lambda a, p=perm: a.transpose(p), perm=perm))
         # The query is scaled before its MatMul, as HF CLIP does: OpenCV 4.6 silently drops a
         # scalar Mul that follows a MatMul of two non-constant tensors.
-        heads[0] = self.op("Mul", [heads[0], self.const(np.float32(1.0 / math.sqrt(dh)))], lambda a, b: a * b)
-        s = self.op("MatMul", heads[:2], lambda a, b: a @ b)
+        if self.layer_norm_form == "torch":
+            s = self.op("MatMul", heads[:2], lambda a, b: a @ b)
+            s = self.op("Mul", [s, self.const(np.float32(1.0 / math.sqrt(dh)))], lambda a, b: a * b)
+        else:
+            heads[0] = self.op("Mul", [heads[0], self.const(np.float32(1.0 / math.sqrt(dh)))], lambda a, b: a * b)
+            s = self.op("MatMul", heads[:2], lambda a, b: a @ b)
         if mask is not None:
             s = self.op("Add", [s, self.const(mask, "attn_mask")], lambda a, b: a + b)
         p = self.op("Softmax", [s], lambda a: np.exp(a - a.max(-1, keepdims=True)) /
@@ -139,14 +179,16 @@ class Graph:
         h = self.linear(h, RNG.normal(0, 0.3, (4 * WIDTH, WIDTH)), RNG.normal(0, 0.1, WIDTH))
         return self.add(x, h)
 
-    def save(self, path, inp, inp_shape, out, out_name, out_shape, inp_type=TensorProto.FLOAT):
+    def save(self, path, inp, inp_shape, out, out_name, out_shape, inp_type=TensorProto.FLOAT, opset=14):
         self.nodes.append(oh.make_node("Identity", [out], [out_name]))
         graph = oh.make_graph(self.nodes, os.path.basename(path)[:-5],
                               [oh.make_tensor_value_info(inp, inp_type, inp_shape)],
                               [oh.make_tensor_value_info(out_name, TensorProto.FLOAT, out_shape)],
                               self.inits)
-        model = oh.make_model(graph, opset_imports=[oh.make_opsetid("", 14)],
+        model = oh.make_model(graph, opset_imports=[oh.make_opsetid("", opset)],
                               producer_name="pugs make_tiny_models.py")
+        if opset >= 17:
+            model.ir_version = 8  # the IR version of opset 17
         onnx.checker.check_model(model)
         onnx.save(model, path)
         return self.vals[out]
@@ -158,8 +200,8 @@ def image_input(n):
     return (((7 * b + 3 * c + 5 * i + 11 * j) % 17) / 16.0 - 0.5).astype(np.float32)
 
 
-def image_encoder(batch):
-    g = Graph()
+def image_encoder(batch, layer_norm="decomposed"):
+    g = Graph(layer_norm)
     g.vals["image"] = image_input(batch)
     patch, grid = 32, 7
     conv = g.op("Conv", ["image", g.const(RNG.normal(0, 0.02, (WIDTH, 3, patch, patch)), "conv1")],
@@ -186,8 +228,8 @@ def image_encoder(batch):
     return g, feats
 
 
-def text_encoder(batch_embeddings):
-    g = Graph()
+def text_encoder(batch_embeddings, layer_norm="decomposed"):
+    g = Graph(layer_norm)
     g.vals["token_embeddings"] = batch_embeddings
     x = g.op("Add", ["token_embeddings", g.const(RNG.normal(0, 0.1, (CONTEXT, WIDTH)), "positional")],
              lambda a, b: a + b)
@@ -197,6 +239,37 @@ def text_encoder(batch_embeddings):
     x = g.layer_norm(x, CONTEXT, RNG.uniform(0.8, 1.2, WIDTH), RNG.normal(0, 0.1, WIDTH))  # ln_final
     out = g.matmul(x, RNG.normal(0, 0.3, (WIDTH, EMBED)))  # text_projection
     return g, out
+
+
+def export_form_text_encoder(table, ids):
+    """The text encoder as open_clip's encode_text exports it (torch.onnx, opset 14): int64 ids
+    -> Gather of the token-embedding table, the torch-form blocks, and the end-of-text pooling
+    x[arange(N), ids.argmax(-1)] as ArgMax, Range, a flat Gather, then the projection."""
+    g = Graph("torch")
+    g.vals["text"] = ids
+
+    def iop(op_type, inputs, fn, **attrs):  # integer-valued ops keep int64
+        out = g.name(op_type.lower())
+        g.nodes.append(oh.make_node(op_type, inputs, [out], **attrs))
+        g.vals[out] = np.asarray(fn(*[g.vals[i] for i in inputs])).astype(np.int64)
+        return out
+
+    x = g.op("Gather", [g.const(table, "token_embedding"), "text"], lambda t, i: t[i], axis=0)
+    x = g.op("Add", [x, g.const(RNG.normal(0, 0.1, (CONTEXT, WIDTH)), "positional")], lambda a, b: a + b)
+    mask = np.triu(np.full((CONTEXT, CONTEXT), -np.inf, np.float32), 1)
+    x = g.block(x, CONTEXT, g.quick_gelu, mask)
+    x = g.block(x, CONTEXT, g.gelu_erf, mask)
+    x = g.layer_norm(x, CONTEXT, RNG.uniform(0.8, 1.2, WIDTH), RNG.normal(0, 0.1, WIDTH))  # ln_final
+    eot = iop("ArgMax", ["text"], lambda a: a.argmax(-1), axis=-1, keepdims=0)
+    n = iop("Gather", [iop("Shape", [x], lambda a: np.array(a.shape)), g.const(np.int64(0), "index")],
+            lambda a, i: a[i], axis=0)
+    rows = iop("Range", [g.const(np.int64(0), "start"), n, g.const(np.int64(1), "delta")],
+               lambda a, b, c: np.arange(a, b, c))
+    flat_index = iop("Add", [iop("Mul", [rows, g.const(np.int64(CONTEXT), "context")], lambda a, b: a * b), eot],
+                     lambda a, b: a + b)
+    flat = g.op("Reshape", [x, g.const(np.array([-1, WIDTH], np.int64), "shape")], lambda a, sh: a.reshape(-1, WIDTH))
+    pooled = g.op("Gather", [flat, flat_index], lambda a, i: a[i], axis=0)
+    return g, g.matmul(pooled, RNG.normal(0, 0.3, (WIDTH, EMBED)))  # text_projection
 
 
 # A merges file in the real one's format: a version line, then one "a b" merge per line,
@@ -288,6 +361,33 @@ def main():
     nodes_out = g.save(os.path.join(HERE, "ids_text_encoder.onnx"), "text", ["N", CONTEXT], x, "text_tokens",
                        ["N", CONTEXT, EMBED], inp_type=TensorProto.INT64)  # int64 ids, as exported
     ref["text_ids_model"] = {"pooled": nodes_out[np.arange(2), ids.argmax(-1)].tolist()}
+    # The same two encoders (new weights) with every LayerNorm as the opset-17 operator.
+    g, feats = image_encoder(3, layer_norm="operator")
+    feats = g.save(os.path.join(HERE, "tiny_image_encoder_opset17.onnx"), "image", ["N", 3, 224, 224],
+                   feats, "image_features", ["N", EMBED], opset=17)
+    ref["image_opset17"] = {"features": feats.tolist()}
+    g, out = text_encoder(table[ids], layer_norm="operator")
+    tokens = g.save(os.path.join(HERE, "tiny_text_encoder_opset17.onnx"), "token_embeddings",
+                    ["N", CONTEXT, WIDTH], out, "text_tokens", ["N", CONTEXT, EMBED], opset=17)
+    ref["text_opset17"] = {"pooled": tokens[np.arange(2), ids.argmax(-1)].tolist()}
+    # The image encoder in torch.onnx's opset-14 forms, and that file through
+    # scripts/prepare_onnx_model.py.
+    g, feats = image_encoder(3, layer_norm="torch")
+    raw = os.path.join(HERE, "torch_form_image_encoder.onnx")
+    feats = g.save(raw, "image", ["N", 3, 224, 224], feats, "image_features", ["N", EMBED])
+    ref["image_torch_form"] = {"features": feats.tolist()}
+    spec = importlib.util.spec_from_file_location("prepare_onnx_model",
+                                                  os.path.join(HERE, "../../../../scripts/prepare_onnx_model.py"))
+    prepare = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(prepare)
+    assert prepare.main(["", raw, os.path.join(HERE, "torch_form_image_encoder_prepared.onnx")]) == 0
+    # The text encoder as open_clip exports it, and that file through the script, which cuts it
+    # to the token-embedding form (table in ..._prepared_token_embedding.npy, per-token output).
+    g, pooled = export_form_text_encoder(table, ids)
+    raw = os.path.join(HERE, "torch_form_text_encoder.onnx")
+    pooled = g.save(raw, "text", ["N", CONTEXT], pooled, "text_features", ["N", EMBED], inp_type=TensorProto.INT64)
+    ref["text_torch_form"] = {"pooled": pooled.tolist()}
+    assert prepare.main(["", raw, os.path.join(HERE, "torch_form_text_encoder_prepared.onnx")]) == 0
     with open(os.path.join(HERE, "tiny_reference.json"), "w") as f:
         json.dump(ref, f, indent=1)
         f.write("\n")

@@ -13,6 +13,11 @@ NCHW, a 1x1 Conv neck and SAM's LayerNorm2d computed on the NHWC-permuted tensor
 tiny_sam_encoder_official_ln2d.onnx: the same with LayerNorm2d in the pattern torch.onnx writes
 (mean over axis 1, channel-broadcast Sub, Mul by a Cx1x1 constant); OpenCV 4.6 runs it but its
 numbers differ from the ONNX semantics (see tiny_sam_expected.json and the test).
+tiny_sam_encoder_official_ln2d_prepared.onnx: that one through scripts/prepare_onnx_model.py
+(LayerNorms fused into LayerNormalization, LayerNorm2d on the NHWC-transposed tensor), which
+OpenCV 4.6 with pugs' LayerNormalization layer computes correctly.
+tiny_sam_decoder_official_prepared.onnx: the official decoder through the same script with
+--set-input has_mask_input=0 --outputs iou_predictions,low_res_masks, which OpenCV 4.6 imports.
 
 tiny_sam_decoder.onnx: the input/output names and ranks of segment_anything/utils/onnx.py,
 scaled down (S = 64, E = 8, low-res masks 32x32, K = 4 masks): the point embedding as the export
@@ -28,6 +33,7 @@ import: has_mask_input (shape [1]) multiplying the 1xCxExE dense embedding, and 
 Resize to SxS, Slice to the unpadded size and Resize to orig_im_size, sizes computed at run time.
 tiny_sam_expected.json: fixed inputs and the outputs of a plain numpy evaluation of the graphs.
 """
+import os
 import sys
 import numpy as np
 import onnx
@@ -225,6 +231,11 @@ def evaluate(path, feeds):
                  "Identity": lambda v: v, "Floor": np.floor}[op](x[0])
         elif op == "MatMul":
             y = np.matmul(x[0], x[1])
+        elif op == "LayerNormalization":  # what prepare_onnx_model.py writes
+            axes = tuple(range(a.get("axis", -1) % x[0].ndim, x[0].ndim))
+            mu = x[0].mean(axis=axes, keepdims=True)
+            var = ((x[0] - mu) ** 2).mean(axis=axes, keepdims=True)
+            y = (x[0] - mu) / np.sqrt(var + a.get("epsilon", 1e-5)) * x[1] + (x[2] if len(x) > 2 else 0)
         elif op == "Cast":
             y = x[0].astype(np.float64 if a["to"] == TensorProto.FLOAT else np.int64)
         elif op == "Reshape":
@@ -274,6 +285,12 @@ def write_reference(out):
                "image_embeddings"].reshape(-1).tolist(),
            "iou_predictions": dec["iou_predictions"].reshape(-1).tolist(),
            "low_res_masks": dec["low_res_masks"].reshape(-1).tolist()}
+    # The official decoder after prepare_onnx_model.py (has_mask_input fixed to 0, only the two
+    # outputs pugs_masks reads), on the same feeds.
+    feeds.pop("has_mask_input")
+    prepared = evaluate(f"{out}/tiny_sam_decoder_official_prepared.onnx", feeds)
+    doc["iou_predictions_official_prepared"] = prepared["iou_predictions"].reshape(-1).tolist()
+    doc["low_res_masks_official_prepared"] = prepared["low_res_masks"].reshape(-1).tolist()
     with open(f"{out}/tiny_sam_expected.json", "w") as f:
         json.dump(doc, f, separators=(",", ":"))
     print(f"{out}/tiny_sam_expected.json")
@@ -285,4 +302,17 @@ if __name__ == "__main__":
     encoder(f"{out}/tiny_sam_encoder_official_ln2d.onnx", official_ln2d=True)
     decoder(f"{out}/tiny_sam_decoder.onnx")
     decoder(f"{out}/tiny_sam_decoder_official_postprocess.onnx", official_postprocessing=True)
+    # The official-pattern models through scripts/prepare_onnx_model.py: the encoder's
+    # LayerNorm2d becomes a Transpose, LayerNormalization and Transpose back; the decoder gets
+    # has_mask_input fixed to 0 and only iou_predictions and low_res_masks.
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "prepare_onnx_model", os.path.join(os.path.dirname(os.path.abspath(__file__)), "../../../../scripts/prepare_onnx_model.py"))
+    prepare = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(prepare)
+    assert prepare.main(["", f"{out}/tiny_sam_encoder_official_ln2d.onnx",
+                         f"{out}/tiny_sam_encoder_official_ln2d_prepared.onnx"]) == 0
+    assert prepare.main(["", f"{out}/tiny_sam_decoder_official_postprocess.onnx",
+                         f"{out}/tiny_sam_decoder_official_prepared.onnx", "--set-input", "has_mask_input=0",
+                         "--outputs", "iou_predictions,low_res_masks"]) == 0
     write_reference(out)

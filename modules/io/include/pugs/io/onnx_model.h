@@ -1,0 +1,50 @@
+/// \file onnx_model.h
+/// \brief Importing the user's ONNX models (CLIP encoders, SAM) through OpenCV DNN, with
+/// pugs' own layers for the ONNX operators the installed OpenCV cannot create.
+///
+/// OpenCV 4.6 (Debian 12) has no `LayerNormalization` (ONNX opset 17, the form in which
+/// PyTorch >= 2 and HF exports at opset 17 write every LayerNorm), so no transformer exported
+/// that way imports. RegisterOnnxOperators() registers a layer for it with
+/// cv::dnn::LayerFactory under the ONNX name, which the importer uses for operators it does
+/// not know itself; where OpenCV already creates the layer, nothing is registered and
+/// OpenCV's own is used.
+#pragma once
+
+#include <opencv2/core/utils/logger.hpp>
+#include <opencv2/dnn.hpp>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace pugs::io {
+
+/// \brief Registers, once per process and thread-safely, a layer for each ONNX operator of
+/// OnnxOperatorsAddedByPugs() that this OpenCV cannot create. ReadOnnxModel calls it; call it
+/// before cv::dnn::readNetFromONNX to import such models elsewhere.
+void RegisterOnnxOperators();
+
+/// \brief The ONNX operators registered by RegisterOnnxOperators() (those this OpenCV lacks);
+/// empty before it has run.
+std::vector<std::string> OnnxOperatorsAddedByPugs();
+
+/// \brief Imports the ONNX model `path` for OpenCV's CPU backend, after RegisterOnnxOperators().
+/// `what` names the model in messages ("image encoder"). Throws DataError naming the file when
+/// it does not exist, when OpenCV cannot import it (with the importer's message from the node
+/// it stopped at), or when the network is empty.
+cv::dnn::Net ReadOnnxModel(const std::filesystem::path& path, const std::string& what);
+
+/// \brief Silences OpenCV's log while in scope: OpenCV DNN logs its own [ERROR] lines before
+/// it throws, and callers report the exception themselves.
+class QuietOpenCvLog {
+ public:
+  QuietOpenCvLog() : previous_(cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT)) {}
+  ~QuietOpenCvLog() { cv::utils::logging::setLogLevel(previous_); }
+  QuietOpenCvLog(const QuietOpenCvLog&) = delete;
+  QuietOpenCvLog& operator=(const QuietOpenCvLog&) = delete;
+
+ private:
+  cv::utils::logging::LogLevel previous_;
+};
+
+}  // namespace pugs::io

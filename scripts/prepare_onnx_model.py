@@ -1,0 +1,630 @@
+#!/usr/bin/env python3
+"""prepare_onnx_model.py IN.onnx OUT.onnx [--set-input NAME=VALUE] [--outputs A,B]: rewrites an exported model (a CLIP image or text
+encoder, a SAM encoder) into forms that Debian 12's OpenCV 4.6 DNN computes correctly, with
+the same results. Needs python3-onnx (scripts/setup.sh --models). See docs/clip.md, "Real CLIP
+exports and OpenCV 4.6".
+
+What it rewrites:
+  - LayerNorm as torch.onnx writes it below opset 17 (ReduceMean, Sub, Pow, ReduceMean, Add,
+    Sqrt, Div, then Mul by gamma and Add beta): OpenCV 4.6 fails at the gamma Mul, and its
+    ReduceMean changes rank at batch > 1. Over trailing axes it becomes one LayerNormalization
+    (opset 17, which pugs registers for OpenCV 4.6: pugs/io/onnx_model.h); over the channels of
+    an NCHW tensor (SAM's LayerNorm2d, which OpenCV 4.6 runs with wrong values) a Transpose
+    to NHWC, a LayerNormalization over the last axis and a Transpose back.
+  - A scalar Mul or Div right after a MatMul of two computed tensors (attention scores times
+    the scale), which OpenCV 4.6 silently drops: the scale moves to the MatMul's first operand.
+  - A text encoder as open_clip exports it (int64 token ids, a Gather of the token-embedding
+    table on them, end-of-text pooling by ArgMax/Range/Gather or GatherND, the projection):
+    OpenCV 4.6 imports no Gather on a graph input, nor Range or GatherND. The model is cut to the
+    form pugs_clip runs with --token-embedding: input `token_embeddings` [N, L, W], output
+    `text_tokens` [N, L, E] (the projection on every token; pugs pools at the end of text), the
+    table written beside OUT as OUT_token_embedding.npy.
+  - With --set-input and --outputs (SAM's decoder: --set-input has_mask_input=0 --outputs
+    iou_predictions,low_res_masks, which is all pugs_masks reads): an input fixed to a constant
+    (OpenCV 4.6 cannot multiply the [1]-shaped has_mask_input with a tensor) and only the named
+    outputs kept (the export's mask post-processing sizes its Resize and Slice at run time,
+    which OpenCV 4.6 cannot import).
+What it reports without rewriting: operators OpenCV 4.6 cannot import (Trilu, Where, Range,
+GatherND, a Gather on a graph input) and the class-token Expand whose shape comes from Shape
+(runs at batch 1 only; pugs_clip falls back to one patch per forward).
+
+Exit status: 0 written, 1 bad model (nothing written), 2 bad options.
+"""
+import os
+import sys
+import tempfile
+from collections import defaultdict
+
+import numpy as np
+
+try:
+    import onnx
+    from onnx import helper, numpy_helper, shape_inference
+except ImportError:  # pragma: no cover
+    sys.stderr.write("prepare_onnx_model.py: needs python3-onnx (scripts/setup.sh --models)\n")
+    sys.exit(1)
+
+LAYER_NORM_OPSET = 17
+UNSUPPORTED = {"Trilu", "Where", "Range", "GatherND"}
+
+
+class Graph:
+    """Producers, consumers, constants and static shapes of a model's main graph."""
+
+    def __init__(self, model):
+        self.model = model
+        g = model.graph
+        self.consts = {t.name: numpy_helper.to_array(t) for t in g.initializer}
+        for n in g.node:
+            if n.op_type == "Constant" and n.attribute and n.attribute[0].name == "value":
+                self.consts[n.output[0]] = numpy_helper.to_array(n.attribute[0].t)
+        self.producer = {o: n for n in g.node for o in n.output}
+        self.consumers = defaultdict(list)
+        for n in g.node:
+            for i in n.input:
+                self.consumers[i].append(n)
+        self.graph_outputs = {o.name for o in g.output}
+        self.inputs = {i.name for i in g.input} - set(self.consts)
+        inferred = shape_inference.infer_shapes(model)
+        self.shapes = {}
+        for v in list(inferred.graph.value_info) + list(inferred.graph.input) + list(inferred.graph.output):
+            t = v.type.tensor_type
+            if t.HasField("shape"):
+                self.shapes[v.name] = [d.dim_value if d.HasField("dim_value") else None for d in t.shape.dim]
+
+    def const(self, name):
+        return self.consts.get(name)
+
+    def only_consumer(self, name, node):
+        """True if `node` is the only reader of tensor `name` (and it is no graph output)."""
+        return name not in self.graph_outputs and all(c is node for c in self.consumers[name])
+
+    def made_by(self, name, op_type):
+        n = self.producer.get(name)
+        return n if n is not None and n.op_type == op_type else None
+
+
+def attribute(node, name, default=None):
+    for a in node.attribute:
+        if a.name == name:
+            return helper.get_attribute_value(a)
+    return default
+
+
+def reduce_axes(graph, node):
+    axes = attribute(node, "axes")
+    if axes is None and len(node.input) > 1:
+        axes = graph.const(node.input[1])
+    return None if axes is None else [int(a) for a in np.asarray(axes).reshape(-1)]
+
+
+def scalar(graph, name):
+    v = graph.const(name)
+    return float(v.reshape(-1)[0]) if v is not None and v.size == 1 else None
+
+
+def next_with_constant(graph, name, op_type):
+    """(node, constant) if the only reader of tensor `name` is an `op_type` node whose other
+    operand is a constant; else (None, None)."""
+    readers = graph.consumers[name]
+    if len(readers) != 1 or readers[0].op_type != op_type or name in graph.graph_outputs:
+        return None, None
+    node = readers[0]
+    value = graph.const(node.input[1] if node.input[0] == name else node.input[0])
+    return (node, value) if value is not None else (None, None)
+
+
+def match_layer_norm(graph, div):
+    """The decomposed LayerNorm ending at `div` (and its affine Mul/Add, if present), or None."""
+    if len(div.input) != 2:
+        return None
+    centred, denominator = div.input
+    sqrt = graph.made_by(denominator, "Sqrt")
+    add_eps = sqrt and graph.made_by(sqrt.input[0], "Add")
+    if not add_eps:
+        return None
+    eps_side = [i for i in add_eps.input if scalar(graph, i) is not None]
+    if len(eps_side) != 1:
+        return None
+    variance = [i for i in add_eps.input if i != eps_side[0]][0]
+    mean_sq = graph.made_by(variance, "ReduceMean")
+    square = mean_sq and (graph.made_by(mean_sq.input[0], "Pow") or graph.made_by(mean_sq.input[0], "Mul"))
+    if not square:
+        return None
+    if square.op_type == "Pow" and not (square.input[0] == centred and scalar(graph, square.input[1]) == 2.0):
+        return None
+    if square.op_type == "Mul" and not (square.input[0] == centred and square.input[1] == centred):
+        return None
+    sub = graph.made_by(centred, "Sub")
+    mean = sub and graph.made_by(sub.input[1], "ReduceMean")
+    if not mean or mean.input[0] != sub.input[0]:
+        return None
+    axes = reduce_axes(graph, mean)
+    if axes is None or axes != reduce_axes(graph, mean_sq):
+        return None
+    if attribute(mean, "keepdims", 1) != 1 or attribute(mean_sq, "keepdims", 1) != 1:
+        return None
+    # Every intermediate read only inside the pattern.
+    if not (graph.only_consumer(mean.output[0], sub) and graph.only_consumer(variance, add_eps) and
+            graph.only_consumer(square.output[0], mean_sq) and graph.only_consumer(add_eps.output[0], sqrt) and
+            graph.only_consumer(denominator, div) and centred not in graph.graph_outputs and
+            all(c is square or c is div for c in graph.consumers[centred])):
+        return None
+    nodes = [mean, sub, square, mean_sq, add_eps, sqrt, div]
+    out, gamma, beta = div.output[0], None, None
+    mul, gamma = next_with_constant(graph, out, "Mul")
+    if mul is not None:
+        nodes.append(mul)
+        out = mul.output[0]
+        add, beta = next_with_constant(graph, out, "Add")
+        if add is not None:
+            nodes.append(add)
+            out = add.output[0]
+    return {"x": sub.input[0], "axes": axes, "eps": scalar(graph, eps_side[0]), "gamma": gamma, "beta": beta,
+            "out": out, "nodes": nodes}
+
+
+def affine_along(values, rank, dims, keep):
+    """`values` (broadcastable to a tensor of `rank` whose axes `keep` have sizes `dims`, varying
+    along no other axis) as an array of shape `dims`; None if it varies elsewhere."""
+    shape = dims
+    if values is None:
+        return np.ones(shape, np.float32)
+    v = np.asarray(values, np.float32)
+    if v.ndim > rank:
+        return None
+    v = v.reshape((1,) * (rank - v.ndim) + v.shape)
+    if any(v.shape[a] != 1 for a in range(rank) if a not in keep):
+        return None
+    v = v.reshape([v.shape[a] for a in keep])
+    try:
+        return np.ascontiguousarray(np.broadcast_to(v, shape)).astype(np.float32)
+    except ValueError:
+        return None
+
+
+SHAPE_ONLY = {"Reshape", "Flatten", "Identity", "Squeeze", "Unsqueeze"}
+
+
+def cut_text_encoder(model):
+    """A text encoder as exported (token ids in, Gather of the token-embedding table, transformer,
+    end-of-text pooling, projection) cut to the form pugs_clip --token-embedding runs: input
+    `token_embeddings` [N, L, W], output `text_tokens` [N, L, E] (the projection applied to every
+    token; pugs pools at the end of text). Returns the table [V, W], or None when the model has
+    no lookup on a graph input. Raises ValueError when it has one but the rest does not fit."""
+    g = model.graph
+    graph = Graph(model)
+    lookups = [n for n in g.node if n.op_type == "Gather" and n.input[1] in graph.inputs and
+               graph.const(n.input[0]) is not None and graph.const(n.input[0]).ndim == 2 and
+               attribute(n, "axis", 0) == 0]
+    if not lookups:
+        return None
+    if len(lookups) > 1 or len(g.output) != 1:
+        raise ValueError("a text encoder needs one token-embedding lookup and one output to be cut")
+    lookup = lookups[0]
+    ids = lookup.input[1]
+    table = graph.const(lookup.input[0]).astype(np.float32)
+    width = table.shape[1]
+    # Tensors computed from the ids' values other than through the lookup: the pooling and what
+    # follows. The ids' shape is the embeddings' (HF derives its position ids from it).
+    tainted = {ids}
+    for n in g.node:
+        if n is not lookup and n.op_type != "Shape" and any(i in tainted for i in n.input):
+            tainted.update(n.output)
+    # The projection: a MatMul by a constant [W, E] on the path from the output back to the pooling.
+    projection, todo, seen = None, [g.output[0].name], set()
+    while todo and projection is None:
+        t = todo.pop()
+        n = graph.producer.get(t)
+        if t in seen or n is None:
+            continue
+        seen.add(t)
+        c = graph.const(n.input[1]) if n.op_type == "MatMul" else None
+        if c is not None and c.ndim == 2 and c.shape[0] == width:
+            projection = n
+        else:
+            todo.extend(i for i in n.input if i in tainted)
+    if projection is None:
+        raise ValueError(f"no projection (MatMul by a constant [{width}, E]) after the end-of-text pooling")
+    # The per-token tensor the pooling reads: an operand of the pooling that does not depend on
+    # the ids, followed back through reshapes to a [N, L, W] tensor.
+    tokens, todo, seen = set(), [projection.input[0]], set()
+    while todo:
+        t = todo.pop()
+        if t in seen:
+            continue
+        seen.add(t)
+        if t in tainted:
+            n = graph.producer.get(t)
+            if n is not None:
+                todo.extend(n.input)
+            continue
+        u = t
+        while graph.producer.get(u) is not None and graph.producer[u].op_type in SHAPE_ONLY:
+            u = graph.producer[u].input[0]
+        shape = graph.shapes.get(u)
+        if graph.const(u) is None and (shape is None or (len(shape) == 3 and shape[-1] == width)):
+            tokens.add(u)
+    if len(tokens) != 1:
+        raise ValueError(f"cannot tell the per-token tensor the end-of-text pooling reads ({len(tokens)} candidates)")
+    per_token = tokens.pop()
+    length = graph.shapes.get(per_token, [None, None])[1] or (graph.shapes.get(ids) or [None, 77])[1] or 77
+    # Rewire: the embeddings are the input, the projection runs on every token.
+    embeddings, output = "token_embeddings", "text_tokens"
+    for n in g.node:
+        for k, i in enumerate(n.input):
+            if i == lookup.output[0]:
+                n.input[k] = embeddings
+    kept = [n for n in g.node if n is not lookup]
+    kept.append(helper.make_node("MatMul", [per_token, projection.input[1]], [output], name="text_projection_pugs"))
+    embed = graph.const(projection.input[1]).shape[1]
+    del g.output[:]
+    g.output.append(helper.make_tensor_value_info(output, onnx.TensorProto.FLOAT, ["N", length, embed]))
+    # Only what the new output needs.
+    needed, live = {output}, []
+    for n in reversed(kept):
+        if any(o in needed for o in n.output):
+            live.append(n)
+            needed.update(n.input)
+    if ids in needed:
+        # What still reads the ids is their shape, e.g. HF's position ids: the embeddings' first two dims.
+        for n in live:
+            if ids in n.input and n.op_type != "Shape":
+                raise ValueError(f"{n.op_type} ({n.name or n.output[0]}) reads the token ids beyond the lookup")
+        shape = "token_embeddings_shape_pugs"
+        live.append(helper.make_node("Slice", [shape + "_full", "pugs_zero", "pugs_two"], [shape], name="IdsShape"))
+        live.append(helper.make_node("Shape", [embeddings], [shape + "_full"], name="EmbeddingsShape"))
+        g.initializer.extend([numpy_helper.from_array(np.array([0], np.int64), "pugs_zero"),
+                              numpy_helper.from_array(np.array([2], np.int64), "pugs_two")])
+        for n in live:
+            if n.op_type == "Shape" and list(n.input) == [ids]:
+                n.op_type, n.input[0] = "Identity", shape
+        # Reversed order put the producers last: restore a topological order below.
+    live.reverse()
+    live = topological(live)
+    del g.node[:]
+    g.node.extend(live)
+    inputs = [i for i in g.input if i.name != ids]
+    del g.input[:]
+    g.input.extend(inputs)
+    g.input.insert(0, helper.make_tensor_value_info(embeddings, onnx.TensorProto.FLOAT, ["N", length, width]))
+    del g.value_info[:]
+    return table
+
+
+def topological(nodes):
+    """`nodes` ordered so that every node comes after the producers of its inputs."""
+    made = {o: n for n in nodes for o in n.output}
+    order, state = [], {}
+
+    def visit(n):
+        if state.get(id(n)) == 2:
+            return
+        if state.get(id(n)) == 1:
+            raise ValueError("the graph has a cycle")
+        state[id(n)] = 1
+        for i in n.input:
+            if i in made:
+                visit(made[i])
+        state[id(n)] = 2
+        order.append(n)
+
+    for n in nodes:
+        visit(n)
+    return order
+
+
+def prepare(model):
+    """Rewrites `model` in place; returns (notes, warnings, token-embedding table or None)."""
+    notes, warnings = [], []
+    table = cut_text_encoder(model)
+    if table is not None:
+        notes.append(f"text encoder cut to the token-embedding form (input token_embeddings, output text_tokens; "
+                     f"table {table.shape[0]} x {table.shape[1]})")
+    opset = next((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), None)
+    graph = Graph(model)
+    g = model.graph
+    counter = [0]
+
+    def fresh(stem):
+        counter[0] += 1
+        return f"{stem}_pugs_{counter[0]}"
+
+    # 1. Decomposed LayerNorms.
+    replaced, trailing, channels, skipped = {}, 0, 0, []
+    for node in list(g.node):
+        if node.op_type != "Div" or id(node) in replaced:
+            continue
+        m = match_layer_norm(graph, node)
+        if m is None:
+            continue
+        shape = graph.shapes.get(m["x"])
+        if shape is None:
+            skipped.append(f"{node.name or m['out']}: input rank unknown")
+            continue
+        rank = len(shape)
+        axes = sorted(a + rank if a < 0 else a for a in m["axes"])
+        new_nodes, init = [], []
+        if axes == list(range(axes[0], rank)) and all(shape[a] for a in axes):
+            dims = [shape[a] for a in axes]
+            scale = affine_along(m["gamma"], rank, dims, axes)
+            bias = affine_along(m["beta"] if m["beta"] is not None else np.zeros(1, np.float32), rank, dims, axes)
+            if scale is None or bias is None:
+                skipped.append(f"{m['out']}: gamma or beta varies along an axis it does not normalise")
+                continue
+            s, b = fresh("ln_scale"), fresh("ln_bias")
+            init += [numpy_helper.from_array(scale, s), numpy_helper.from_array(bias, b)]
+            new_nodes.append(helper.make_node("LayerNormalization", [m["x"], s, b], [m["out"]], name=fresh("LayerNorm"),
+                                              axis=axes[0] - rank, epsilon=m["eps"]))
+            trailing += 1
+        elif rank == 4 and axes == [1] and shape[1]:
+            c = shape[1]
+            scale = affine_along(m["gamma"], rank, [c], [1])
+            bias = affine_along(m["beta"] if m["beta"] is not None else np.zeros(1, np.float32), rank, [c], [1])
+            if scale is None or bias is None:
+                skipped.append(f"{m['out']}: gamma or beta varies along an axis it does not normalise")
+                continue
+            s, b, nhwc, normed = fresh("ln_scale"), fresh("ln_bias"), fresh("nhwc"), fresh("nhwc_normalised")
+            init += [numpy_helper.from_array(scale, s), numpy_helper.from_array(bias, b)]
+            new_nodes += [helper.make_node("Transpose", [m["x"]], [nhwc], name=fresh("ToNHWC"), perm=[0, 2, 3, 1]),
+                          helper.make_node("LayerNormalization", [nhwc, s, b], [normed], name=fresh("LayerNorm2d"),
+                                           axis=-1, epsilon=m["eps"]),
+                          helper.make_node("Transpose", [normed], [m["out"]], name=fresh("ToNCHW"), perm=[0, 3, 1, 2])]
+            channels += 1
+        else:
+            skipped.append(f"{m['out']}: LayerNorm over axes {m['axes']} of a rank-{rank} tensor")
+            continue
+        for n in m["nodes"]:
+            replaced[id(n)] = None
+        replaced[id(m["nodes"][-1])] = new_nodes
+        g.initializer.extend(init)
+    if trailing or channels:
+        if opset is None or opset < 13:
+            raise ValueError(f"opset {opset}: LayerNormalization needs opset 17, and raising an opset below 13 "
+                             "changes other operators; export at opset 13-17")
+        kept = []
+        for n in g.node:
+            if id(n) not in replaced:
+                kept.append(n)
+            elif replaced[id(n)]:
+                kept.extend(replaced[id(n)])
+        del g.node[:]
+        g.node.extend(kept)
+        for o in model.opset_import:
+            if o.domain in ("", "ai.onnx") and o.version < LAYER_NORM_OPSET:
+                o.version = LAYER_NORM_OPSET
+        model.ir_version = max(model.ir_version, 8)
+        notes.append(f"{trailing + channels} LayerNorm(s) fused into LayerNormalization "
+                     f"({trailing} over trailing axes, {channels} over NCHW channels)")
+    for s in skipped:
+        warnings.append(f"LayerNorm left as it is: {s}")
+
+    # 2. Scalar scales after a MatMul of two computed tensors.
+    graph = Graph(model)
+    moved, kept = 0, []
+    drop = set()
+    for node in g.node:
+        if node.op_type in ("Mul", "Div") and len(node.input) == 2:
+            if node.op_type == "Mul":
+                pairs = [(node.input[0], node.input[1]), (node.input[1], node.input[0])]
+            else:
+                pairs = [(node.input[0], node.input[1])]
+            for product, factor in pairs:
+                mm = graph.made_by(product, "MatMul")
+                if (mm is not None and scalar(graph, factor) is not None and graph.only_consumer(product, node) and
+                        all(graph.const(i) is None for i in mm.input)):
+                    scaled = fresh("scaled")
+                    drop.add(id(mm))
+                    kept.append(helper.make_node(node.op_type, [mm.input[0], factor], [scaled], name=fresh("Scale")))
+                    kept.append(helper.make_node("MatMul", [scaled, mm.input[1]], list(node.output), name=fresh("MatMul")))
+                    moved += 1
+                    break
+            else:
+                kept.append(node)
+            continue
+        kept.append(node)
+    if moved:
+        kept = [n for n in kept if id(n) not in drop]
+        del g.node[:]
+        g.node.extend(kept)
+        notes.append(f"{moved} scalar scale(s) moved before the MatMul they followed")
+
+    # Constants only the replaced nodes read (the old gamma, beta, eps) go too.
+    if trailing or channels or moved or table is not None:
+        used = {i for n in g.node for i in n.input} | {o.name for o in g.output}
+        live = [n for n in g.node if n.op_type != "Constant" or any(o in used for o in n.output)]
+        del g.node[:]
+        g.node.extend(live)
+        live_inits = [t for t in g.initializer if t.name in used]
+        del g.initializer[:]
+        g.initializer.extend(live_inits)
+        # Shape annotations of the tensors the rewrite removed.
+        made = {o for n in g.node for o in n.output} | {i.name for i in g.input} | {t.name for t in g.initializer}
+        live_info = [v for v in g.value_info if v.name in made]
+        del g.value_info[:]
+        g.value_info.extend(live_info)
+
+    # 3. What OpenCV 4.6 will still refuse or limit.
+    graph = Graph(model)
+    for n in g.node:
+        where = n.name or n.output[0]
+        if n.op_type in UNSUPPORTED:
+            warnings.append(f"{n.op_type} ({where}): OpenCV 4.6 cannot import it")
+        elif n.op_type == "ReduceMean":
+            warnings.append(f"ReduceMean ({where}) left as it is (not a LayerNorm the script recognises): "
+                            "OpenCV 4.6 returns a wrong rank for it at batch > 1")
+        elif n.op_type == "Gather" and n.input[1] in graph.inputs:
+            warnings.append(f"Gather on the graph input '{n.input[1]}' ({where}): OpenCV 4.6 cannot import it; "
+                            "for a text encoder use pugs_clip --text-features")
+        elif n.op_type == "Expand" and n.input[1] in graph.producer and any(
+                p.op_type == "Shape" for p in ancestors(graph, n.input[1])):
+            warnings.append(f"Expand by a computed shape ({where}): OpenCV 4.6 runs it at batch 1 only "
+                            "(pugs_clip falls back to one patch per forward)")
+    return notes, warnings, table
+
+
+def ancestors(graph, name, limit=12):
+    seen, todo = [], [name]
+    while todo and len(seen) < limit:
+        n = graph.producer.get(todo.pop())
+        if n is not None and n not in seen:
+            seen.append(n)
+            todo.extend(n.input)
+    return seen
+
+
+def fix_inputs_and_outputs(model, fixed, keep):
+    """Graph inputs in `fixed` ({name: value}) become constants of their declared shape; with
+    `keep`, only those graph outputs stay, with the nodes and inputs they need. Notes."""
+    g, notes = model.graph, []
+    inits = {t.name for t in g.initializer}
+    for name, value in fixed.items():
+        declared = [i for i in g.input if i.name == name and i.name not in inits]
+        if not declared:
+            raise ValueError(f"--set-input {name}: the model has no such input")
+        t = declared[0].type.tensor_type
+        dims = [d.dim_value if d.HasField("dim_value") else None for d in t.shape.dim]
+        if any(d is None for d in dims):
+            raise ValueError(f"--set-input {name}: its shape {dims} is not fixed")
+        g.initializer.append(numpy_helper.from_array(
+            np.full(dims, value, dtype=onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[t.elem_type]), name))
+        g.input.remove(declared[0])
+        notes.append(f"input {name} fixed to {value:g}")
+    if keep:
+        outputs = {o.name: o for o in g.output}
+        missing = [k for k in keep if k not in outputs]
+        if missing:
+            raise ValueError(f"--outputs: the model has no output {', '.join(missing)} (it has {', '.join(outputs)})")
+        dropped = [o for o in outputs if o not in keep]
+        del g.output[:]
+        g.output.extend(outputs[k] for k in keep)
+        needed, live = set(keep), []
+        for n in reversed(list(g.node)):
+            if any(o in needed for o in n.output):
+                live.append(n)
+                needed.update(n.input)
+        del g.node[:]
+        g.node.extend(reversed(live))
+        unused = [i for i in g.input if i.name not in needed and i.name not in inits]
+        for i in unused:
+            g.input.remove(i)
+        live_inits = [t for t in g.initializer if t.name in needed]
+        del g.initializer[:]
+        g.initializer.extend(live_inits)
+        if dropped:
+            notes.append(f"outputs {', '.join(dropped)} dropped" +
+                         (f", inputs {', '.join(i.name for i in unused)} unused now" if unused else ""))
+    return notes
+
+
+def fold_constants(model):
+    """Evaluates the elementwise and reshaping nodes whose inputs are all constants (OpenCV 4.6
+    refuses, for example, a Sub of two constants of different shapes). Returns the count."""
+    g = model.graph
+    graph = Graph(model)
+    values = dict(graph.consts)
+    binary = {"Add": np.add, "Sub": np.subtract, "Mul": np.multiply}
+    kept, new_inits, folded = [], [], 0
+    for n in g.node:
+        x = [values.get(i) for i in n.input]
+        y = None
+        if n.op_type != "Constant" and x and all(v is not None for v in x):
+            if n.op_type in binary and len(x) == 2:
+                y = binary[n.op_type](x[0], x[1]).astype(np.result_type(x[0], x[1]))
+            elif n.op_type == "Div" and len(x) == 2 and x[0].dtype.kind == "f":
+                y = (x[0] / x[1]).astype(x[0].dtype)
+            elif n.op_type in ("Identity", "Neg", "Sqrt"):
+                y = {"Identity": lambda v: v, "Neg": np.negative, "Sqrt": np.sqrt}[n.op_type](x[0])
+            elif n.op_type == "Reshape" and len(x) == 2:
+                shape = [int(d) if d != 0 else x[0].shape[k] for k, d in enumerate(x[1])]
+                y = x[0].reshape(shape)
+            elif n.op_type == "Cast":
+                y = x[0].astype(onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[attribute(n, "to")])
+        if y is None:
+            kept.append(n)
+            continue
+        values[n.output[0]] = np.asarray(y)
+        new_inits.append(numpy_helper.from_array(np.asarray(y), n.output[0]))
+        folded += 1
+    if folded:
+        del g.node[:]
+        g.node.extend(kept)
+        g.initializer.extend(new_inits)
+    return folded
+
+
+def parse_arguments(argv):
+    import argparse
+    parser = argparse.ArgumentParser(prog="prepare_onnx_model.py", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog=__doc__.split("\n\n", 1)[1])
+    parser.add_argument("input", metavar="IN.onnx")
+    parser.add_argument("output", metavar="OUT.onnx")
+    parser.add_argument("--set-input", action="append", default=[], metavar="NAME=VALUE",
+                        help="make a graph input of fixed shape a constant filled with VALUE (e.g. SAM's "
+                             "has_mask_input=0, which OpenCV 4.6 cannot multiply); repeatable")
+    parser.add_argument("--outputs", metavar="A,B", help="keep only these graph outputs (e.g. SAM's "
+                        "iou_predictions,low_res_masks: its mask post-processing does not import)")
+    a = parser.parse_args(argv[1:])  # exits 2 on bad options
+    fixed = {}
+    for item in a.set_input:
+        name, sep, value = item.partition("=")
+        try:
+            fixed[name] = float(value)
+        except ValueError:
+            sep = ""
+        if not name or not sep:
+            parser.error(f"--set-input wants NAME=NUMBER, not '{item}'")
+    keep = [k for k in (a.outputs or "").split(",") if k]
+    if a.outputs is not None and not keep:
+        parser.error("--outputs wants output names separated by commas")
+    return a.input, a.output, fixed, keep
+
+
+def main(argv):
+    src, dst, fixed, keep = parse_arguments(argv)
+    try:
+        model = onnx.load(src)
+        notes = fix_inputs_and_outputs(model, fixed, keep)
+        folded = fold_constants(model)
+        if folded:
+            notes.append(f"{folded} node(s) of constants evaluated")
+        more, warnings, table = prepare(model)
+        notes += more
+        onnx.checker.check_model(model)
+    except Exception as e:  # onnx raises several types for a bad file
+        sys.stderr.write(f"prepare_onnx_model.py: {src}: {str(e).splitlines()[0] if str(e) else type(e).__name__}\n")
+        return 1
+    for w in warnings:
+        sys.stderr.write(f"prepare_onnx_model.py: {src}: warning: {w}\n")
+    outputs = [(dst, lambda path: onnx.save(model, path))]
+    if table is not None:
+        npy = os.path.splitext(dst)[0] + "_token_embedding.npy"
+        outputs.insert(0, (npy, lambda path: np.save(path, table)))
+        notes.append(f"table written to {npy} (pugs_clip --token-embedding)")
+    # Every file to a temporary beside it first; renamed only when all are written.
+    umask = os.umask(0)
+    os.umask(umask)
+    temps = []
+    try:
+        for final, write in outputs:
+            fd, tmp = tempfile.mkstemp(prefix=".prepare_onnx_", suffix=os.path.splitext(final)[1],
+                                       dir=os.path.dirname(os.path.abspath(final)))
+            os.close(fd)
+            temps.append(tmp)
+            write(tmp)  # the temporary keeps the final suffix, so np.save adds none
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 is not what a plain write gives
+        for (final, _), tmp in zip(outputs, temps):
+            os.replace(tmp, final)
+    except OSError as e:
+        for tmp in temps:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        sys.stderr.write(f"prepare_onnx_model.py: {dst}: cannot write: {e.strerror}\n")
+        return 1
+    print(f"{dst}: " + ("; ".join(notes) if notes else "nothing to rewrite"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
