@@ -56,6 +56,11 @@ int main(int argc, char** argv) {
   cli.add_option("--temperature", options.temperature, "Softmax temperature T in P = softmax(cos / T)")
       ->capture_default_str();
   cli.add_option("--batch", options.image.batch, "Patches per image-encoder forward")->capture_default_str();
+  cli.add_option("--max-views-per-point", options.max_views_per_point,
+                 "Encode at most this many views per source point, evenly spaced in visibility.json's order "
+                 "(0 = all, as the reference; each view is one image-encoder forward)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cli.add_flag("--part-labels", options.part_labels,
                "Test mode: probabilities from the scene's gt/part labels and ground_truth.json instead of CLIP");
 
@@ -98,6 +103,10 @@ int main(int argc, char** argv) {
     timer.Tic();
     const pugs::clip::ClipStageResult result = pugs::clip::RunClipStage(inputs, options);
     timer.LogDone(result.pairs.used, "(point, view) pairs");
+    if (result.pairs.over_cap)
+      pugs::LogInfo("  " + std::to_string(result.pairs.over_cap) +
+                    " usable pairs left out by --max-views-per-point " +
+                    std::to_string(options.max_views_per_point));
     if (result.batches)
       pugs::LogInfo("  " + std::to_string(result.batches) + " image-encoder batches, " +
                     std::to_string(result.encode_ms / result.batches) + " ms per batch");

@@ -18,9 +18,12 @@
 #                          for Young's modulus and friction (the report's grasp section) and size
 #   --gripper-width M      the report's grasp section: parallel gripper's stroke, metres (0.085)
 #   --gripper-max-force N  ... and its maximum force per jaw (100 N)
-#   --clip-image-encoder F --clip-text-encoder F --clip-vocab F --clip-text-features F
+#   --clip-image-encoder F --clip-text-encoder F --clip-vocab F --clip-token-embedding F
+#   --clip-text-features F
 #                          CLIP model files (docs/clip.md); without them pugs_clip falls back to
 #                          uniform probabilities over the candidates and says so
+#   --clip-max-views N     pugs_clip --max-views-per-point: at most N views per source point
+#                          (default all; a ViT-B/16 costs about 0.7 s per view on 2 cores)
 #   --part-labels          evaluation only: ground-truth part labels instead of CLIP (samples)
 #   --method M             propagation: softmax (reference code, default), argmax (paper), knn, local (softmax over the nearest sources)
 #   --no-region-features   skip masks and region features; propagate by nearest source (knn)
@@ -53,7 +56,7 @@ die_usage() { echo "pugs_run.sh: $1 (see --help)" >&2; exit 2; }
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin="$root/build/bin"
 answer="" use_vlm=0 part_labels=0 method=softmax region=1 iterations="" downscale="" alpha_form="" geometry_from="" threads="" force=0 cap_up="+z" support=auto metric=auto
-clip_args=()
+clip_args=() clip_max_views=""
 prompt_args=() grasp_args=()
 positionals=()
 while [ $# -gt 0 ]; do
@@ -67,7 +70,9 @@ while [ $# -gt 0 ]; do
     --clip-image-encoder) clip_args+=(--image-encoder "${2:?}"); shift ;;
     --clip-text-encoder) clip_args+=(--text-encoder "${2:?}"); shift ;;
     --clip-vocab) clip_args+=(--vocab "${2:?}"); shift ;;
+    --clip-token-embedding) clip_args+=(--token-embedding "${2:?}"); shift ;;
     --clip-text-features) clip_args+=(--text-features "${2:?}"); shift ;;
+    --clip-max-views) clip_max_views="${2:?}"; shift ;;
     --part-labels) part_labels=1 ;;
     --method) method="${2:?}"; shift ;;
     --no-region-features) region=0 ;;
@@ -97,6 +102,7 @@ case "$alpha_form" in ""|image|opacity) ;; *) die_usage "--alpha-loss-form must 
 case "$metric" in auto|yes|no) ;; *) die_usage "--metric must be auto, yes or no" ;; esac
 case "$support" in auto|none|[+-][xyz]|[xyz]) ;; *) die_usage "--support-plane must be auto, none or an axis such as +z" ;; esac
 [ -z "$threads" ] || [[ "$threads" =~ ^[0-9]+$ ]] || die_usage "--threads must be a number"
+[ -z "$clip_max_views" ] || [[ "$clip_max_views" =~ ^[0-9]+$ ]] || die_usage "--clip-max-views must be a number"
 [ -d "$scene" ] || { echo "pugs_run.sh: $scene: no such scene folder" >&2; exit 1; }
 if [ $use_vlm = 0 ] && [ -z "$answer" ]; then
   if [ -f "$scene/reference_answer.json" ]; then
@@ -180,6 +186,7 @@ run_stage sources "$out/sources/sources.pcd" "$gaussians" "$bin/pugs_sources" --
   "$bin/pugs_sources" "$gaussians" "$scene" "$out/sources" "${common[@]}"
 
 [ $part_labels = 0 ] || clip_args+=(--part-labels)
+[ -z "$clip_max_views" ] || clip_args+=(--max-views-per-point "$clip_max_views")
 run_stage clip "$out/clip/sources.pcd" "$out/sources/sources.pcd" "$materials" "$bin/pugs_clip" -- \
   "$bin/pugs_clip" "$out/sources/sources.pcd" "$scene" "$materials" "$out/clip" "${clip_args[@]}" "${common[@]}"
 

@@ -110,7 +110,8 @@ TEST(PugsRun, RefusesBadOptionsWithExitTwo) {
         "--iterations many " + scene + " " + out, "--alpha-loss-form soft " + scene + " " + out,
         "--geometry-from late " + scene + " " + out, "--downscale 0 " + scene + " " + out,
         "--downscale half " + scene + " " + out, "--metric maybe " + scene + " " + out,
-        "--support-plane down " + scene + " " + out, "--frobnicate " + scene + " " + out}) {
+        "--support-plane down " + scene + " " + out, "--clip-max-views some " + scene + " " + out,
+        "--frobnicate " + scene + " " + out}) {
     const Result r = RunShell(RunScript(args), dir);
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
     EXPECT_NE(r.output.find("pugs_run.sh: "), std::string::npos) << r.output;

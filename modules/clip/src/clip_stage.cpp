@@ -36,6 +36,23 @@ struct Pair {
   int x0, y0;        // patch corner
 };
 
+enum class PairFit { kUsable, kBehindCamera, kPatchOutside };
+
+// Whether point `pt` (index i) and `view` make a usable pair: in front of the camera, with the
+// p x p patch around its projected pixel fully inside the image.
+PairFit FitPair(const GaussianPoint& pt, std::size_t i, const io::View& view, int p, Pair* pair) {
+  const io::Camera& cam = view.camera;
+  const Eigen::Vector3d x = view.cam_from_world * Eigen::Vector3d(pt.x, pt.y, pt.z);
+  if (!(x.z() > 0.0)) return PairFit::kBehindCamera;
+  const Eigen::Vector2d uv = ProjectPinhole(x, cam.fx(), cam.fy(), cam.cx(), cam.cy());
+  if (!uv.allFinite() || std::abs(uv.x()) > 1e7 || std::abs(uv.y()) > 1e7) return PairFit::kPatchOutside;
+  const int col = static_cast<int>(std::floor(uv.x())), row = static_cast<int>(std::floor(uv.y()));
+  const int x0 = col - p / 2, y0 = row - p / 2;
+  if (x0 < 0 || y0 < 0 || x0 + p > cam.width || y0 + p > cam.height) return PairFit::kPatchOutside;
+  *pair = {i, row, col, x0, y0};
+  return PairFit::kUsable;
+}
+
 // The ground-truth part -> material names of a scene (ground_truth.json "parts").
 std::map<int, std::string> ReadPartMaterials(const std::filesystem::path& path) {
   nlohmann::json doc;
@@ -71,6 +88,7 @@ bool ClipStageOptions::Check() const {
   PUGS_CHECK_OPTION_GE(patch, 2);
   PUGS_CHECK_OPTION_LE(patch, 4096);
   PUGS_CHECK_OPTION(temperature > 0.0 && std::isfinite(temperature), "temperature must be a positive number");
+  PUGS_CHECK_OPTION_GE(max_views_per_point, 0);
   if (!image.Check()) return false;
   const bool text_model = !text.model.empty(), text_file = !text_features.empty();
   if (part_labels) {
@@ -129,6 +147,17 @@ cv::Mat CandidateTextFeatures(const std::vector<std::string>& candidates, const 
   return L2NormalizeRows(rows);
 }
 
+std::vector<std::size_t> EvenlySpacedSubset(std::size_t count, std::size_t cap) {
+  std::vector<std::size_t> out;
+  if (cap >= count) {
+    for (std::size_t u = 0; u < count; ++u) out.push_back(u);
+    return out;
+  }
+  // The middle of each of `cap` equal runs: distinct, increasing, symmetric.
+  for (std::size_t j = 0; j < cap; ++j) out.push_back((2 * j + 1) * count / (2 * cap));
+  return out;
+}
+
 ClipStageResult RunClipStage(const ClipStageInputs& in, const ClipStageOptions& options) {
   CheckOptions(options);
   ClipStageResult r;
@@ -156,57 +185,85 @@ ClipStageResult RunClipStage(const ClipStageInputs& in, const ClipStageOptions& 
   std::vector<std::vector<std::size_t>> points_of_view(in.visibility->views.size());
   r.listed_views.assign(n, 0);
   r.used_views.assign(n, 0);
+  const int p = options.patch;
   for (std::size_t i = 0; i < n; ++i) {
-    for (auto v : in.visibility->views_of_point[i]) points_of_view[v].push_back(i);
-    r.listed_views[i] = static_cast<int>(in.visibility->views_of_point[i].size());
-    r.pairs.listed += in.visibility->views_of_point[i].size();
+    const auto& listed = in.visibility->views_of_point[i];
+    r.listed_views[i] = static_cast<int>(listed.size());
+    r.pairs.listed += listed.size();
+    std::vector<std::uint32_t> dropped;
+    if (options.max_views_per_point > 0 &&
+        listed.size() > static_cast<std::size_t>(options.max_views_per_point)) {
+      // At most max_views_per_point of the usable views, evenly spaced in visibility.json's
+      // order (views along a capture path: spread around the object); the unusable ones stay
+      // listed so that they are counted as before.
+      std::vector<std::uint32_t> usable;
+      Pair unused{};
+      for (auto v : listed)
+        if (FitPair((*in.sources)[i], i, scene.views[scene_view.at(in.visibility->views[v])], p, &unused) ==
+            PairFit::kUsable)
+          usable.push_back(v);
+      const std::size_t cap = static_cast<std::size_t>(options.max_views_per_point);
+      if (usable.size() > cap) {
+        std::vector<char> keep(usable.size(), 0);
+        for (std::size_t u : EvenlySpacedSubset(usable.size(), cap)) keep[u] = 1;
+        for (std::size_t u = 0; u < usable.size(); ++u)
+          if (!keep[u]) dropped.push_back(usable[u]);
+        r.pairs.over_cap += dropped.size();
+      }
+    }
+    for (auto v : listed)
+      if (std::find(dropped.begin(), dropped.end(), v) == dropped.end()) points_of_view[v].push_back(i);
   }
 
   cv::Mat sums;  // onnx: n x E feature sums
   std::vector<std::vector<double>> votes(r.mode == ClipMode::kPartLabels ? n : 0, std::vector<double>(K, 0.0));
   std::vector<cv::Mat> pending;
   std::vector<std::size_t> owners;
-  auto flush = [&] {
-    if (pending.empty()) return;
-    TicToc t;
-    const cv::Mat rows = encoder->Encode(pending);
-    r.encode_ms += t.TocMs();
-    ++r.batches;
-    if (sums.empty()) sums = cv::Mat::zeros(static_cast<int>(n), rows.cols, CV_32F);
-    for (std::size_t k = 0; k < owners.size(); ++k) sums.row(static_cast<int>(owners[k])) += rows.row(static_cast<int>(k));
-    pending.clear();
-    owners.clear();
-  };
   std::set<std::string> unmatched;
-  const int p = options.patch;
   {
+    // Progress in pairs, not views: the encoder's cost is per pair, and views hold very
+    // different numbers of them.
+    std::size_t pairs_to_do = 0;
+    for (const auto& points : points_of_view) pairs_to_do += points.size();
     ProgressReporter progress(r.mode == ClipMode::kOnnx ? "Encoding patches" : "Projecting sources",
-                              points_of_view.size());
+                              pairs_to_do);
+    auto report = [&] {
+      const PairCounts& c = r.pairs;
+      progress.Update(c.used + c.behind_camera + c.patch_outside + c.background_label + c.not_a_candidate -
+                      pending.size());
+    };
+    auto flush = [&] {
+      if (pending.empty()) return;
+      TicToc t;
+      const cv::Mat rows = encoder->Encode(pending);
+      r.encode_ms += t.TocMs();
+      ++r.batches;
+      if (sums.empty()) sums = cv::Mat::zeros(static_cast<int>(n), rows.cols, CV_32F);
+      for (std::size_t k = 0; k < owners.size(); ++k)
+        sums.row(static_cast<int>(owners[k])) += rows.row(static_cast<int>(k));
+      pending.clear();
+      owners.clear();
+      report();
+    };
     for (std::size_t vi = 0; vi < points_of_view.size(); ++vi) {
-      progress.Update(vi, std::to_string(r.pairs.used) + " pairs");
+      report();
       if (points_of_view[vi].empty()) continue;
       const io::View& view = scene.views[scene_view.at(in.visibility->views[vi])];
       const io::Camera& cam = view.camera;
       std::vector<Pair> pairs;
       for (std::size_t i : points_of_view[vi]) {
-        const auto& pt = (*in.sources)[i];
-        const Eigen::Vector3d x = view.cam_from_world * Eigen::Vector3d(pt.x, pt.y, pt.z);
-        if (!(x.z() > 0.0)) {
-          ++r.pairs.behind_camera;
-          continue;
+        Pair pair{};
+        switch (FitPair((*in.sources)[i], i, view, p, &pair)) {
+          case PairFit::kBehindCamera:
+            ++r.pairs.behind_camera;
+            break;
+          case PairFit::kPatchOutside:
+            ++r.pairs.patch_outside;
+            break;
+          case PairFit::kUsable:
+            pairs.push_back(pair);
+            break;
         }
-        const Eigen::Vector2d uv = ProjectPinhole(x, cam.fx(), cam.fy(), cam.cx(), cam.cy());
-        if (!uv.allFinite() || std::abs(uv.x()) > 1e7 || std::abs(uv.y()) > 1e7) {
-          ++r.pairs.patch_outside;
-          continue;
-        }
-        const int col = static_cast<int>(std::floor(uv.x())), row = static_cast<int>(std::floor(uv.y()));
-        const int x0 = col - p / 2, y0 = row - p / 2;
-        if (x0 < 0 || y0 < 0 || x0 + p > cam.width || y0 + p > cam.height) {
-          ++r.pairs.patch_outside;
-          continue;
-        }
-        pairs.push_back({i, row, col, x0, y0});
       }
       if (pairs.empty() || r.mode == ClipMode::kUniformFallback) {
         if (r.mode == ClipMode::kUniformFallback)
@@ -260,8 +317,11 @@ ClipStageResult RunClipStage(const ClipStageInputs& in, const ClipStageOptions& 
         if (static_cast<int>(pending.size()) >= options.image.batch) flush();
       }
     }
-    flush();
-    progress.Update(points_of_view.size(), std::to_string(r.pairs.used) + " pairs");
+    if (pending.empty()) {
+      report();
+    } else {
+      flush();  // reports
+    }
   }
   r.not_candidate_materials.assign(unmatched.begin(), unmatched.end());
   if (encoder) {
@@ -347,7 +407,10 @@ std::string ClipReportJson(const ClipStageResult& r, const ClipStageOptions& opt
   doc["inputs"] = {{"sources", files.sources}, {"visibility", files.visibility}, {"scene", files.scene},
                    {"materials", files.materials}};
   doc["candidates"] = r.candidates;
-  doc["options"] = {{"patch", options.patch}, {"temperature", options.temperature}, {"batch", options.image.batch}};
+  doc["options"] = {{"patch", options.patch},
+                    {"temperature", options.temperature},
+                    {"batch", options.image.batch},
+                    {"max_views_per_point", options.max_views_per_point}};
   nlohmann::json models = nullptr;
   if (r.mode == ClipMode::kOnnx) {
     models = nlohmann::json::object();
@@ -371,7 +434,8 @@ std::string ClipReportJson(const ClipStageResult& r, const ClipStageOptions& opt
                   {"behind_camera", r.pairs.behind_camera},
                   {"patch_outside_image", r.pairs.patch_outside},
                   {"background_label", r.pairs.background_label},
-                  {"label_not_a_candidate", r.pairs.not_a_candidate}};
+                  {"label_not_a_candidate", r.pairs.not_a_candidate},
+                  {"over_view_cap", r.pairs.over_cap}};
   doc["views_per_point"] = {{"listed", r.listed_views}, {"used", r.used_views}};
   doc["no_view"] = {{"points", r.no_view_points.size()}, {"indices", r.no_view_points}, {"fallback", r.no_view_fallback}};
   std::vector<double> mean(r.candidates.size(), 0.0);

@@ -96,6 +96,58 @@ TEST_F(ClipStage, CandidateMissingFromPartsIsSkippedAndCounted) {
   EXPECT_EQ(r.no_view_points.size(), 6u);  // the six rubber points
 }
 
+TEST(EvenlySpacedSubset, MiddlesOfEqualRuns) {
+  EXPECT_EQ(EvenlySpacedSubset(5, 2), (std::vector<std::size_t>{1, 3}));
+  EXPECT_EQ(EvenlySpacedSubset(10, 3), (std::vector<std::size_t>{1, 5, 8}));
+  EXPECT_EQ(EvenlySpacedSubset(4, 4), (std::vector<std::size_t>{0, 1, 2, 3}));
+  EXPECT_EQ(EvenlySpacedSubset(3, 7), (std::vector<std::size_t>{0, 1, 2}));
+  EXPECT_EQ(EvenlySpacedSubset(9, 1), (std::vector<std::size_t>{4}));
+  for (std::size_t count = 1; count < 40; ++count)
+    for (std::size_t cap = 1; cap <= count; ++cap) {
+      const auto picked = EvenlySpacedSubset(count, cap);
+      ASSERT_EQ(picked.size(), cap);
+      for (std::size_t j = 0; j < cap; ++j) {
+        EXPECT_GE(picked[j], j * count / cap);        // not before run j's start, rounded down
+        EXPECT_LT(picked[j] * cap, (j + 1) * count);  // before run j's end
+        if (j > 0) {
+          EXPECT_GT(picked[j], picked[j - 1]);
+        }
+      }
+    }
+}
+
+TEST_F(ClipStage, ViewCapUsesAtMostThatManyViewsPerPoint) {
+  ClipStageOptions options;
+  options.part_labels = true;
+  const ClipStageResult all = RunClipStage(Inputs(), options);
+  options.max_views_per_point = 2;
+  const ClipStageResult capped = RunClipStage(Inputs(), options);
+  EXPECT_GT(capped.pairs.over_cap, 0u);
+  EXPECT_EQ(capped.pairs.listed, all.pairs.listed);
+  EXPECT_EQ(capped.pairs.behind_camera, all.pairs.behind_camera);  // unusable pairs counted as before
+  EXPECT_EQ(capped.pairs.patch_outside, all.pairs.patch_outside);
+  EXPECT_EQ(capped.pairs.used + capped.pairs.over_cap + capped.pairs.background_label,
+            all.pairs.used + all.pairs.background_label);
+  for (std::size_t i = 0; i < capped.used_views.size(); ++i) {
+    EXPECT_LE(capped.used_views[i], 2) << i;
+    EXPECT_GE(capped.used_views[i], std::min(1, all.used_views[i])) << i;
+  }
+  // The fixture's points lie well inside their parts: two views still name the right material.
+  const GaussianCloud out = ApplyClipResult(sources_->cloud, capped, materials_.answer);
+  const std::map<int, std::size_t> truth = {{1, 0}, {2, 1}, {3, 2}};
+  for (std::size_t i = 0; i < out.size(); ++i) EXPECT_EQ(out[i].material, truth.at(sources_->part[i])) << i;
+  // A cap no point reaches changes nothing.
+  options.max_views_per_point = 1000;
+  const ClipStageResult loose = RunClipStage(Inputs(), options);
+  EXPECT_EQ(loose.pairs.over_cap, 0u);
+  EXPECT_EQ(loose.used_views, all.used_views);
+  EXPECT_EQ(loose.probabilities, all.probabilities);
+  const auto doc = nlohmann::json::parse(ClipReportJson(capped, ClipStageOptions{}, {}));
+  EXPECT_EQ(doc["pairs"]["over_view_cap"], capped.pairs.over_cap);
+  options.max_views_per_point = -1;
+  EXPECT_THROW(RunClipStage(Inputs(), options), OptionError);
+}
+
 TEST_F(ClipStage, UniformFallbackWithoutModel) {
   const ClipStageResult r = RunClipStage(Inputs(), ClipStageOptions{});
   EXPECT_EQ(r.mode, ClipMode::kUniformFallback);

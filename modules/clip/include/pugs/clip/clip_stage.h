@@ -6,10 +6,10 @@
 /// Pairs: for each source point and each view that visibility.json lists for it, the point
 /// is projected (pinhole, pixel centres at +0.5); the pair is used when the point is in front
 /// of the camera and the p x p patch around pixel (floor(u), floor(v)) lies fully inside the
-/// image. CLIP mode: the patch (RGB, white where alpha = 0) is encoded; a point's feature is
-/// the mean over its used pairs, L2-normalised; P = softmax(cos(feature, text_k) / T).
-/// Part-label mode: the label of gt/part/<image stem>.png at the projected pixel (0 =
-/// background: the pair is skipped), through ground_truth.json's part -> material, to the
+/// image (and, with max_views_per_point, is among the evenly spaced ones kept). CLIP mode: the patch (RGB,
+/// white where alpha = 0) is encoded; a point's feature is the mean over its used pairs, L2-normalised; P =
+/// softmax(cos(feature, text_k) / T). Part-label mode: the label of gt/part/<image stem>.png at the projected
+/// pixel (0 = background: the pair is skipped), through ground_truth.json's part -> material, to the
 /// candidate of that name (case-insensitive); P = mean of the one-hot vectors. Points left
 /// with no used pair get the mean P of the points that have one (the object-level average;
 /// uniform if no point has one) and are counted.
@@ -43,6 +43,9 @@ struct ClipStageOptions {
   TextEncoderOptions text;
   std::string text_features;  ///< JSON file of precomputed text features.
   bool part_labels = false;   ///< Use the scene's ground-truth part labels instead of CLIP.
+  /// At most this many usable views per point, evenly spaced in visibility.json's order
+  /// (0 = every view, as the reference). The image encoder's cost is one forward per pair.
+  int max_views_per_point = 0;
   bool Check() const;
   /// \brief The mode these options select (part labels, else onnx with a model, else uniform).
   ClipMode Mode() const;
@@ -56,6 +59,7 @@ struct PairCounts {
   std::size_t patch_outside = 0;    ///< Patch not fully inside the image.
   std::size_t background_label = 0; ///< Part-label mode: label 0 at the pixel.
   std::size_t not_a_candidate = 0;  ///< Part-label mode: the part's material is no candidate.
+  std::size_t over_cap = 0;         ///< Usable pairs left out by max_views_per_point.
 };
 
 struct ClipStageResult {
@@ -91,6 +95,10 @@ void CheckClipInputs(const ClipStageInputs& inputs, const std::string& visibilit
 /// \brief Text features for the candidates (unit rows, candidate order) from the text
 /// encoder or the text-features file; throws DataError for a candidate missing from the file.
 cv::Mat CandidateTextFeatures(const std::vector<std::string>& candidates, const ClipStageOptions& options);
+
+/// \brief `cap` of the indices 0..count-1, evenly spaced: the middle of each of `cap` equal
+/// runs ((2j + 1) count / 2cap); all of them when cap >= count. How max_views_per_point picks.
+std::vector<std::size_t> EvenlySpacedSubset(std::size_t count, std::size_t cap);
 
 /// \brief Runs the stage. Throws DataError for unreadable images or labels, OptionError for
 /// an inconsistent option set.
