@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Builds and runs the rasterizer benchmarks (and, with --masks, the mask-set I/O ones), writing Google Benchmark JSON.
+# Builds and runs the rasterizer benchmarks (and, with --masks, the mask-set I/O ones; with
+# --onnx-model, an ONNX image encoder's forward), writing Google Benchmark JSON.
 #
-#   scripts/bench.sh [--data DIR] [--out FILE.json] [--threads N] [--masks] [-- extra benchmark flags]
+#   scripts/bench.sh [--data DIR] [--out FILE.json] [--threads N] [--masks] [--onnx-model M.onnx]
+#                    [-- extra benchmark flags]
 #
 # --data DIR: a NeRF-synthetic scene (transforms_train.json + train/*.png), e.g.
 #   ../shared/data/nerf_synthetic_lego; adds BM_TrainStep/200 and /400 (one full training step:
@@ -11,6 +13,9 @@
 # --masks: also the mask-set reading and writing benchmarks (bench_masks: BM_ReadMaskSets and
 #   BM_WriteMaskSets at 256 and 800 px, on sets the benchmark writes to a temporary folder), in
 #   the same JSON.
+# --onnx-model M.onnx: also bench_onnx, one forward of that image encoder ([N,3,224,224]) at
+#   batch 1 and 16 through OpenCV DNN as pugs_clip runs it (items = patches). A ViT-B-shaped
+#   model with random weights: python3 modules/io/bench/make_vit_onnx.py M.onnx --patch 16.
 # The build goes to build-bench/ (Release, only the core, io, raster and masks modules).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -18,6 +23,7 @@ data=""
 out="${root}/build-bench/bench_raster.json"
 threads=""
 masks=0
+onnx_model=""
 extra=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -25,12 +31,16 @@ while [[ $# -gt 0 ]]; do
     --out) out="$2"; shift 2 ;;
     --threads) threads="$2"; shift 2 ;;
     --masks) masks=1; shift ;;
+    --onnx-model) onnx_model="$2"; shift 2 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     *) echo "bench.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
 
+if [[ -n "${onnx_model}" && ! -f "${onnx_model}" ]]; then
+  echo "bench.sh: ${onnx_model}: no such ONNX model" >&2; exit 2
+fi
 build="${root}/build-bench"
 mkdir -p "${build}"
 cmake -S "${root}" -B "${build}" -G Ninja -DCMAKE_BUILD_TYPE=Release \
@@ -39,6 +49,7 @@ cmake -S "${root}" -B "${build}" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   cat "${build}/configure.log" >&2; exit 1; }
 targets=(bench_raster)
 [[ "${masks}" == 1 ]] && targets+=(bench_masks)
+[[ -n "${onnx_model}" ]] && targets+=(bench_onnx)
 cmake --build "${build}" --target "${targets[@]}" -j"$(nproc)"
 bench="${build}/bench/bench_raster"
 
@@ -65,8 +76,12 @@ fi
 if [[ "${masks}" == 1 ]]; then
   "${build}/bench/bench_masks" --benchmark_out="${tmp}/masks.json" --benchmark_out_format=json "${extra[@]}"
 fi
+if [[ -n "${onnx_model}" ]]; then
+  "${build}/bench/bench_onnx" --model "${onnx_model}" --benchmark_out="${tmp}/onnx.json" \
+    --benchmark_out_format=json "${extra[@]}"
+fi
 # One JSON: the main run's context, every run's benchmarks.
-python3 - "${out}" "${tmp}/main.json" "${tmp}/memory.json" "${tmp}/masks.json" <<'PY'
+python3 - "${out}" "${tmp}/main.json" "${tmp}/memory.json" "${tmp}/masks.json" "${tmp}/onnx.json" <<'PY'
 import json, os, sys
 main = json.load(open(sys.argv[2]))
 for extra in sys.argv[3:]:

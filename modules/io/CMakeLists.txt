@@ -11,3 +11,5 @@ pugs_add_test(NAME io_test
   SRCS tests/gaussian_io_test.cpp tests/colmap_test.cpp tests/scene_test.cpp tests/image_test.cpp
        tests/mesh_test.cpp tests/onnx_model_test.cpp
   LINK pugs::io nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
+# One ONNX forward through OpenCV DNN (scripts/bench.sh --onnx-model).
+pugs_add_benchmark(NAME bench_onnx SRCS bench/bench_onnx.cpp LINK pugs::io)

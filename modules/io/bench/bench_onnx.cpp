@@ -1,0 +1,72 @@
+// One forward of the user's ONNX image encoder through OpenCV DNN (io::ReadOnnxModel, the
+// importer pugs_clip uses): the cost of pugs_clip is one such forward per (point, view) pair.
+//
+//   bench_onnx --model M.onnx [--input-size 224] [benchmark flags]
+//   BM_OnnxForward/<batch>: a [batch, 3, S, S] input of fixed pseudo-random values; items =
+//   patches, so items_per_second is patches per second. Batches 1 and 16 (pugs_clip's default).
+// A ViT-B-shaped model with random weights comes from modules/io/bench/make_vit_onnx.py.
+// Threads: OpenCV's (cv::setNumThreads; PUGS_BENCH_THREADS=n sets them, default all cores).
+#include <benchmark/benchmark.h>
+
+#include <opencv2/core.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "pugs/io/onnx_model.h"
+
+namespace {
+
+std::string g_model;
+int g_input_size = 224;
+
+void BM_OnnxForward(benchmark::State& state) {
+  static cv::dnn::Net net = pugs::io::ReadOnnxModel(g_model, "benchmark");
+  const int batch = static_cast<int>(state.range(0));
+  const int shape[] = {batch, 3, g_input_size, g_input_size};
+  cv::Mat input(4, shape, CV_32F);
+  cv::RNG rng(3);
+  rng.fill(input, cv::RNG::UNIFORM, -1.0, 1.0);
+  net.setInput(input);
+  net.forward();  // the first forward allocates; not timed
+  for (auto _ : state) {
+    net.setInput(input);
+    cv::Mat out = net.forward();
+    benchmark::DoNotOptimize(out.data);
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * batch);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<char*> args;
+  for (int i = 0; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--model") == 0 && i + 1 < argc) {
+      g_model = argv[++i];
+    } else if (std::strcmp(argv[i], "--input-size") == 0 && i + 1 < argc) {
+      g_input_size = std::atoi(argv[++i]);
+    } else {
+      args.push_back(argv[i]);
+    }
+  }
+  if (g_model.empty() || g_input_size < 16) {
+    std::fprintf(stderr, "usage: bench_onnx --model M.onnx [--input-size 224] [benchmark flags]\n");
+    return 2;
+  }
+  if (const char* t = std::getenv("PUGS_BENCH_THREADS")) cv::setNumThreads(std::atoi(t));
+  int n = int(args.size());
+  benchmark::Initialize(&n, args.data());
+  benchmark::RegisterBenchmark("BM_OnnxForward", BM_OnnxForward)
+      ->Arg(1)
+      ->Arg(16)
+      ->Unit(benchmark::kMillisecond)
+      ->UseRealTime()
+      ->MinTime(5.0);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
