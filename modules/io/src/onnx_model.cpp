@@ -39,9 +39,14 @@ class OnnxLayerNormalization : public cv::dnn::Layer {
     const cv::dnn::MatShape& x = inputs[0];
     const int axis = NormalisedAxis(static_cast<int>(x.size()));
     const std::size_t inner = cv::dnn::total(x, axis);
-    const std::size_t scale = inputs.size() > 1 ? cv::dnn::total(inputs[1]) : blobs.empty() ? 0 : blobs[0].total();
-    const std::size_t bias = inputs.size() > 2 ? cv::dnn::total(inputs[2]) : blobs.size() > 1 ? blobs[1].total() : inner;
-    Require(scale == inner || scale == 1, "LayerNormalization: Scale must hold one value per normalised element");
+    const std::size_t scale = inputs.size() > 1 ? cv::dnn::total(inputs[1])
+                              : blobs.empty()   ? 0
+                                                : blobs[0].total();
+    const std::size_t bias = inputs.size() > 2  ? cv::dnn::total(inputs[2])
+                             : blobs.size() > 1 ? blobs[1].total()
+                                                : inner;
+    Require(scale == inner || scale == 1,
+            "LayerNormalization: Scale must hold one value per normalised element");
     Require(bias == inner || bias == 1, "LayerNormalization: B must hold one value per normalised element");
     Require(required_outputs <= 3, "LayerNormalization has at most three outputs");
     outputs.assign(1, x);
@@ -149,7 +154,8 @@ cv::dnn::Net ReadOnnxModel(const std::filesystem::path& path, const std::string&
   try {
     QuietOpenCvLog quiet;
     cv::dnn::Net net = cv::dnn::readNetFromONNX(path.string());
-    if (net.empty()) throw DataError(path, "OpenCV DNN imported an empty network from this " + what + " model");
+    if (net.empty())
+      throw DataError(path, "OpenCV DNN imported an empty network from this " + what + " model");
     net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
     net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
     return net;
@@ -159,7 +165,8 @@ cv::dnn::Net ReadOnnxModel(const std::filesystem::path& path, const std::string&
     const auto node = message.find("Node [");
     if (node != std::string::npos) message = message.substr(node);
     message = message.substr(0, message.find('\n', 200));
-    throw DataError(path, std::string("OpenCV ") + CV_VERSION + " cannot import this " + what + " model: " + message);
+    throw DataError(
+        path, std::string("OpenCV ") + CV_VERSION + " cannot import this " + what + " model: " + message);
   }
 }
 

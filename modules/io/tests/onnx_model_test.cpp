@@ -20,7 +20,8 @@ cv::Mat Input(int batch, int rows, int cols) {
   const int shape[] = {batch, rows, cols};
   cv::Mat x(3, shape, CV_32F);
   float* p = x.ptr<float>();
-  for (int k = 0; k < batch * rows * cols; ++k) p[k] = static_cast<float>(std::sin(0.7 * k + 0.3) * (1 + k % 5));
+  for (int k = 0; k < batch * rows * cols; ++k)
+    p[k] = static_cast<float>(std::sin(0.7 * k + 0.3) * (1 + k % 5));
   return x;
 }
 
@@ -28,8 +29,8 @@ cv::Mat Input(int batch, int rows, int cols) {
 struct Normalised {
   std::vector<double> y, mean, inv_std;
 };
-Normalised LayerNormReference(const cv::Mat& x, std::size_t inner, double epsilon, const std::vector<double>& scale,
-                              const std::vector<double>& bias) {
+Normalised LayerNormReference(const cv::Mat& x, std::size_t inner, double epsilon,
+                              const std::vector<double>& scale, const std::vector<double>& bias) {
   Normalised r;
   const float* p = x.ptr<float>();
   for (std::size_t o = 0; o < x.total() / inner; ++o) {
@@ -117,8 +118,8 @@ TEST(OnnxModel, BadFilesAreDataErrorsNamingTheFile) {
     pugs::io::ReadOnnxModel(garbage, "SAM decoder");
     FAIL() << "no error";
   } catch (const pugs::DataError& e) {
-    EXPECT_NE(std::string(e.what()).find(garbage.filename().string() + ": OpenCV " CV_VERSION
-                                                                       " cannot import this SAM decoder model"),
+    EXPECT_NE(std::string(e.what()).find(garbage.filename().string() +
+                                         ": OpenCV " CV_VERSION " cannot import this SAM decoder model"),
               std::string::npos)
         << e.what();
   }
