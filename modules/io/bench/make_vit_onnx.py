@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
-"""make_vit_onnx.py OUT.onnx [--patch 16|32] [--layers 12] [--width 768]: a CLIP ViT-B-shaped
-image encoder with random weights (about 350 MB), for timing OpenCV DNN with bench_onnx
+"""make_vit_onnx.py OUT.onnx [--patch 16|32] [--layers 12] [--width 768] [--form operator|torch]:
+a CLIP ViT-B-shaped image encoder with random weights (about 350 MB), for timing OpenCV DNN with bench_onnx
 (scripts/bench.sh --onnx-model). The same op forms as the tiny test encoder of
 modules/clip/tests/data/make_tiny_models.py (whose graph builder it uses), LayerNorm as the
-opset-17 LayerNormalization operator; [N,3,224,224] -> [N,512]. Needs python3-onnx and numpy.
+opset-17 LayerNormalization operator (--form torch: torch.onnx's opset-14 forms, the input
+scripts/prepare_onnx_model.py rewrites; the same weights for the same options);
+[N,3,224,224] -> [N,512]. Needs python3-onnx and numpy.
 Its numbers are meaningless: only its cost resembles a real export's.
 """
 import argparse
@@ -39,10 +41,11 @@ def main():
     parser.add_argument("--patch", type=int, default=16, choices=[14, 16, 32])
     parser.add_argument("--layers", type=int, default=12)
     parser.add_argument("--width", type=int, default=768)
+    parser.add_argument("--form", default="operator", choices=["operator", "torch"])
     a = parser.parse_args()
     tiny.WIDTH, tiny.HEADS, tiny.EMBED = a.width, a.width // 64, 512
     rng = tiny.RNG
-    g = ShapeOnlyGraph("operator")
+    g = ShapeOnlyGraph(a.form)
     width, grid = a.width, 224 // a.patch
     tokens = grid * grid
     conv = g.op("Conv", ["image", g.const(rng.normal(0, 0.02, (width, 3, a.patch, a.patch)), "conv1")], None,
@@ -63,7 +66,9 @@ def main():
                                                                               ["N", 3, 224, 224])],
                                [tiny.oh.make_tensor_value_info("image_features", tiny.TensorProto.FLOAT, ["N", 512])],
                                g.inits)
-    model = tiny.oh.make_model(graph, opset_imports=[tiny.oh.make_opsetid("", 17)], producer_name="pugs make_vit_onnx.py")
+    opset = 17 if a.form == "operator" else 14
+    model = tiny.oh.make_model(graph, opset_imports=[tiny.oh.make_opsetid("", opset)],
+                               producer_name="pugs make_vit_onnx.py")
     model.ir_version = 8
     tiny.onnx.save(model, a.out)
     print(f"{a.out}: ViT patch {a.patch}, {a.layers} layers, width {width}, "
