@@ -5,6 +5,13 @@ the same results. Needs python3-onnx (scripts/setup.sh --models). See docs/clip.
 exports and OpenCV 4.6".
 
 What it rewrites:
+  - Shape arithmetic, as torch.onnx writes nn.MultiheadAttention and the class token: integer
+    tensors computed from Shape, Gather, Concat, Slice ... of run-time tensors. OpenCV 4.6
+    freezes such shapes at import (batch 1 only) or refuses them. Every one the fixed
+    dimensions determine becomes a constant; a Reshape target whose remaining entries depend
+    on the batch gets 0 (the data's own batch axis) or -1 there. The class token
+    `cat([c + zeros(N, k, D), x], 1)` becomes Pad(x) + a constant [k + L, D].
+  - Identity aliases of weights and other nodes of constants only: evaluated.
   - LayerNorm as torch.onnx writes it below opset 17 (ReduceMean, Sub, Pow, ReduceMean, Add,
     Sqrt, Div, then Mul by gamma and Add beta): OpenCV 4.6 fails at the gamma Mul, and its
     ReduceMean changes rank at batch > 1. Over trailing axes it becomes one LayerNormalization
@@ -25,8 +32,8 @@ What it rewrites:
     outputs kept (the export's mask post-processing sizes its Resize and Slice at run time,
     which OpenCV 4.6 cannot import).
 What it reports without rewriting: operators OpenCV 4.6 cannot import (Trilu, Where, Range,
-GatherND, a Gather on a graph input) and the class-token Expand whose shape comes from Shape
-(runs at batch 1 only; pugs_clip falls back to one patch per forward).
+GatherND, a Gather on a graph input) and an Expand whose shape still comes from Shape (runs at
+batch 1 only; pugs_clip falls back to one patch per forward).
 
 Exit status: 0 written, 1 bad model (nothing written), 2 bad options.
 """
@@ -65,12 +72,20 @@ class Graph:
                 self.consumers[i].append(n)
         self.graph_outputs = {o.name for o in g.output}
         self.inputs = {i.name for i in g.input} - set(self.consts)
-        inferred = shape_inference.infer_shapes(model)
-        self.shapes = {}
+        # data_prop: torch.onnx builds the attention's Reshape targets from Shape/Gather/Concat
+        # of run-time tensors; without propagating those values every rank after them is unknown.
+        inferred = shape_inference.infer_shapes(model, data_prop=True)
+        # shapes: sizes, None where free; symbolic_shapes: the free ones by name (dim_param) or
+        # as a token unique to the tensor and axis.
+        self.shapes, self.symbolic_shapes, self.elem_types = {}, {}, {}
         for v in list(inferred.graph.value_info) + list(inferred.graph.input) + list(inferred.graph.output):
             t = v.type.tensor_type
+            self.elem_types[v.name] = t.elem_type
             if t.HasField("shape"):
                 self.shapes[v.name] = [d.dim_value if d.HasField("dim_value") else None for d in t.shape.dim]
+                self.symbolic_shapes[v.name] = [
+                    d.dim_value if d.HasField("dim_value") else d.dim_param or f"?{v.name}:{k}"
+                    for k, d in enumerate(t.shape.dim)]
 
     def const(self, name):
         return self.consts.get(name)
@@ -314,6 +329,176 @@ def topological(nodes):
     return order
 
 
+SHAPE_ARITHMETIC = {"Shape", "Gather", "Unsqueeze", "Squeeze", "Concat", "Cast", "Identity", "Slice",
+                    "Add", "Sub", "Mul", "Div"}
+
+
+def shape_values(graph):
+    """The values of the integer tensors computed from shapes at run time (torch.onnx sizes its
+    attention's Reshape and Slice that way): {name: 0-D or 1-D object array}, each entry an int
+    or, where it depends on a dimension the model leaves free (the batch), a symbol: the
+    dimension's name, or an expression of it."""
+    values = {name: c.astype(object) for name, c in graph.consts.items() if c.dtype.kind in "iu" and c.ndim <= 1}
+    for n in graph.model.graph.node:
+        op, x = n.op_type, [values.get(i) for i in n.input]
+        v = None
+        try:
+            if op == "Shape" and graph.symbolic_shapes.get(n.input[0]) is not None:
+                dims = graph.symbolic_shapes[n.input[0]]
+                v = dims[attribute(n, "start", 0):attribute(n, "end", len(dims))]
+            elif not x or x[0] is None or op not in SHAPE_ARITHMETIC:
+                continue
+            elif op == "Gather" and x[0].ndim == 1 and x[1] is not None and all(
+                    isinstance(i, int) for i in x[1].reshape(-1)):
+                v = x[0][x[1].astype(np.int64)]
+            elif op in ("Unsqueeze", "Squeeze"):
+                if x[0].size != 1 or x[0].ndim != (0 if op == "Unsqueeze" else 1):
+                    continue
+                v = x[0].reshape(-1) if op == "Unsqueeze" else x[0].reshape(())
+            elif op == "Concat" and all(i is not None and i.ndim == 1 for i in x):
+                v = np.concatenate(x)
+            elif op in ("Cast", "Identity") and (op == "Identity" or attribute(n, "to") in (6, 7)):
+                v = x[0]
+            elif op == "Slice" and x[0].ndim == 1 and all(
+                    i is not None and all(isinstance(e, int) for e in i.reshape(-1)) for i in x[1:]):
+                steps = x[4] if len(x) > 4 else [1]
+                v = x[0][int(x[1][0]):int(x[2][0]):int(steps[0])]
+            elif op in ("Add", "Sub", "Mul", "Div") and len(x) == 2 and x[1] is not None:
+                symbol = {"Add": "+", "Sub": "-", "Mul": "*", "Div": "/"}[op]
+
+                def combine(p, q):
+                    if isinstance(p, int) and isinstance(q, int):
+                        return {"+": p + q, "-": p - q, "*": p * q, "/": int(p / q)}[symbol]  # ONNX truncates
+                    return f"({p}{symbol}{q})"
+                a, b = np.broadcast_arrays(x[0], x[1])
+                v = np.array([combine(p, q) for p, q in zip(a.reshape(-1), b.reshape(-1))],
+                             object).reshape(a.shape)
+        except (IndexError, ValueError, ZeroDivisionError, TypeError):
+            continue
+        if v is not None:
+            v = np.asarray(v, dtype=object)
+            values[n.output[0]] = np.vectorize(lambda e: int(e) if isinstance(e, (int, np.integer)) else e,
+                                               otypes=[object])(v) if v.size else v
+    return values
+
+
+def resolve_shapes(model):
+    """Shape arithmetic made static: every integer tensor whose value the fixed dimensions
+    determine becomes a constant, and in a Reshape target an entry that is the data's own
+    free dimension at that place becomes 0 (copy it) and one other free entry -1 (the rest):
+    the same result, as the other entries are what the model computes. OpenCV 4.6 freezes
+    Shape at import, so such chains break at batch > 1 or fail outright. Dead nodes go.
+    Returns (constants made, Reshape targets made static)."""
+    g = model.graph
+    graph = Graph(model)
+    values = shape_values(graph)
+    outputs = {o.name for o in g.output}
+    made, reshapes, kept, inits = 0, 0, [], []
+    for n in g.node:
+        o = n.output[0] if n.output else None
+        v = values.get(o)
+        if (n.op_type in SHAPE_ARITHMETIC and o not in outputs and v is not None and
+                all(isinstance(e, int) for e in v.reshape(-1)) and graph.const(o) is None):
+            dtype = onnx.mapping.TENSOR_TYPE_TO_NP_TYPE.get(graph.elem_types.get(o), np.dtype(np.int64))
+            inits.append(numpy_helper.from_array(v.astype(dtype), o))
+            made += 1
+            continue
+        if n.op_type == "Reshape" and graph.const(n.input[1]) is None and attribute(n, "allowzero", 0) == 0:
+            target, data = values.get(n.input[1]), graph.symbolic_shapes.get(n.input[0]) or []
+            if target is not None and target.ndim == 1:
+                entries = [0 if not isinstance(d, int) and k < len(data) and data[k] == d else d
+                           for k, d in enumerate(target)]
+                free = [k for k, d in enumerate(entries) if not isinstance(d, int)]
+                if len(free) == 1 and -1 not in entries:
+                    entries[free[0]] = -1
+                    free = []
+                if not free:
+                    name = o + "_pugs_static_shape"
+                    inits.append(numpy_helper.from_array(np.array(entries, np.int64), name))
+                    n.input[1] = name
+                    reshapes += 1
+        kept.append(n)
+    if not (made or reshapes):
+        return 0, 0
+    del g.node[:]
+    g.node.extend(kept)
+    g.initializer.extend(inits)
+    remove_dead_nodes(model)
+    return made, reshapes
+
+
+def remove_dead_nodes(model):
+    """Drops the nodes and initialisers no graph output depends on."""
+    g = model.graph
+    needed, live = {o.name for o in g.output}, []
+    for n in reversed(list(g.node)):
+        if any(o in needed for o in n.output):
+            live.append(n)
+            needed.update(n.input)
+    del g.node[:]
+    g.node.extend(reversed(live))
+    live_inits = [t for t in g.initializer if t.name in needed]
+    del g.initializer[:]
+    g.initializer.extend(live_inits)
+
+
+def rewrite_prefix_tokens(model, fresh):
+    """The class token as torch.onnx writes `cat([c + zeros(N, k, D), x], 1)`: Concat of
+    (constant + ConstantOfShape of a run-time shape) with the tokens x [N, L, D]. OpenCV 4.6
+    cannot add the two constants (it broadcasts no constant pair) and would fix N at import;
+    the same values come from Pad(x, k rows in front) + a constant [k + L, D] holding c in its
+    first k rows. Returns the count."""
+    g = model.graph
+    graph = Graph(model)
+    count, replace = 0, {}
+    for cat in g.node:
+        if cat.op_type != "Concat" or len(cat.input) != 2:
+            continue
+        add, x = graph.made_by(cat.input[0], "Add"), cat.input[1]
+        xs, ts = graph.shapes.get(x), graph.shapes.get(cat.input[0])
+        if add is None or xs is None or ts is None or len(xs) != 3 or len(ts) != 3:
+            continue
+        if attribute(cat, "axis") not in (1, -2) or not graph.only_consumer(cat.input[0], cat):
+            continue
+        zeros = [graph.made_by(i, "ConstantOfShape") for i in add.input]
+        consts = [graph.const(i) for i in add.input]
+        side = 0 if zeros[0] is not None and consts[1] is not None else 1
+        if zeros[side] is None or consts[1 - side] is None:
+            continue
+        value = attribute(zeros[side], "value")
+        if value is not None and np.any(numpy_helper.to_array(value) != 0):
+            continue
+        k, length, width = ts[1], xs[1], xs[2]
+        c = consts[1 - side].astype(np.float32)
+        if not (k and length and width) or ts[2] != width or c.ndim > 3:
+            continue
+        c = c.reshape((1,) * (3 - c.ndim) + c.shape)
+        if c.shape[0] != 1:
+            continue
+        try:
+            prefix = np.broadcast_to(c, (1, k, width))
+        except ValueError:
+            continue
+        # [k + L, D], without the batch axis: OpenCV 4.6 adds such a constant to every sample
+        # (as the positional embedding) but not a [1, k + L, D] one at batch > 1.
+        table = np.zeros((k + length, width), np.float32)
+        table[:k, :] = prefix[0]
+        pads, padded, tokens = fresh("prefix_pads"), fresh("prefix_padded"), fresh("prefix_tokens")
+        g.initializer.extend([numpy_helper.from_array(np.array([0, k, 0, 0, 0, 0], np.int64), pads),
+                              numpy_helper.from_array(table, tokens)])
+        replace[id(cat)] = [helper.make_node("Pad", [x, pads], [padded], name=fresh("PrefixPad"), mode="constant"),
+                            helper.make_node("Add", [padded, tokens], list(cat.output), name=fresh("PrefixAdd"))]
+        count += 1
+    if count:
+        kept = []
+        for n in g.node:
+            kept.extend(replace.get(id(n), [n]))
+        del g.node[:]
+        g.node.extend(kept)
+        remove_dead_nodes(model)
+    return count
+
+
 def prepare(model):
     """Rewrites `model` in place; returns (notes, warnings, token-embedding table or None)."""
     notes, warnings = [], []
@@ -322,13 +507,28 @@ def prepare(model):
         notes.append(f"text encoder cut to the token-embedding form (input token_embeddings, output text_tokens; "
                      f"table {table.shape[0]} x {table.shape[1]})")
     opset = next((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), None)
-    graph = Graph(model)
     g = model.graph
     counter = [0]
 
     def fresh(stem):
         counter[0] += 1
         return f"{stem}_pugs_{counter[0]}"
+
+    # 0. Shape arithmetic (torch.onnx's attention, its class token); again while it finds more,
+    # as constants make the shapes after a Slice known.
+    constants = reshapes = 0
+    for _ in range(8):
+        more_constants, more_reshapes = resolve_shapes(model)
+        constants, reshapes = constants + more_constants, reshapes + more_reshapes
+        if not (more_constants or more_reshapes):
+            break
+    if constants or reshapes:
+        notes.append(f"{constants} shape computation(s) made constant, {reshapes} Reshape target(s) "
+                     "made static (0 or -1 for the batch)")
+    prefixes = rewrite_prefix_tokens(model, fresh)
+    if prefixes:
+        notes.append(f"{prefixes} class-token concatenation(s) rewritten as Pad + Add")
+    graph = Graph(model)
 
     # 1. Decomposed LayerNorms.
     replaced, trailing, channels, skipped = {}, 0, 0, []

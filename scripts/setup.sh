@@ -6,6 +6,8 @@
 #   scripts/setup.sh --blender  also Blender + Xvfb (only to regenerate sample data)
 #   scripts/setup.sh --models   also python3-onnx (scripts/prepare_onnx_model.py, its test, and
 #                               regenerating the tiny test ONNX models)
+#   scripts/setup.sh --torch    also python3-torch (only to regenerate the torch.onnx test
+#                               exports: modules/clip/tests/data/make_torch_exports.py)
 set -euo pipefail
 
 packages=(
@@ -24,7 +26,8 @@ for arg in "$@"; do
     --batch) packages+=(snakemake) ;;
     --blender) packages+=(blender xvfb python3-numpy) ;;
     --models) packages+=(python3-onnx python3-numpy) ;;
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    --torch) packages+=(python3-torch python3-onnx python3-numpy) ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
     *) echo "setup.sh: unknown option '$arg'" >&2; exit 2 ;;
   esac
 done

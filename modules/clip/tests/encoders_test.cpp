@@ -10,6 +10,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <limits>
+#include <string>
+#include <utility>
 
 #include "pugs/clip/encoders.h"
 #include "pugs/core/atomic_file.h"
@@ -116,6 +118,44 @@ TEST(ImageEncoder, TorchFormModelRunsOnceThroughPrepareOnnxModel) {
   }
 }
 
+// Encoders written by torch.onnx itself (make_torch_exports.py: OpenAI CLIP's architecture
+// with nn.MultiheadAttention and nn.LayerNorm, random weights), against torch's own outputs.
+nlohmann::json TorchReference() {
+  return nlohmann::json::parse(ReadTextFile(kData / "torch_export_reference.json"));
+}
+
+// The exports (file-name part, reference-key suffix): sequence-first attention (OpenAI CLIP)
+// at opsets 14 and 17, batch-first attention (open_clip >= 2.21) at opset 17.
+constexpr std::pair<const char*, const char*> kTorchExports[] = {
+    {"_opset14", ""}, {"_opset17", ""}, {"_batch_first_opset17", "_batch_first"}};
+
+TEST(ImageEncoder, TorchOnnxExportsRunThroughPrepareOnnxModel) {
+  // The script makes torch.onnx's shape arithmetic (the attention's Reshape and Slice sizes,
+  // the class token's zeros) static, so the prepared files run at any batch size.
+  const auto ref = TorchReference();
+  for (const auto& [variant, layout] : kTorchExports) {
+    const std::string stem = std::string("torch_export_image_encoder") + variant;
+    const auto want = ref[std::string("image_features") + layout];
+    int used = 0;
+    for (int batch : {1, 3}) {
+      EXPECT_LT(WorstFeatureError(stem + "_prepared.onnx", batch, want, &used), 2e-4)
+          << stem << " batch " << batch;
+      EXPECT_EQ(used, batch) << stem;
+    }
+    if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+      // As exported, OpenCV 4.6 refuses every variant (opset 14 at the LayerNorm's gamma,
+      // opset 17 at the Identity aliases of shared weights; the class token's constant Add).
+      double raw = 0;
+      try {
+        raw = WorstFeatureError(stem + ".onnx", 1, want, &used);
+      } catch (const DataError&) {
+        raw = std::numeric_limits<double>::infinity();
+      }
+      EXPECT_GT(raw, 1e-2) << "OpenCV " CV_VERSION " now runs " << stem << ".onnx: update docs/clip.md";
+    }
+  }
+}
+
 // scripts/prepare_onnx_model.py itself (needs python3-onnx, which only `scripts/setup.sh
 // --models` installs): it reproduces the committed prepared files, refuses bad input with
 // exit 1 or 2 and writes nothing then.
@@ -136,6 +176,16 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
   } cases[] = {
       {kData / "torch_form_image_encoder.onnx", kData / "torch_form_image_encoder_prepared.onnx", ""},
       {kData / "torch_form_text_encoder.onnx", kData / "torch_form_text_encoder_prepared.onnx", ""},
+      {kData / "torch_export_image_encoder_opset14.onnx",
+       kData / "torch_export_image_encoder_opset14_prepared.onnx", ""},
+      {kData / "torch_export_text_encoder_opset14.onnx",
+       kData / "torch_export_text_encoder_opset14_prepared.onnx", ""},
+      {kData / "torch_export_text_encoder_opset17.onnx",
+       kData / "torch_export_text_encoder_opset17_prepared.onnx", ""},
+      {kData / "torch_export_image_encoder_batch_first_opset17.onnx",
+       kData / "torch_export_image_encoder_batch_first_opset17_prepared.onnx", ""},
+      {kData / "torch_export_text_encoder_batch_first_opset17.onnx",
+       kData / "torch_export_text_encoder_batch_first_opset17_prepared.onnx", ""},
       {masks / "tiny_sam_encoder_official_ln2d.onnx", masks / "tiny_sam_encoder_official_ln2d_prepared.onnx",
        ""},
       {masks / "tiny_sam_decoder_official_postprocess.onnx",
@@ -148,9 +198,12 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
     EXPECT_EQ(ReadTextFile(out), ReadTextFile(committed))
         << committed << " is not what the script writes now";
   }
-  // The text encoder's cut also writes its table beside the model.
-  EXPECT_EQ(ReadTextFile(dir / "torch_form_text_encoder_prepared_token_embedding.npy"),
-            ReadTextFile(kData / "torch_form_text_encoder_prepared_token_embedding.npy"));
+  // The text encoders' cut also writes their table beside the model.
+  for (const char* table : {"torch_form_text_encoder_prepared_token_embedding.npy",
+                            "torch_export_text_encoder_opset14_prepared_token_embedding.npy",
+                            "torch_export_text_encoder_opset17_prepared_token_embedding.npy",
+                            "torch_export_text_encoder_batch_first_opset17_prepared_token_embedding.npy"})
+    EXPECT_EQ(ReadTextFile(dir / table), ReadTextFile(kData / table)) << table;
   const auto status = [](const std::string& command) {
     const int rc = std::system((command + " 2>/dev/null >/dev/null").c_str());
     return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
@@ -283,6 +336,26 @@ TEST(TextEncoder, ExportFormModelRunsOnceCutByPrepareOnnxModel) {
                                   "torch_form_text_encoder_prepared_token_embedding.npy",
                                   ref["text_torch_form"]["pooled"]),
             2e-4);
+}
+
+TEST(TextEncoder, TorchOnnxExportsRunCutByPrepareOnnxModel) {
+  // torch.onnx's export of encode_text (the table's Gather on the ids, the advanced-indexing
+  // pooling at the end of text): refused by OpenCV 4.6 as exported, in every variant; after
+  // the script's cut, torch's pooled features.
+  const auto ref = TorchReference();
+  for (const auto& [variant, layout] : kTorchExports) {
+    const std::string stem = std::string("torch_export_text_encoder") + variant;
+    const auto want = ref[std::string("text_features") + layout];
+    if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+      TextEncoderOptions options;
+      options.vocab = (kData / "tiny_bpe_vocab.txt.gz").string();
+      options.model = (kData / (stem + ".onnx")).string();
+      EXPECT_THROW(TextEncoder{options}, DataError) << stem;
+    }
+    EXPECT_LT(WorstTextFeatureError(stem + "_prepared.onnx", stem + "_prepared_token_embedding.npy", want),
+              2e-4)
+        << stem;
+  }
 }
 
 TEST(TextEncoder, TokenIdInputForm) {

@@ -1,0 +1,177 @@
+#!/usr/bin/env python3
+"""Writes tiny CLIP encoders exported by torch.onnx itself, so that the tests run the graphs a
+real export contains (nn.MultiheadAttention, nn.LayerNorm, the class-token concatenation, the
+end-of-text pooling) rather than forms written by hand. Random weights, fixed seed; the
+architecture is OpenAI CLIP's ViT and text transformer (sequence-first blocks, QuickGELU,
+a constant causal mask), at width 16, 2 heads, 2 layers, projected to 8 dimensions. Needs
+python3-torch and python3-onnx (`scripts/setup.sh --torch`, which the tests do not need: the
+outputs are committed). Deterministic: a rerun writes the same bytes.
+
+  torch_export_image_encoder_opset{14,17}.onnx   "image" [N,3,224,224] -> "image_features" [N,8]
+  torch_export_text_encoder_opset{14,17}.onnx    "text" int64 [N,77] -> "text_features" [N,8]
+  torch_export_{image,text}_encoder_batch_first_opset17.onnx  the same with batch-first
+      attention (open_clip >= 2.21's form; other weights)
+  ..._prepared.onnx (and the text encoders' ..._prepared_token_embedding.npy): the same files
+      through scripts/prepare_onnx_model.py
+  torch_export_reference.json   torch's outputs for the inputs of tiny_reference.json (the
+      formula images, the two texts' ids)
+
+With --full-size DIR it writes instead, to DIR, a ViT-B/16-sized image encoder (width 768, 12
+heads, 12 layers, 512-d; about 350 MB) exported at opset 14, that file through the script, and
+torch's features of the first two formula images as raw float32 (vit_b16_features.f32), for
+the full-size check in docs/clip.md.
+"""
+import importlib.util
+import json
+import os
+import sys
+
+import numpy as np
+import torch
+from torch import nn
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+WIDTH, HEADS, LAYERS, EMBED, CONTEXT, PATCH = 16, 2, 2, 8, 77, 32
+
+
+def load(name, path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class QuickGelu(nn.Module):
+    def forward(self, x):
+        return x * torch.sigmoid(1.702 * x)
+
+
+class Block(nn.Module):
+    """Pre-norm residual block on [L, N, D] (sequence first, as OpenAI CLIP runs
+    nn.MultiheadAttention) or, batch_first, on [N, L, D] (as open_clip >= 2.21 does)."""
+
+    def __init__(self, mask=None, batch_first=False):
+        super().__init__()
+        self.ln_1, self.ln_2 = nn.LayerNorm(WIDTH), nn.LayerNorm(WIDTH)
+        self.attn = nn.MultiheadAttention(WIDTH, HEADS, batch_first=batch_first)
+        self.mlp = nn.Sequential(nn.Linear(WIDTH, 4 * WIDTH), QuickGelu(), nn.Linear(4 * WIDTH, WIDTH))
+        self.mask = mask
+
+    def forward(self, x):
+        h = self.ln_1(x)
+        x = x + self.attn(h, h, h, need_weights=False, attn_mask=self.mask)[0]
+        return x + self.mlp(self.ln_2(x))
+
+
+class ImageEncoder(nn.Module):
+    def __init__(self, batch_first=False):
+        super().__init__()
+        self.batch_first = batch_first
+        grid = 224 // PATCH
+        self.conv1 = nn.Conv2d(3, WIDTH, PATCH, PATCH, bias=False)
+        self.class_embedding = nn.Parameter(torch.randn(WIDTH) * 0.5)
+        self.positional_embedding = nn.Parameter(torch.randn(grid * grid + 1, WIDTH) * 0.5)
+        self.ln_pre, self.ln_post = nn.LayerNorm(WIDTH), nn.LayerNorm(WIDTH)
+        self.blocks = nn.Sequential(*[Block(batch_first=batch_first) for _ in range(LAYERS)])
+        self.proj = nn.Parameter(torch.randn(WIDTH, EMBED) * 0.3)
+
+    def forward(self, image):
+        x = self.conv1(image)
+        x = x.reshape(x.shape[0], x.shape[1], -1).permute(0, 2, 1)  # [N, 49, D]
+        cls = self.class_embedding + torch.zeros(x.shape[0], 1, x.shape[-1], dtype=x.dtype)
+        x = torch.cat([cls, x], dim=1) + self.positional_embedding
+        x = self.ln_pre(x)
+        x = self.blocks(x) if self.batch_first else self.blocks(x.permute(1, 0, 2)).permute(1, 0, 2)
+        return self.ln_post(x[:, 0, :]) @ self.proj
+
+
+class TextEncoder(nn.Module):
+    def __init__(self, vocab, batch_first=False):
+        super().__init__()
+        self.batch_first = batch_first
+        self.token_embedding = nn.Embedding(vocab, WIDTH)
+        self.positional_embedding = nn.Parameter(torch.randn(CONTEXT, WIDTH) * 0.1)
+        mask = torch.full((CONTEXT, CONTEXT), float("-inf")).triu(1)
+        self.blocks = nn.Sequential(*[Block(mask, batch_first) for _ in range(LAYERS)])
+        self.ln_final = nn.LayerNorm(WIDTH)
+        self.text_projection = nn.Parameter(torch.randn(WIDTH, EMBED) * 0.3)
+
+    def forward(self, text):
+        x = self.token_embedding(text) + self.positional_embedding
+        x = self.blocks(x) if self.batch_first else self.blocks(x.permute(1, 0, 2)).permute(1, 0, 2)
+        x = self.ln_final(x)
+        return x[torch.arange(x.shape[0]), text.argmax(dim=-1)] @ self.text_projection
+
+
+def randomise_norms(model):
+    # nn.LayerNorm starts at gamma 1, beta 0; other values test that they are applied.
+    for m in model.modules():
+        if isinstance(m, nn.LayerNorm):
+            nn.init.uniform_(m.weight, 0.8, 1.2)
+            nn.init.normal_(m.bias, 0.0, 0.1)
+
+
+def export(model, example, path, input_name, output_name, opset):
+    torch.onnx.export(model, example, path, input_names=[input_name], output_names=[output_name],
+                      dynamic_axes={input_name: {0: "N"}, output_name: {0: "N"}}, opset_version=opset,
+                      do_constant_folding=True)
+
+
+def full_size(out_dir, tiny, prepare):
+    global WIDTH, HEADS, LAYERS, EMBED, PATCH
+    WIDTH, HEADS, LAYERS, EMBED, PATCH = 768, 12, 12, 512, 16
+    os.makedirs(out_dir, exist_ok=True)
+    model = ImageEncoder().eval()
+    randomise_norms(model)
+    image = torch.from_numpy(tiny.image_input(2))
+    raw = os.path.join(out_dir, "vit_b16_torch_export.onnx")
+    with torch.no_grad():
+        model(image).numpy().astype(np.float32).tofile(os.path.join(out_dir, "vit_b16_features.f32"))
+        export(model, image[:1], raw, "image", "image_features", 14)
+    if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
+        sys.exit(f"{raw}: prepare_onnx_model.py failed")
+
+
+def main():
+    torch.manual_seed(20261224)
+    tiny = load("make_tiny_models", os.path.join(HERE, "make_tiny_models.py"))
+    prepare = load("prepare_onnx_model", os.path.join(HERE, "../../../../scripts/prepare_onnx_model.py"))
+    if len(sys.argv) == 3 and sys.argv[1] == "--full-size":
+        return full_size(sys.argv[2], tiny, prepare)
+    if len(sys.argv) != 1:
+        sys.exit("usage: make_torch_exports.py [--full-size DIR]")
+    tiny_ref = json.load(open(os.path.join(HERE, "tiny_reference.json")))
+    ids = np.zeros((2, CONTEXT), np.int64)
+    for r, row in enumerate(tiny_ref["text"]["ids"]):
+        ids[r, :len(row)] = row
+    image = torch.from_numpy(tiny.image_input(3))
+    text = torch.from_numpy(ids)
+
+    ref = {"image_input": "tiny_reference.json image", "text_ids": "tiny_reference.json text",
+           "torch": torch.__version__}
+    # Sequence-first blocks (OpenAI CLIP) at opsets 14 and 17; batch-first ones (open_clip's
+    # newer form, other weights) at 17.
+    for layout, opsets in (("", (14, 17)), ("_batch_first", (17,))):
+        batch_first = bool(layout)
+        image_model = ImageEncoder(batch_first).eval()
+        text_model = TextEncoder(tiny_ref["vocab_size"], batch_first).eval()
+        for m in (image_model, text_model):
+            randomise_norms(m)
+        with torch.no_grad():
+            ref["image_features" + layout] = image_model(image).numpy().tolist()
+            ref["text_features" + layout] = text_model(text).numpy().tolist()
+        # Exported with gradients on: in eval mode without them, batch-first attention takes
+        # torch's fused path, which torch.onnx cannot export.
+        for opset in opsets:
+            for kind, model, example, names in (("image", image_model, image[:1], ("image", "image_features")),
+                                                ("text", text_model, text[:1], ("text", "text_features"))):
+                raw = os.path.join(HERE, f"torch_export_{kind}_encoder{layout}_opset{opset}.onnx")
+                export(model, example, raw, *names, opset)
+                if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
+                    sys.exit(f"{raw}: prepare_onnx_model.py failed")
+    with open(os.path.join(HERE, "torch_export_reference.json"), "w") as f:
+        json.dump(ref, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
