@@ -330,7 +330,12 @@ def topological(nodes):
 
 
 SHAPE_ARITHMETIC = {"Shape", "Gather", "Unsqueeze", "Squeeze", "Concat", "Cast", "Identity", "Slice",
-                    "Add", "Sub", "Mul", "Div"}
+                    "Add", "Sub", "Mul", "Div", "Reshape", "ConstantOfShape", "Equal", "Where"}
+
+
+def is_size(e):
+    """A symbol that is a dimension itself (never negative), not an expression of one."""
+    return isinstance(e, str) and "(" not in e
 
 
 def shape_values(graph):
@@ -338,7 +343,8 @@ def shape_values(graph):
     attention's Reshape and Slice that way): {name: 0-D or 1-D object array}, each entry an int
     or, where it depends on a dimension the model leaves free (the batch), a symbol: the
     dimension's name, or an expression of it."""
-    values = {name: c.astype(object) for name, c in graph.consts.items() if c.dtype.kind in "iu" and c.ndim <= 1}
+    values = {name: c.astype(np.int64).astype(object) for name, c in graph.consts.items()
+              if c.dtype.kind in "iub" and c.ndim <= 1}
     for n in graph.model.graph.node:
         op, x = n.op_type, [values.get(i) for i in n.input]
         v = None
@@ -348,6 +354,33 @@ def shape_values(graph):
                 v = dims[attribute(n, "start", 0):attribute(n, "end", len(dims))]
             elif not x or x[0] is None or op not in SHAPE_ARITHMETIC:
                 continue
+            elif op == "ConstantOfShape":
+                # torch.onnx's expand(N, 1, -1): ones of a static length, compared with -1.
+                fill = attribute(n, "value")
+                fill = numpy_helper.to_array(fill).reshape(-1)[0] if fill is not None else np.float32(0)
+                if x[0].ndim != 1 or not all(isinstance(e, int) for e in x[0]) or np.dtype(fill.dtype).kind not in "iub":
+                    continue
+                v = np.full([int(e) for e in x[0]], int(fill), object)
+            elif op == "Reshape":
+                if x[1] is None or not all(isinstance(e, int) for e in x[1].reshape(-1)) or x[0].size > 64:
+                    continue
+                v = x[0].reshape([int(e) for e in x[1].reshape(-1)])
+                if v.ndim > 1:
+                    continue
+            elif op == "Equal" and len(x) == 2 and x[1] is not None:
+                def equal(p, q):
+                    if isinstance(p, int) and isinstance(q, int):
+                        return int(p == q)
+                    if (is_size(p) and isinstance(q, int) and q < 0) or (is_size(q) and isinstance(p, int) and p < 0):
+                        return 0  # a size is never negative
+                    return f"({p}=={q})"
+                a, b = np.broadcast_arrays(x[0], x[1])
+                v = np.array([equal(p, q) for p, q in zip(a.reshape(-1), b.reshape(-1))], object).reshape(a.shape)
+            elif op == "Where" and len(x) == 3 and x[1] is not None and x[2] is not None:
+                c, a, b = np.broadcast_arrays(x[0], x[1], x[2])
+                v = np.array([(p if k else q) if isinstance(k, int) else f"(where {k})"
+                              for k, p, q in zip(c.reshape(-1), a.reshape(-1), b.reshape(-1))],
+                             object).reshape(c.shape)
             elif op == "Gather" and x[0].ndim == 1 and x[1] is not None and all(
                     isinstance(i, int) for i in x[1].reshape(-1)):
                 v = x[0][x[1].astype(np.int64)]
@@ -442,34 +475,58 @@ def remove_dead_nodes(model):
     g.initializer.extend(live_inits)
 
 
+def prefix_constant(graph, name):
+    """The constant c when tensor `name` is c broadcast over a run-time shape: torch.onnx's
+    `c + zeros(N, k, D)` (Add of c and a ConstantOfShape of 0) or HF's `c.expand(N, 1, -1)`
+    (Expand of c); else None."""
+    expand = graph.made_by(name, "Expand")
+    if expand is not None:
+        return graph.const(expand.input[0])
+    add = graph.made_by(name, "Add")
+    if add is None:
+        return None
+    zeros = [graph.made_by(i, "ConstantOfShape") for i in add.input]
+    consts = [graph.const(i) for i in add.input]
+    side = 0 if zeros[0] is not None and consts[1] is not None else 1
+    if zeros[side] is None or consts[1 - side] is None:
+        return None
+    value = attribute(zeros[side], "value")
+    if value is not None and np.any(numpy_helper.to_array(value) != 0):
+        return None
+    return consts[1 - side]
+
+
 def rewrite_prefix_tokens(model, fresh):
-    """The class token as torch.onnx writes `cat([c + zeros(N, k, D), x], 1)`: Concat of
-    (constant + ConstantOfShape of a run-time shape) with the tokens x [N, L, D]. OpenCV 4.6
-    cannot add the two constants (it broadcasts no constant pair) and would fix N at import;
+    """The class token as torch.onnx writes `cat([c + zeros(N, k, D), x], 1)` or
+    `cat([c.expand(N, k, -1), x], 1)`: Concat of a constant broadcast over a run-time shape
+    with the tokens x [N, L, D]. OpenCV 4.6 cannot add the two constants of the first (it
+    broadcasts no constant pair), cannot import the second's Where, and fixes N at import;
     the same values come from Pad(x, k rows in front) + a constant [k + L, D] holding c in its
     first k rows. Returns the count."""
     g = model.graph
     graph = Graph(model)
+    values = shape_values(graph)
     count, replace = 0, {}
     for cat in g.node:
         if cat.op_type != "Concat" or len(cat.input) != 2:
             continue
-        add, x = graph.made_by(cat.input[0], "Add"), cat.input[1]
+        x = cat.input[1]
         xs, ts = graph.shapes.get(x), graph.shapes.get(cat.input[0])
-        if add is None or xs is None or ts is None or len(xs) != 3 or len(ts) != 3:
+        if xs is None or ts is None or len(xs) != 3 or len(ts) != 3:
             continue
         if attribute(cat, "axis") not in (1, -2) or not graph.only_consumer(cat.input[0], cat):
             continue
-        zeros = [graph.made_by(i, "ConstantOfShape") for i in add.input]
-        consts = [graph.const(i) for i in add.input]
-        side = 0 if zeros[0] is not None and consts[1] is not None else 1
-        if zeros[side] is None or consts[1 - side] is None:
-            continue
-        value = attribute(zeros[side], "value")
-        if value is not None and np.any(numpy_helper.to_array(value) != 0):
+        c = prefix_constant(graph, cat.input[0])
+        if c is None:
             continue
         k, length, width = ts[1], xs[1], xs[2]
-        c = consts[1 - side].astype(np.float32)
+        expand = graph.made_by(cat.input[0], "Expand")
+        if not k and expand is not None:
+            # Shape inference loses the Expand's size behind HF's Where; the shape's values know it.
+            target = values.get(expand.input[1])
+            if target is not None and target.ndim == 1 and len(target) == 3 and isinstance(target[1], int):
+                k = max(int(target[1]), c.shape[-2] if c.ndim >= 2 else 1)
+        c = c.astype(np.float32)
         if not (k and length and width) or ts[2] != width or c.ndim > 3:
             continue
         c = c.reshape((1,) * (3 - c.ndim) + c.shape)
@@ -718,8 +775,9 @@ def fix_inputs_and_outputs(model, fixed, keep):
 
 
 def fold_constants(model):
-    """Evaluates the elementwise and reshaping nodes whose inputs are all constants (OpenCV 4.6
-    refuses, for example, a Sub of two constants of different shapes). Returns the count."""
+    """Evaluates the elementwise, reshaping and Gather nodes whose inputs are all constants
+    (OpenCV 4.6 refuses, for example, a Sub of two constants of different shapes). Returns the
+    count."""
     g = model.graph
     graph = Graph(model)
     values = dict(graph.consts)
@@ -740,6 +798,10 @@ def fold_constants(model):
                 y = x[0].reshape(shape)
             elif n.op_type == "Cast":
                 y = x[0].astype(onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[attribute(n, "to")])
+            elif n.op_type == "Gather" and len(x) == 2:
+                # HF's position embedding: a table looked up by a constant id buffer (OpenCV 4.6
+                # gathers constants by one index only).
+                y = np.take(x[0], x[1].astype(np.int64), axis=attribute(n, "axis", 0))
         if y is None:
             kept.append(n)
             continue

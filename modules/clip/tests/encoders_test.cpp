@@ -125,22 +125,33 @@ nlohmann::json TorchReference() {
 }
 
 // The exports (file-name part, reference-key suffix): sequence-first attention (OpenAI CLIP)
-// at opsets 14 and 17, batch-first attention (open_clip >= 2.21) at opset 17.
-constexpr std::pair<const char*, const char*> kTorchExports[] = {
+// at opsets 14 and 17, batch-first attention (open_clip >= 2.21) at opset 17; for the image
+// side also HF transformers' vision tower.
+constexpr std::pair<const char*, const char*> kTorchTextExports[] = {
     {"_opset14", ""}, {"_opset17", ""}, {"_batch_first_opset17", "_batch_first"}};
+struct TorchImageExport {
+  const char *variant, *layout;
+  bool batched;  // runs at batch > 1 after the script (else pugs encodes one patch per forward)
+};
+constexpr TorchImageExport kTorchImageExports[] = {{"_opset14", "", true},
+                                                   {"_opset17", "", true},
+                                                   {"_batch_first_opset17", "_batch_first", true},
+                                                   // view(N * heads, -1, head_dim) leaves two free entries
+                                                   {"_hf_opset14", "_hf", false}};
 
 TEST(ImageEncoder, TorchOnnxExportsRunThroughPrepareOnnxModel) {
   // The script makes torch.onnx's shape arithmetic (the attention's Reshape and Slice sizes,
-  // the class token's zeros) static, so the prepared files run at any batch size.
+  // the class token) static, so the prepared files give torch's features, and all but HF's
+  // at any batch size.
   const auto ref = TorchReference();
-  for (const auto& [variant, layout] : kTorchExports) {
+  for (const auto& [variant, layout, batched] : kTorchImageExports) {
     const std::string stem = std::string("torch_export_image_encoder") + variant;
     const auto want = ref[std::string("image_features") + layout];
     int used = 0;
     for (int batch : {1, 3}) {
       EXPECT_LT(WorstFeatureError(stem + "_prepared.onnx", batch, want, &used), 2e-4)
           << stem << " batch " << batch;
-      EXPECT_EQ(used, batch) << stem;
+      EXPECT_EQ(used, batched ? batch : 1) << stem;
     }
     if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
       // As exported, OpenCV 4.6 refuses every variant (opset 14 at the LayerNorm's gamma,
@@ -186,6 +197,8 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
        kData / "torch_export_image_encoder_batch_first_opset17_prepared.onnx", ""},
       {kData / "torch_export_text_encoder_batch_first_opset17.onnx",
        kData / "torch_export_text_encoder_batch_first_opset17_prepared.onnx", ""},
+      {kData / "torch_export_image_encoder_hf_opset14.onnx",
+       kData / "torch_export_image_encoder_hf_opset14_prepared.onnx", ""},
       {masks / "tiny_sam_encoder_official_ln2d.onnx", masks / "tiny_sam_encoder_official_ln2d_prepared.onnx",
        ""},
       {masks / "tiny_sam_decoder_official_postprocess.onnx",
@@ -343,7 +356,7 @@ TEST(TextEncoder, TorchOnnxExportsRunCutByPrepareOnnxModel) {
   // pooling at the end of text): refused by OpenCV 4.6 as exported, in every variant; after
   // the script's cut, torch's pooled features.
   const auto ref = TorchReference();
-  for (const auto& [variant, layout] : kTorchExports) {
+  for (const auto& [variant, layout] : kTorchTextExports) {
     const std::string stem = std::string("torch_export_text_encoder") + variant;
     const auto want = ref[std::string("text_features") + layout];
     if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {

@@ -11,10 +11,12 @@ outputs are committed). Deterministic: a rerun writes the same bytes.
   torch_export_text_encoder_opset{14,17}.onnx    "text" int64 [N,77] -> "text_features" [N,8]
   torch_export_{image,text}_encoder_batch_first_opset17.onnx  the same with batch-first
       attention (open_clip >= 2.21's form; other weights)
+  torch_export_image_encoder_hf_opset14.onnx  the vision tower as HF transformers writes it
+      (CLIPVisionModelWithProjection's computation; other weights)
   ..._prepared.onnx (and the text encoders' ..._prepared_token_embedding.npy): the same files
       through scripts/prepare_onnx_model.py
   torch_export_reference.json   torch's outputs for the inputs of tiny_reference.json (the
-      formula images, the two texts' ids)
+      formula images, the two texts' ids), per variant
 
 With --full-size DIR it writes instead, to DIR, a ViT-B/16-sized image encoder (width 768, 12
 heads, 12 layers, 512-d; about 350 MB) exported at opset 14, that file through the script, and
@@ -103,6 +105,71 @@ class TextEncoder(nn.Module):
         return x[torch.arange(x.shape[0]), text.argmax(dim=-1)] @ self.text_projection
 
 
+class HfAttention(nn.Module):
+    """HF transformers' CLIPAttention as it computes: separate q/k/v projections, the query
+    scaled first, heads folded into the batch for bmm."""
+
+    def __init__(self):
+        super().__init__()
+        self.q_proj, self.k_proj, self.v_proj, self.out_proj = (nn.Linear(WIDTH, WIDTH) for _ in range(4))
+        self.head_dim = WIDTH // HEADS
+        self.scale = self.head_dim ** -0.5
+
+    def split(self, t, n, length):
+        return t.view(n, length, HEADS, self.head_dim).transpose(1, 2).contiguous()
+
+    def forward(self, x):
+        n, length, _ = x.size()
+        flat = (n * HEADS, -1, self.head_dim)
+        q = self.split(self.q_proj(x) * self.scale, n, length).view(*flat)
+        k = self.split(self.k_proj(x), n, -1).view(*flat)
+        v = self.split(self.v_proj(x), n, -1).view(*flat)
+        p = torch.bmm(q, k.transpose(1, 2)).softmax(dim=-1)
+        o = torch.bmm(p, v).view(n, HEADS, length, self.head_dim).transpose(1, 2).reshape(n, length, WIDTH)
+        return self.out_proj(o)
+
+
+class HfLayer(nn.Module):
+    """HF's CLIPEncoderLayer: pre-norm attention, then the QuickGELU MLP."""
+
+    def __init__(self):
+        super().__init__()
+        self.layer_norm1, self.layer_norm2 = nn.LayerNorm(WIDTH), nn.LayerNorm(WIDTH)
+        self.self_attn = HfAttention()
+        self.fc1, self.fc2 = nn.Linear(WIDTH, 4 * WIDTH), nn.Linear(4 * WIDTH, WIDTH)
+
+    def forward(self, x):
+        x = x + self.self_attn(self.layer_norm1(x))
+        h = self.fc1(self.layer_norm2(x))
+        return x + self.fc2(h * torch.sigmoid(1.702 * h))
+
+
+class HfVision(nn.Module):
+    """HF transformers' CLIPVisionModelWithProjection: the class token by expand(N, 1, -1),
+    positions by an embedding of a position-id buffer, pre- and post-LayerNorm."""
+
+    def __init__(self):
+        super().__init__()
+        grid = 224 // PATCH
+        self.patch_embedding = nn.Conv2d(3, WIDTH, PATCH, PATCH, bias=False)
+        self.class_embedding = nn.Parameter(torch.randn(WIDTH))
+        self.position_embedding = nn.Embedding(grid * grid + 1, WIDTH)
+        self.register_buffer("position_ids", torch.arange(grid * grid + 1).expand((1, -1)))
+        self.pre_layrnorm, self.post_layernorm = nn.LayerNorm(WIDTH), nn.LayerNorm(WIDTH)
+        self.layers = nn.ModuleList([HfLayer() for _ in range(LAYERS)])
+        self.visual_projection = nn.Linear(WIDTH, EMBED, bias=False)
+
+    def forward(self, pixel_values):
+        n = pixel_values.shape[0]
+        patches = self.patch_embedding(pixel_values).flatten(2).transpose(1, 2)
+        cls = self.class_embedding.expand(n, 1, -1)
+        x = torch.cat([cls, patches], dim=1) + self.position_embedding(self.position_ids)
+        x = self.pre_layrnorm(x)
+        for layer in self.layers:
+            x = layer(x)
+        return self.visual_projection(self.post_layernorm(x[:, 0, :]))
+
+
 def randomise_norms(model):
     # nn.LayerNorm starts at gamma 1, beta 0; other values test that they are applied.
     for m in model.modules():
@@ -169,6 +236,15 @@ def main():
                 export(model, example, raw, *names, opset)
                 if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
                     sys.exit(f"{raw}: prepare_onnx_model.py failed")
+    # The vision tower as HF transformers writes it (exported at opset 14, as optimum does).
+    hf_model = HfVision().eval()
+    randomise_norms(hf_model)
+    with torch.no_grad():
+        ref["image_features_hf"] = hf_model(image).numpy().tolist()
+    raw = os.path.join(HERE, "torch_export_image_encoder_hf_opset14.onnx")
+    export(hf_model, image[:1], raw, "image", "image_features", 14)
+    if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
+        sys.exit(f"{raw}: prepare_onnx_model.py failed")
     with open(os.path.join(HERE, "torch_export_reference.json"), "w") as f:
         json.dump(ref, f, indent=1)
 
