@@ -461,7 +461,8 @@ def resolve_shapes(model):
 
 
 def remove_dead_nodes(model):
-    """Drops the nodes and initialisers no graph output depends on."""
+    """Drops the nodes and initialisers no graph output depends on; returns the names of the
+    tensors the outputs need."""
     g = model.graph
     needed, live = {o.name for o in g.output}, []
     for n in reversed(list(g.node)):
@@ -473,6 +474,7 @@ def remove_dead_nodes(model):
     live_inits = [t for t in g.initializer if t.name in needed]
     del g.initializer[:]
     g.initializer.extend(live_inits)
+    return needed
 
 
 def prefix_constant(graph, name):
@@ -755,19 +757,10 @@ def fix_inputs_and_outputs(model, fixed, keep):
         dropped = [o for o in outputs if o not in keep]
         del g.output[:]
         g.output.extend(outputs[k] for k in keep)
-        needed, live = set(keep), []
-        for n in reversed(list(g.node)):
-            if any(o in needed for o in n.output):
-                live.append(n)
-                needed.update(n.input)
-        del g.node[:]
-        g.node.extend(reversed(live))
+        needed = remove_dead_nodes(model)
         unused = [i for i in g.input if i.name not in needed and i.name not in inits]
         for i in unused:
             g.input.remove(i)
-        live_inits = [t for t in g.initializer if t.name in needed]
-        del g.initializer[:]
-        g.initializer.extend(live_inits)
         if dropped:
             notes.append(f"outputs {', '.join(dropped)} dropped" +
                          (f", inputs {', '.join(i.name for i in unused)} unused now" if unused else ""))
