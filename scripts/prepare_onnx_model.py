@@ -358,8 +358,9 @@ def shape_values(graph):
                 # torch.onnx's expand(N, 1, -1): ones of a static length, compared with -1.
                 fill = attribute(n, "value")
                 fill = numpy_helper.to_array(fill).reshape(-1)[0] if fill is not None else np.float32(0)
-                if x[0].ndim != 1 or not all(isinstance(e, int) for e in x[0]) or np.dtype(fill.dtype).kind not in "iub":
-                    continue
+                if (x[0].ndim != 1 or len(x[0]) != 1 or not all(isinstance(e, int) for e in x[0]) or
+                        x[0][0] > 64 or np.dtype(fill.dtype).kind not in "iub"):
+                    continue  # only short vectors, as shape arithmetic builds
                 v = np.full([int(e) for e in x[0]], int(fill), object)
             elif op == "Reshape":
                 if x[1] is None or not all(isinstance(e, int) for e in x[1].reshape(-1)) or x[0].size > 64:
