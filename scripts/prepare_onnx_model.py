@@ -6,11 +6,13 @@ exports and OpenCV 4.6".
 
 What it rewrites:
   - Shape arithmetic, as torch.onnx writes nn.MultiheadAttention and the class token: integer
-    tensors computed from Shape, Gather, Concat, Slice ... of run-time tensors. OpenCV 4.6
-    freezes such shapes at import (batch 1 only) or refuses them. Every one the fixed
-    dimensions determine becomes a constant; a Reshape target whose remaining entries depend
-    on the batch gets 0 (the data's own batch axis) or -1 there. The class token
-    `cat([c + zeros(N, k, D), x], 1)` becomes Pad(x) + a constant [k + L, D].
+    tensors computed from Shape, Gather, Concat, Slice, Equal, Where ... of run-time tensors.
+    OpenCV 4.6 freezes such shapes at import (batch 1 only) or refuses them. Every one the
+    fixed dimensions determine becomes a constant; a Reshape target whose remaining entries
+    depend on the batch gets 0 (the data's own batch axis) or -1 there (sizes are tracked as
+    products of the free dimensions, so HF's view(N * heads, -1, head_dim) resolves too). The
+    class token `cat([c + zeros(N, k, D), x], 1)` or `cat([c.expand(N, k, -1), x], 1)` becomes
+    Pad(x) + a constant [k + L, D]; a constant addend [1, L, D] loses its leading 1.
   - Identity aliases of weights and other nodes of constants only: evaluated.
   - LayerNorm as torch.onnx writes it below opset 17 (ReduceMean, Sub, Pow, ReduceMean, Add,
     Sqrt, Div, then Mul by gamma and Add beta): OpenCV 4.6 fails at the gamma Mul, and its
@@ -333,16 +335,64 @@ SHAPE_ARITHMETIC = {"Shape", "Gather", "Unsqueeze", "Squeeze", "Concat", "Cast",
                     "Add", "Sub", "Mul", "Div", "Reshape", "ConstantOfShape", "Equal", "Where"}
 
 
-def is_size(e):
-    """A symbol that is a dimension itself (never negative), not an expression of one."""
-    return isinstance(e, str) and "(" not in e
+class Size:
+    """A product of free dimensions and a positive integer (2 * N, say), as shape arithmetic
+    builds them: equal only to the same product. Sums and other results stay opaque strings."""
+
+    def __init__(self, coefficient, powers):
+        self.coefficient, self.powers = coefficient, tuple(sorted((k, p) for k, p in powers.items() if p))
+
+    @staticmethod
+    def of(name):
+        return Size(1, {name: 1})
+
+    def __eq__(self, other):
+        return isinstance(other, Size) and (self.coefficient, self.powers) == (other.coefficient, other.powers)
+
+    def __hash__(self):
+        return hash((self.coefficient, self.powers))
+
+    def __repr__(self):
+        return "*".join([str(self.coefficient)] + [f"{k}^{p}" for k, p in self.powers])
+
+    def times(self, other):
+        """self * other (an int or a Size); an int when the free dimensions cancel."""
+        c, q = (other, {}) if isinstance(other, int) else (other.coefficient, dict(other.powers))
+        powers = dict(self.powers)
+        for k, p in q.items():
+            powers[k] = powers.get(k, 0) + p
+        return size_or_int(self.coefficient * c, powers)
+
+    def over(self, other):
+        """self / other when it divides exactly, else None."""
+        c, q = (other, {}) if isinstance(other, int) else (other.coefficient, dict(other.powers))
+        powers = dict(self.powers)
+        for k, p in q.items():
+            powers[k] = powers.get(k, 0) - p
+        if c <= 0 or self.coefficient % c or any(p < 0 for p in powers.values()):
+            return None
+        return size_or_int(self.coefficient // c, powers)
+
+
+def size_or_int(coefficient, powers):
+    size = Size(coefficient, powers)
+    return coefficient if not size.powers else size
+
+
+def product(entries):
+    """The product of ints and Sizes (an int or a Size)."""
+    total = 1
+    for e in entries:
+        total = e * total if isinstance(total, int) and isinstance(e, int) else (
+            total.times(e) if isinstance(total, Size) else e.times(total))
+    return total
 
 
 def shape_values(graph):
     """The values of the integer tensors computed from shapes at run time (torch.onnx sizes its
     attention's Reshape and Slice that way): {name: 0-D or 1-D object array}, each entry an int
-    or, where it depends on a dimension the model leaves free (the batch), a symbol: the
-    dimension's name, or an expression of it."""
+    or, where it depends on a dimension the model leaves free (the batch), a Size (a product of
+    free dimensions) or an opaque string."""
     values = {name: c.astype(np.int64).astype(object) for name, c in graph.consts.items()
               if c.dtype.kind in "iub" and c.ndim <= 1}
     for n in graph.model.graph.node:
@@ -350,8 +400,8 @@ def shape_values(graph):
         v = None
         try:
             if op == "Shape" and graph.symbolic_shapes.get(n.input[0]) is not None:
-                dims = graph.symbolic_shapes[n.input[0]]
-                v = dims[attribute(n, "start", 0):attribute(n, "end", len(dims))]
+                dims = [d if isinstance(d, int) else Size.of(d) for d in graph.symbolic_shapes[n.input[0]]]
+                v = np.array(dims[attribute(n, "start", 0):attribute(n, "end", len(dims))] or [], object)
             elif not x or x[0] is None or op not in SHAPE_ARITHMETIC:
                 continue
             elif op == "ConstantOfShape":
@@ -372,7 +422,10 @@ def shape_values(graph):
                 def equal(p, q):
                     if isinstance(p, int) and isinstance(q, int):
                         return int(p == q)
-                    if (is_size(p) and isinstance(q, int) and q < 0) or (is_size(q) and isinstance(p, int) and p < 0):
+                    if isinstance(p, Size) and isinstance(q, Size) and p == q:
+                        return 1
+                    if (isinstance(p, Size) and isinstance(q, int) and q < 0) or (
+                            isinstance(q, Size) and isinstance(p, int) and p < 0):
                         return 0  # a size is never negative
                     return f"({p}=={q})"
                 a, b = np.broadcast_arrays(x[0], x[1])
@@ -403,6 +456,13 @@ def shape_values(graph):
                 def combine(p, q):
                     if isinstance(p, int) and isinstance(q, int):
                         return {"+": p + q, "-": p - q, "*": p * q, "/": int(p / q)}[symbol]  # ONNX truncates
+                    sizes = all(isinstance(e, (int, Size)) and (not isinstance(e, int) or e > 0) for e in (p, q))
+                    if symbol == "*" and sizes:
+                        return product([p, q])
+                    if symbol == "/" and sizes and isinstance(p, Size):
+                        exact = p.over(q)
+                        if exact is not None:
+                            return exact
                     return f"({p}{symbol}{q})"
                 a, b = np.broadcast_arrays(x[0], x[1])
                 v = np.array([combine(p, q) for p, q in zip(a.reshape(-1), b.reshape(-1))],
@@ -438,11 +498,19 @@ def resolve_shapes(model):
             made += 1
             continue
         if n.op_type == "Reshape" and graph.const(n.input[1]) is None and attribute(n, "allowzero", 0) == 0:
-            target, data = values.get(n.input[1]), graph.symbolic_shapes.get(n.input[0]) or []
+            target = values.get(n.input[1])
+            data = [d if isinstance(d, int) else Size.of(d) for d in graph.symbolic_shapes.get(n.input[0]) or []]
             if target is not None and target.ndim == 1:
                 entries = [0 if not isinstance(d, int) and k < len(data) and data[k] == d else d
                            for k, d in enumerate(target)]
                 free = [k for k, d in enumerate(entries) if not isinstance(d, int)]
+                if len(free) == 1 and -1 in entries and isinstance(entries[free[0]], Size) and data:
+                    # HF's view(N * heads, -1, head_dim): the -1 is the data's size over the
+                    # other entries; where that is a number, it takes the -1's place.
+                    known = [data[k] if d == 0 else d for k, d in enumerate(entries) if d != -1]
+                    rest = product(data).over(product(known)) if isinstance(product(data), Size) else None
+                    if isinstance(rest, int) and rest > 0:
+                        entries[entries.index(-1)] = rest
                 if len(free) == 1 and -1 not in entries:
                     entries[free[0]] = -1
                     free = []
@@ -476,6 +544,35 @@ def remove_dead_nodes(model):
     del g.initializer[:]
     g.initializer.extend(live_inits)
     return needed
+
+
+def squeeze_constant_addends(model):
+    """An Add or Sub of a constant [1, ..., 1, A, B] and a computed tensor of at least that
+    rank (HF's position embedding [1, L, D]): the constant without its leading ones (down to
+    two axes). The broadcast is the same; OpenCV 4.6 adds a constant without a batch axis to
+    every sample, but refuses one with a batch axis of 1 at batch > 1. Returns the count."""
+    g = model.graph
+    graph = Graph(model)
+    count, inits = 0, []
+    for n in g.node:
+        if n.op_type not in ("Add", "Sub") or len(n.input) != 2:
+            continue
+        for side in (0, 1):
+            c, other = graph.const(n.input[side]), graph.shapes.get(n.input[1 - side])
+            if c is None or other is None or graph.const(n.input[1 - side]) is not None or c.ndim < 3:
+                continue
+            if c.ndim > len(other) or c.shape[0] != 1:
+                continue
+            squeezed = c.reshape(c.shape[next(k for k in range(c.ndim) if c.shape[k] != 1 or c.ndim - k == 2):])
+            name = n.input[side] + "_pugs_no_batch_axis"
+            if graph.const(name) is None and name not in {t.name for t in inits}:
+                inits.append(numpy_helper.from_array(squeezed, name))
+            n.input[side] = name
+            count += 1
+    if count:
+        g.initializer.extend(inits)
+        remove_dead_nodes(model)
+    return count
 
 
 def prefix_constant(graph, name):
@@ -588,6 +685,9 @@ def prepare(model):
     prefixes = rewrite_prefix_tokens(model, fresh)
     if prefixes:
         notes.append(f"{prefixes} class-token concatenation(s) rewritten as Pad + Add")
+    squeezed = squeeze_constant_addends(model)
+    if squeezed:
+        notes.append(f"{squeezed} constant addend(s) without their batch axis of 1")
     graph = Graph(model)
 
     # 1. Decomposed LayerNorms.

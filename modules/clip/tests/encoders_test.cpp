@@ -129,29 +129,22 @@ nlohmann::json TorchReference() {
 // side also HF transformers' vision tower.
 constexpr std::pair<const char*, const char*> kTorchTextExports[] = {
     {"_opset14", ""}, {"_opset17", ""}, {"_batch_first_opset17", "_batch_first"}};
-struct TorchImageExport {
-  const char *variant, *layout;
-  bool batched;  // runs at batch > 1 after the script (else pugs encodes one patch per forward)
-};
-constexpr TorchImageExport kTorchImageExports[] = {{"_opset14", "", true},
-                                                   {"_opset17", "", true},
-                                                   {"_batch_first_opset17", "_batch_first", true},
-                                                   // view(N * heads, -1, head_dim) leaves two free entries
-                                                   {"_hf_opset14", "_hf", false}};
+constexpr std::pair<const char*, const char*> kTorchImageExports[] = {
+    {"_opset14", ""}, {"_opset17", ""}, {"_batch_first_opset17", "_batch_first"}, {"_hf_opset14", "_hf"}};
 
 TEST(ImageEncoder, TorchOnnxExportsRunThroughPrepareOnnxModel) {
   // The script makes torch.onnx's shape arithmetic (the attention's Reshape and Slice sizes,
-  // the class token) static, so the prepared files give torch's features, and all but HF's
-  // at any batch size.
+  // the class token, HF's position embedding) static, so the prepared files give torch's
+  // features at any batch size.
   const auto ref = TorchReference();
-  for (const auto& [variant, layout, batched] : kTorchImageExports) {
+  for (const auto& [variant, layout] : kTorchImageExports) {
     const std::string stem = std::string("torch_export_image_encoder") + variant;
     const auto want = ref[std::string("image_features") + layout];
     int used = 0;
     for (int batch : {1, 3}) {
       EXPECT_LT(WorstFeatureError(stem + "_prepared.onnx", batch, want, &used), 2e-4)
           << stem << " batch " << batch;
-      EXPECT_EQ(used, batched ? batch : 1) << stem;
+      EXPECT_EQ(used, batch) << stem;  // no fallback to one patch per forward
     }
     if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
       // As exported, OpenCV 4.6 refuses every variant (opset 14 at the LayerNorm's gamma,

@@ -18,10 +18,10 @@ outputs are committed). Deterministic: a rerun writes the same bytes.
   torch_export_reference.json   torch's outputs for the inputs of tiny_reference.json (the
       formula images, the two texts' ids), per variant
 
-With --full-size DIR it writes instead, to DIR, a ViT-B/16-sized image encoder (width 768, 12
-heads, 12 layers, 512-d; about 350 MB) exported at opset 14, that file through the script, and
-torch's features of the first two formula images as raw float32 (vit_b16_features.f32), for
-the full-size check in docs/clip.md.
+With --full-size DIR it writes instead, to DIR, ViT-B/16-sized image encoders (width 768, 12
+heads, 12 layers, 512-d; about 350 MB each; OpenAI CLIP's and HF's forms) exported at opset
+14, those files through the script, and torch's features of the first two formula images as
+raw float32 (vit_b16[_hf]_features.f32), for the full-size check in docs/clip.md.
 """
 import importlib.util
 import json
@@ -188,15 +188,16 @@ def full_size(out_dir, tiny, prepare):
     global WIDTH, HEADS, LAYERS, EMBED, PATCH
     WIDTH, HEADS, LAYERS, EMBED, PATCH = 768, 12, 12, 512, 16
     os.makedirs(out_dir, exist_ok=True)
-    model = ImageEncoder().eval()
-    randomise_norms(model)
     image = torch.from_numpy(tiny.image_input(2))
-    raw = os.path.join(out_dir, "vit_b16_torch_export.onnx")
-    with torch.no_grad():
-        model(image).numpy().astype(np.float32).tofile(os.path.join(out_dir, "vit_b16_features.f32"))
-        export(model, image[:1], raw, "image", "image_features", 14)
-    if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
-        sys.exit(f"{raw}: prepare_onnx_model.py failed")
+    for stem, model in (("vit_b16", ImageEncoder()), ("vit_b16_hf", HfVision())):
+        model.eval()
+        randomise_norms(model)
+        raw = os.path.join(out_dir, stem + "_torch_export.onnx")
+        with torch.no_grad():
+            model(image).numpy().astype(np.float32).tofile(os.path.join(out_dir, stem + "_features.f32"))
+            export(model, image[:1], raw, "image", "image_features", 14)
+        if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
+            sys.exit(f"{raw}: prepare_onnx_model.py failed")
 
 
 def main():
