@@ -546,6 +546,31 @@ def remove_dead_nodes(model):
     return needed
 
 
+def positive_slice_axes(model):
+    """Slice axes counted from the end (torch's chunk along the last axis) counted from the
+    front: OpenCV 4.6 resolves negative ones against the shape at import, so the net fails
+    once the batch size changes (and for good). Returns the count."""
+    g = model.graph
+    graph = Graph(model)
+    count = 0
+    for n in g.node:
+        if n.op_type != "Slice" or len(n.input) < 4 or not n.input[3]:
+            continue
+        axes, shape = graph.const(n.input[3]), graph.shapes.get(n.input[0])
+        if axes is None or shape is None or not np.any(axes < 0):
+            continue
+        name = n.input[3] + "_pugs_positive"
+        if graph.const(name) is None:
+            g.initializer.append(numpy_helper.from_array(np.where(axes < 0, axes + len(shape), axes).astype(axes.dtype),
+                                                         name))
+            graph.consts[name] = axes
+        n.input[3] = name
+        count += 1
+    if count:
+        remove_dead_nodes(model)
+    return count
+
+
 def squeeze_constant_addends(model):
     """An Add or Sub of a constant [1, ..., 1, A, B] and a computed tensor of at least that
     rank (HF's position embedding [1, L, D]): the constant without its leading ones (down to
@@ -688,6 +713,9 @@ def prepare(model):
     squeezed = squeeze_constant_addends(model)
     if squeezed:
         notes.append(f"{squeezed} constant addend(s) without their batch axis of 1")
+    positive = positive_slice_axes(model)
+    if positive:
+        notes.append(f"{positive} Slice axis list(s) counted from the front")
     graph = Graph(model)
 
     # 1. Decomposed LayerNorms.

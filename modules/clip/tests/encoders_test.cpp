@@ -141,7 +141,9 @@ TEST(ImageEncoder, TorchOnnxExportsRunThroughPrepareOnnxModel) {
     const std::string stem = std::string("torch_export_image_encoder") + variant;
     const auto want = ref[std::string("image_features") + layout];
     int used = 0;
-    for (int batch : {1, 3}) {
+    // Batch 2 on three images changes the batch size within one net (2, then 1), as
+    // pugs_clip's last batch does: OpenCV 4.6 broke on that with negative Slice axes.
+    for (int batch : {1, 2, 3}) {
       EXPECT_LT(WorstFeatureError(stem + "_prepared.onnx", batch, want, &used), 2e-4)
           << stem << " batch " << batch;
       EXPECT_EQ(used, batch) << stem;  // no fallback to one patch per forward
