@@ -560,10 +560,10 @@ def positive_slice_axes(model):
         if axes is None or shape is None or not np.any(axes < 0):
             continue
         name = n.input[3] + "_pugs_positive"
-        if graph.const(name) is None:
-            g.initializer.append(numpy_helper.from_array(np.where(axes < 0, axes + len(shape), axes).astype(axes.dtype),
-                                                         name))
-            graph.consts[name] = axes
+        if graph.const(name) is None:  # one copy per shared axes constant
+            positive = np.where(axes < 0, axes + len(shape), axes).astype(axes.dtype)
+            g.initializer.append(numpy_helper.from_array(positive, name))
+            graph.consts[name] = positive
         n.input[3] = name
         count += 1
     if count:
