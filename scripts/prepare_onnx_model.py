@@ -12,8 +12,12 @@ What it rewrites:
     depend on the batch gets 0 (the data's own batch axis) or -1 there (sizes are tracked as
     products of the free dimensions, so HF's view(N * heads, -1, head_dim) resolves too). The
     class token `cat([c + zeros(N, k, D), x], 1)` or `cat([c.expand(N, k, -1), x], 1)` becomes
-    Pad(x) + a constant [k + L, D]; a constant addend [1, L, D] loses its leading 1.
-  - Identity aliases of weights and other nodes of constants only: evaluated.
+    Pad(x) + a constant [k + L, D]; a constant addend [1, L, D] loses its leading 1. Where
+    ONNX's shape inference loses a free size (behind a Reshape by -1), the script derives it.
+  - Nodes of constants only (Identity aliases of weights, and what the fixed sizes make
+    constant: HF's causal mask, built at run time by Range/Less/Where or Trilu for the ids'
+    length, once the cut below fixes that length): evaluated. An Expand of a constant over the
+    batch whose readers broadcast it anyway (that mask, added to the attention scores) goes.
   - LayerNorm as torch.onnx writes it below opset 17 (ReduceMean, Sub, Pow, ReduceMean, Add,
     Sqrt, Div, then Mul by gamma and Add beta): OpenCV 4.6 fails at the gamma Mul, and its
     ReduceMean changes rank at batch > 1. Over trailing axes it becomes one LayerNormalization
@@ -33,8 +37,8 @@ What it rewrites:
     (OpenCV 4.6 cannot multiply the [1]-shaped has_mask_input with a tensor) and only the named
     outputs kept (the export's mask post-processing sizes its Resize and Slice at run time,
     which OpenCV 4.6 cannot import).
-What it reports without rewriting: operators OpenCV 4.6 cannot import (Trilu, Where, Range,
-GatherND, a Gather on a graph input) and an Expand whose shape still comes from Shape (runs at
+What it reports without rewriting: operators OpenCV 4.6 cannot import where they are left
+(Trilu, Where, Range, GatherND on run-time values, a Gather on a graph input) and an Expand whose shape still comes from Shape (runs at
 batch 1 only; pugs_clip falls back to one patch per forward).
 
 Exit status: 0 written, 1 bad model (nothing written), 2 bad options.
@@ -60,7 +64,7 @@ UNSUPPORTED = {"Trilu", "Where", "Range", "GatherND"}
 class Graph:
     """Producers, consumers, constants and static shapes of a model's main graph."""
 
-    def __init__(self, model):
+    def __init__(self, model, infer=True):
         self.model = model
         g = model.graph
         self.consts = {t.name: numpy_helper.to_array(t) for t in g.initializer}
@@ -74,12 +78,14 @@ class Graph:
                 self.consumers[i].append(n)
         self.graph_outputs = {o.name for o in g.output}
         self.inputs = {i.name for i in g.input} - set(self.consts)
+        self.shapes, self.symbolic_shapes, self.elem_types = {}, {}, {}
+        if not infer:
+            return
         # data_prop: torch.onnx builds the attention's Reshape targets from Shape/Gather/Concat
         # of run-time tensors; without propagating those values every rank after them is unknown.
         inferred = shape_inference.infer_shapes(model, data_prop=True)
         # shapes: sizes, None where free; symbolic_shapes: the free ones by name (dim_param) or
         # as a token unique to the tensor and axis.
-        self.shapes, self.symbolic_shapes, self.elem_types = {}, {}, {}
         for v in list(inferred.graph.value_info) + list(inferred.graph.input) + list(inferred.graph.output):
             t = v.type.tensor_type
             self.elem_types[v.name] = t.elem_type
@@ -388,6 +394,63 @@ def product(entries):
     return total
 
 
+UNARY = {"Softmax", "LayerNormalization", "Sigmoid", "Erf", "Sqrt", "Relu", "Tanh", "Neg", "Identity", "Cast",
+         "Gelu", "Exp", "Log", "Abs"}
+ELEMENTWISE = {"Add", "Sub", "Mul", "Div", "Pow"}
+
+
+def unknown(d):
+    """A size ONNX's shape inference could not relate to the inputs' (it names it unk__K, or
+    Graph a token unique to one tensor and axis)."""
+    return (isinstance(d, Size) and len(d.powers) == 1 and d.coefficient == 1 and
+            str(d.powers[0][0]).startswith(("?", "unk__")))
+
+
+def derive_sizes(sizes, n, x):
+    """Where ONNX's shape inference lost a free size (a Reshape by -1 of a tensor holding the
+    batch, e.g. HF's view(N * heads, -1, head_dim), and everything after it), the sizes that
+    follow from the inputs' (ints and Size products): Reshape (its target's values `x[1]`),
+    Transpose, MatMul and elementwise operators. Updates `sizes` in place."""
+    op, dims = n.op_type, [sizes.get(i) for i in n.input]
+    if not n.output or not dims or dims[0] is None:
+        return
+    out = None
+    if op == "Reshape" and len(x) > 1 and x[1] is not None and x[1].ndim == 1:
+        entries = [dims[0][k] if (e == 0 and k < len(dims[0])) else e for k, e in enumerate(x[1])]
+        if all(isinstance(e, (int, Size)) for e in entries) and entries.count(-1) <= 1 and not any(
+                unknown(d) for d in dims[0]):
+            if -1 in entries:
+                known = product([e for e in entries if e != -1])
+                total = product(dims[0])
+                rest = total.over(known) if isinstance(total, Size) else (
+                    total // known if isinstance(known, int) and known > 0 and total % known == 0 else None)
+                entries = None if rest is None else [rest if e == -1 else e for e in entries]
+            out = entries
+    elif op == "Transpose":
+        perm = attribute(n, "perm") or list(reversed(range(len(dims[0]))))
+        out = [dims[0][p] for p in perm] if len(perm) == len(dims[0]) else None
+    elif op == "MatMul" and len(dims) == 2 and dims[1] is not None and len(dims[0]) >= 2 and len(dims[1]) >= 2:
+        a, b = dims
+        if len(b) == 2:  # by a matrix (a weight): the batch axes are a's
+            out = list(a[:-1]) + [b[-1]]
+        elif len(a) == len(b):
+            out = [p if q == 1 or unknown(q) else q for p, q in zip(a[:-2], b[:-2])] + [a[-2], b[-1]]
+    elif op in UNARY:
+        out = list(dims[0])
+    elif op in ELEMENTWISE and len(dims) == 2 and dims[1] is not None:
+        a, b = dims
+        rank = max(len(a), len(b))
+        a, b = [1] * (rank - len(a)) + list(a), [1] * (rank - len(b)) + list(b)
+        out = [q if p == 1 or (unknown(p) and q != 1) else p for p, q in zip(a, b)]
+    if out is None:
+        return
+    have = sizes.get(n.output[0])
+    if have is None or len(have) != len(out):
+        sizes[n.output[0]] = out
+    else:  # ONNX's where it named the size, the derived one where it could not
+        sizes[n.output[0]] = [o if unknown(h) else h for h, o in zip(have, out)]
+
+
 def shape_values(graph):
     """The values of the integer tensors computed from shapes at run time (torch.onnx sizes its
     attention's Reshape and Slice that way): {name: 0-D or 1-D object array}, each entry an int
@@ -395,12 +458,17 @@ def shape_values(graph):
     free dimensions) or an opaque string."""
     values = {name: c.astype(np.int64).astype(object) for name, c in graph.consts.items()
               if c.dtype.kind in "iub" and c.ndim <= 1}
+    graph.sizes = {name: [d if isinstance(d, int) else Size.of(d) for d in dims]
+                   for name, dims in graph.symbolic_shapes.items()}
+    for name, c in graph.consts.items():
+        graph.sizes.setdefault(name, list(c.shape))
     for n in graph.model.graph.node:
         op, x = n.op_type, [values.get(i) for i in n.input]
+        derive_sizes(graph.sizes, n, x)
         v = None
         try:
-            if op == "Shape" and graph.symbolic_shapes.get(n.input[0]) is not None:
-                dims = [d if isinstance(d, int) else Size.of(d) for d in graph.symbolic_shapes[n.input[0]]]
+            if op == "Shape" and graph.sizes.get(n.input[0]) is not None:
+                dims = graph.sizes[n.input[0]]
                 v = np.array(dims[attribute(n, "start", 0):attribute(n, "end", len(dims))] or [], object)
             elif not x or x[0] is None or op not in SHAPE_ARITHMETIC:
                 continue
@@ -476,12 +544,12 @@ def shape_values(graph):
     return values
 
 
-def resolve_shapes(model):
+def resolve_shapes(model, targets=True):
     """Shape arithmetic made static: every integer tensor whose value the fixed dimensions
-    determine becomes a constant, and in a Reshape target an entry that is the data's own
-    free dimension at that place becomes 0 (copy it) and one other free entry -1 (the rest):
-    the same result, as the other entries are what the model computes. OpenCV 4.6 freezes
-    Shape at import, so such chains break at batch > 1 or fail outright. Dead nodes go.
+    determine becomes a constant, and (with `targets`) in a Reshape target an entry that is the
+    data's own free dimension at that place becomes 0 (copy it) and one other free entry -1
+    (the rest): the same result, as the other entries are what the model computes. OpenCV 4.6
+    freezes Shape at import, so such chains break at batch > 1 or fail outright. Dead nodes go.
     Returns (constants made, Reshape targets made static)."""
     g = model.graph
     graph = Graph(model)
@@ -497,9 +565,10 @@ def resolve_shapes(model):
             inits.append(numpy_helper.from_array(v.astype(dtype), o))
             made += 1
             continue
-        if n.op_type == "Reshape" and graph.const(n.input[1]) is None and attribute(n, "allowzero", 0) == 0:
+        if (targets and n.op_type == "Reshape" and graph.const(n.input[1]) is None and
+                attribute(n, "allowzero", 0) == 0):
             target = values.get(n.input[1])
-            data = [d if isinstance(d, int) else Size.of(d) for d in graph.symbolic_shapes.get(n.input[0]) or []]
+            data = graph.sizes.get(n.input[0]) or []
             if target is not None and target.ndim == 1:
                 entries = [0 if not isinstance(d, int) and k < len(data) and data[k] == d else d
                            for k, d in enumerate(target)]
@@ -527,6 +596,46 @@ def resolve_shapes(model):
     g.initializer.extend(inits)
     remove_dead_nodes(model)
     return made, reshapes
+
+
+def drop_broadcast_expands(model):
+    """An Expand of a constant over a run-time shape whose readers broadcast it to that shape
+    anyway (HF's causal mask `mask[None, None].expand(N, 1, L, L)` added to the attention
+    scores [N, heads, L, L]): the readers take the constant itself. OpenCV 4.6 fixes such an
+    Expand's shape at import (batch 1 only). Needs the readers' other operands' shapes, so it
+    runs before the Reshape targets are rewritten (which hides the batch axis from ONNX's shape
+    inference). Returns the count."""
+    g = model.graph
+    graph = Graph(model)
+    values = shape_values(graph)
+    count = 0
+    for n in g.node:
+        c, target, out = graph.const(n.input[0]) if n.op_type == "Expand" else None, None, None
+        if c is not None and graph.const(n.input[1]) is None:
+            target, out = values.get(n.input[1]), n.output[0]
+        if target is None or target.ndim != 1 or out in graph.graph_outputs or not graph.consumers[out]:
+            continue
+        sizes = (1,) * max(0, len(target) - c.ndim) + tuple(c.shape)
+
+        def broadcasts(reader):
+            # The reader's result is the same with c: every target size is 1, c's own, or the other operand's.
+            if reader.op_type not in ("Add", "Sub", "Mul", "Div") or sorted(reader.input).count(out) != 1:
+                return False
+            other = graph.sizes.get(reader.input[1] if reader.input[0] == out else reader.input[0])
+            if other is None or len(other) < len(target):
+                return False
+            for t, x, own in zip(reversed(list(target)), reversed(other), reversed(sizes)):
+                if not (t == 1 or t == own or t == x):
+                    return False
+            return True
+
+        if all(broadcasts(r) for r in graph.consumers[out]):
+            for r in graph.consumers[out]:
+                r.input[list(r.input).index(out)] = n.input[0]
+            count += 1
+    if count:
+        remove_dead_nodes(model)
+    return count
 
 
 def remove_dead_nodes(model):
@@ -698,7 +807,17 @@ def prepare(model):
 
     # 0. Shape arithmetic (torch.onnx's attention, its class token); again while it finds more,
     # as constants make the shapes after a Slice known.
-    constants = reshapes = 0
+    # First the values alone, with what they make constant folded (HF's causal mask, once the
+    # cut has fixed the sequence length), and the broadcast Expands dropped while shape
+    # inference still sees the batch axis; then the Reshape targets.
+    constants = reshapes = folded = 0
+    for _ in range(8):
+        more_constants, _ = resolve_shapes(model, targets=False)
+        more_folded = fold_constants(model)
+        constants, folded = constants + more_constants, folded + more_folded
+        if not (more_constants or more_folded):
+            break
+    expands = drop_broadcast_expands(model)
     for _ in range(8):
         more_constants, more_reshapes = resolve_shapes(model)
         constants, reshapes = constants + more_constants, reshapes + more_reshapes
@@ -707,6 +826,10 @@ def prepare(model):
     if constants or reshapes:
         notes.append(f"{constants} shape computation(s) made constant, {reshapes} Reshape target(s) "
                      "made static (0 or -1 for the batch)")
+    if folded:
+        notes.append(f"{folded} node(s) of constants they made evaluated")
+    if expands:
+        notes.append(f"{expands} Expand(s) of a constant dropped where the readers broadcast it anyway")
     prefixes = rewrite_prefix_tokens(model, fresh)
     if prefixes:
         notes.append(f"{prefixes} class-token concatenation(s) rewritten as Pad + Add")
@@ -896,34 +1019,95 @@ def fix_inputs_and_outputs(model, fixed, keep):
     return notes
 
 
+FOLD_LIMIT = 1 << 22  # elements: a folded constant larger than this stays a computation
+
+
+def evaluate_constant_node(n, x):
+    """The value of node `n` on the constant inputs `x` (numpy arrays; None for an omitted
+    optional input), or None when the script does not evaluate that operator."""
+    op = n.op_type
+    binary = {"Add": np.add, "Sub": np.subtract, "Mul": np.multiply, "Less": np.less, "Greater": np.greater,
+              "Equal": np.equal, "LessOrEqual": np.less_equal, "GreaterOrEqual": np.greater_equal,
+              "And": np.logical_and, "Or": np.logical_or}
+    if op in binary and len(x) == 2:
+        y = binary[op](x[0], x[1])
+        return y if y.dtype == bool else y.astype(np.result_type(x[0], x[1]))
+    if op == "Div" and len(x) == 2:
+        if x[0].dtype.kind == "f":
+            return (x[0] / x[1]).astype(x[0].dtype)
+        return np.trunc(x[0] / x[1]).astype(x[0].dtype)  # ONNX integer division truncates
+    if op in ("Identity", "Neg", "Sqrt", "Not"):
+        return {"Identity": lambda v: v, "Neg": np.negative, "Sqrt": np.sqrt, "Not": np.logical_not}[op](x[0])
+    if op == "Reshape" and len(x) == 2:
+        return x[0].reshape([int(d) if d != 0 else x[0].shape[k] for k, d in enumerate(x[1])])
+    if op == "Cast":
+        return x[0].astype(onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[attribute(n, "to")])
+    if op == "Gather" and len(x) == 2:
+        # HF's position embedding: a table looked up by a constant id buffer (OpenCV 4.6
+        # gathers constants by one index only).
+        return np.take(x[0], x[1].astype(np.int64), axis=attribute(n, "axis", 0))
+    if op == "Shape":
+        dims = list(x[0].shape)
+        return np.array(dims[attribute(n, "start", 0):attribute(n, "end", len(dims))], np.int64)
+    if op == "Range" and len(x) == 3:
+        return np.arange(x[0].reshape(()), x[1].reshape(()), x[2].reshape(())).astype(x[0].dtype)
+    if op == "ConstantOfShape":
+        fill = attribute(n, "value")
+        fill = numpy_helper.to_array(fill).reshape(-1)[0] if fill is not None else np.float32(0)
+        return np.full([int(d) for d in x[0].reshape(-1)], fill, dtype=np.asarray(fill).dtype)
+    if op == "Where" and len(x) == 3:
+        return np.where(x[0], x[1], x[2]).astype(np.result_type(x[1], x[2]))
+    if op in ("Unsqueeze", "Squeeze"):
+        axes = attribute(n, "axes")
+        if axes is None and len(x) > 1 and x[1] is not None:
+            axes = [int(a) for a in x[1].reshape(-1)]
+        if op == "Squeeze":
+            return np.squeeze(x[0], axis=None if axes is None else tuple(axes))
+        y, rank = x[0], x[0].ndim + len(axes)
+        for a in sorted(a + rank if a < 0 else a for a in axes):
+            y = np.expand_dims(y, a)
+        return y
+    if op == "Expand" and len(x) == 2:
+        return x[0] * np.ones([int(d) for d in x[1].reshape(-1)], x[0].dtype)
+    if op == "Concat":
+        return np.concatenate(x, axis=attribute(n, "axis"))
+    if op == "Transpose":
+        return np.transpose(x[0], attribute(n, "perm"))
+    if op == "Trilu" and len(x) >= 1:
+        k = int(x[1].reshape(())) if len(x) > 1 and x[1] is not None else 0
+        return (np.triu if attribute(n, "upper", 1) else np.tril)(x[0], k)
+    if op == "Slice" and len(x) >= 3:
+        starts, ends = x[1].reshape(-1), x[2].reshape(-1)
+        axes = x[3].reshape(-1) if len(x) > 3 and x[3] is not None else np.arange(len(starts))
+        steps = x[4].reshape(-1) if len(x) > 4 and x[4] is not None else np.ones(len(starts), np.int64)
+        index = [slice(None)] * x[0].ndim
+        for a, b, e, st in zip(axes, starts, ends, steps):
+            index[int(a)] = slice(int(b), int(e), int(st))
+        return x[0][tuple(index)]
+    return None
+
+
 def fold_constants(model):
-    """Evaluates the elementwise, reshaping and Gather nodes whose inputs are all constants
-    (OpenCV 4.6 refuses, for example, a Sub of two constants of different shapes). Returns the
-    count."""
+    """Evaluates the nodes whose inputs are all constants (elementwise arithmetic and
+    comparisons, reshaping, Gather, Range, Where, ConstantOfShape, Expand, Trilu ...): OpenCV
+    4.6 refuses, for example, a Sub of two constants of different shapes, and cannot import
+    Range, Where or Trilu at all (HF's causal mask, once the sequence length is fixed). Results
+    above FOLD_LIMIT elements stay computations. Returns the count."""
     g = model.graph
-    graph = Graph(model)
+    graph = Graph(model, infer=False)
     values = dict(graph.consts)
-    binary = {"Add": np.add, "Sub": np.subtract, "Mul": np.multiply}
     kept, new_inits, folded = [], [], 0
     for n in g.node:
-        x = [values.get(i) for i in n.input]
+        x = [values.get(i) if i else None for i in n.input]
         y = None
-        if n.op_type != "Constant" and x and all(v is not None for v in x):
-            if n.op_type in binary and len(x) == 2:
-                y = binary[n.op_type](x[0], x[1]).astype(np.result_type(x[0], x[1]))
-            elif n.op_type == "Div" and len(x) == 2 and x[0].dtype.kind == "f":
-                y = (x[0] / x[1]).astype(x[0].dtype)
-            elif n.op_type in ("Identity", "Neg", "Sqrt"):
-                y = {"Identity": lambda v: v, "Neg": np.negative, "Sqrt": np.sqrt}[n.op_type](x[0])
-            elif n.op_type == "Reshape" and len(x) == 2:
-                shape = [int(d) if d != 0 else x[0].shape[k] for k, d in enumerate(x[1])]
-                y = x[0].reshape(shape)
-            elif n.op_type == "Cast":
-                y = x[0].astype(onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[attribute(n, "to")])
-            elif n.op_type == "Gather" and len(x) == 2:
-                # HF's position embedding: a table looked up by a constant id buffer (OpenCV 4.6
-                # gathers constants by one index only).
-                y = np.take(x[0], x[1].astype(np.int64), axis=attribute(n, "axis", 0))
+        required = [v for i, v in zip(n.input, x) if i]
+        if n.op_type != "Constant" and required and all(v is not None for v in required) and len(n.output) == 1:
+            try:
+                y = evaluate_constant_node(n, x)
+            except (ValueError, IndexError, TypeError, KeyError):
+                y = None
+            if y is not None and np.asarray(y).size > FOLD_LIMIT:
+                y = None
         if y is None:
             kept.append(n)
             continue

@@ -16,6 +16,7 @@
 #include "pugs/clip/encoders.h"
 #include "pugs/core/atomic_file.h"
 #include "pugs/core/error.h"
+#include "pugs/io/onnx_model.h"
 
 namespace pugs::clip {
 namespace {
@@ -125,10 +126,10 @@ nlohmann::json TorchReference() {
 }
 
 // The exports (file-name part, reference-key suffix): sequence-first attention (OpenAI CLIP)
-// at opsets 14 and 17, batch-first attention (open_clip >= 2.21) at opset 17; for the image
-// side also HF transformers' vision tower.
+// at opsets 14 and 17, batch-first attention (open_clip >= 2.21) at opset 17; also HF
+// transformers' vision tower and text model (its causal mask built at run time).
 constexpr std::pair<const char*, const char*> kTorchTextExports[] = {
-    {"_opset14", ""}, {"_opset17", ""}, {"_batch_first_opset17", "_batch_first"}};
+    {"_opset14", ""}, {"_opset17", ""}, {"_batch_first_opset17", "_batch_first"}, {"_hf_opset14", "_hf"}};
 constexpr std::pair<const char*, const char*> kTorchImageExports[] = {
     {"_opset14", ""}, {"_opset17", ""}, {"_batch_first_opset17", "_batch_first"}, {"_hf_opset14", "_hf"}};
 
@@ -194,6 +195,8 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
        kData / "torch_export_text_encoder_batch_first_opset17_prepared.onnx", ""},
       {kData / "torch_export_image_encoder_hf_opset14.onnx",
        kData / "torch_export_image_encoder_hf_opset14_prepared.onnx", ""},
+      {kData / "torch_export_text_encoder_hf_opset14.onnx",
+       kData / "torch_export_text_encoder_hf_opset14_prepared.onnx", ""},
       {masks / "tiny_sam_encoder_official_ln2d.onnx", masks / "tiny_sam_encoder_official_ln2d_prepared.onnx",
        ""},
       {masks / "tiny_sam_decoder_official_postprocess.onnx",
@@ -210,7 +213,8 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
   for (const char* table : {"torch_form_text_encoder_prepared_token_embedding.npy",
                             "torch_export_text_encoder_opset14_prepared_token_embedding.npy",
                             "torch_export_text_encoder_opset17_prepared_token_embedding.npy",
-                            "torch_export_text_encoder_batch_first_opset17_prepared_token_embedding.npy"})
+                            "torch_export_text_encoder_batch_first_opset17_prepared_token_embedding.npy",
+                            "torch_export_text_encoder_hf_opset14_prepared_token_embedding.npy"})
     EXPECT_EQ(ReadTextFile(dir / table), ReadTextFile(kData / table)) << table;
   const auto status = [](const std::string& command) {
     const int rc = std::system((command + " 2>/dev/null >/dev/null").c_str());
@@ -363,6 +367,36 @@ TEST(TextEncoder, TorchOnnxExportsRunCutByPrepareOnnxModel) {
     EXPECT_LT(WorstTextFeatureError(stem + "_prepared.onnx", stem + "_prepared_token_embedding.npy", want),
               2e-4)
         << stem;
+  }
+}
+
+TEST(TextEncoder, TorchOnnxExportsRunAtAnyBatchAfterPrepareOnnxModel) {
+  // pugs encodes one text per forward, but a prepared file is a model in its own right: two
+  // token-embedding sequences in one forward give what each gives alone (HF's export needs
+  // the sizes the script derives where ONNX's shape inference loses the batch).
+  for (const auto& [variant, layout] : kTorchTextExports) {
+    const std::string file = std::string("torch_export_text_encoder") + variant + "_prepared.onnx";
+    cv::dnn::Net net = io::ReadOnnxModel(kData / file, "text encoder");
+    const int shape[] = {2, 77, 16};
+    cv::Mat both(3, shape, CV_32F);
+    cv::RNG rng(7);
+    rng.fill(both, cv::RNG::UNIFORM, -1.0, 1.0);
+    net.setInput(both);
+    const cv::Mat pair = net.forward().clone();
+    ASSERT_EQ(pair.dims, 3) << file;
+    ASSERT_EQ(pair.size[0], 2) << file;
+    const std::size_t per_sample = pair.total() / 2;
+    double worst = 0;
+    for (int b = 0; b < 2; ++b) {
+      const int one_shape[] = {1, 77, 16};
+      net.setInput(cv::Mat(3, one_shape, CV_32F, both.ptr<float>() + b * 77 * 16).clone());
+      const cv::Mat one = net.forward();
+      ASSERT_EQ(one.total(), per_sample) << file;
+      for (std::size_t k = 0; k < per_sample; ++k)
+        worst =
+            std::max(worst, double(std::abs(one.ptr<float>()[k] - pair.ptr<float>()[b * per_sample + k])));
+    }
+    EXPECT_LT(worst, 1e-5) << file;
   }
 }
 

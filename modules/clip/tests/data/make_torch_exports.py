@@ -13,6 +13,8 @@ outputs are committed). Deterministic: a rerun writes the same bytes.
       attention (open_clip >= 2.21's form; other weights)
   torch_export_image_encoder_hf_opset14.onnx  the vision tower as HF transformers writes it
       (CLIPVisionModelWithProjection's computation; other weights)
+  torch_export_text_encoder_hf_opset14.onnx  HF's text model (CLIPTextModelWithProjection's
+      computation, its causal mask built at run time; the sequence axis free; other weights)
   ..._prepared.onnx (and the text encoders' ..._prepared_token_embedding.npy): the same files
       through scripts/prepare_onnx_model.py
   torch_export_reference.json   torch's outputs for the inputs of tiny_reference.json (the
@@ -21,7 +23,9 @@ outputs are committed). Deterministic: a rerun writes the same bytes.
 With --full-size DIR it writes instead, to DIR, ViT-B/16-sized image encoders (width 768, 12
 heads, 12 layers, 512-d; about 350 MB each; OpenAI CLIP's and HF's forms) exported at opset
 14, those files through the script, and torch's features of the first two formula images as
-raw float32 (vit_b16[_hf]_features.f32), for the full-size check in docs/clip.md.
+raw float32 (vit_b16[_hf]_features.f32); and HF's text model at CLIP ViT-B/16's text size
+(vit_b16_hf_text_*: the export, its prepared file, the two tiny texts' embedded ids, their
+end-of-text positions and torch's pooled features), for the full-size checks in docs/clip.md.
 """
 import importlib.util
 import json
@@ -118,13 +122,16 @@ class HfAttention(nn.Module):
     def split(self, t, n, length):
         return t.view(n, length, HEADS, self.head_dim).transpose(1, 2).contiguous()
 
-    def forward(self, x):
+    def forward(self, x, mask=None):
         n, length, _ = x.size()
         flat = (n * HEADS, -1, self.head_dim)
         q = self.split(self.q_proj(x) * self.scale, n, length).view(*flat)
         k = self.split(self.k_proj(x), n, -1).view(*flat)
         v = self.split(self.v_proj(x), n, -1).view(*flat)
-        p = torch.bmm(q, k.transpose(1, 2)).softmax(dim=-1)
+        w = torch.bmm(q, k.transpose(1, 2))
+        if mask is not None:  # the text model's causal mask, added per sample and head
+            w = (w.view(n, HEADS, length, -1) + mask).view(n * HEADS, length, -1)
+        p = w.softmax(dim=-1)
         o = torch.bmm(p, v).view(n, HEADS, length, self.head_dim).transpose(1, 2).reshape(n, length, WIDTH)
         return self.out_proj(o)
 
@@ -138,8 +145,8 @@ class HfLayer(nn.Module):
         self.self_attn = HfAttention()
         self.fc1, self.fc2 = nn.Linear(WIDTH, 4 * WIDTH), nn.Linear(4 * WIDTH, WIDTH)
 
-    def forward(self, x):
-        x = x + self.self_attn(self.layer_norm1(x))
+    def forward(self, x, mask=None):
+        x = x + self.self_attn(self.layer_norm1(x), mask)
         h = self.fc1(self.layer_norm2(x))
         return x + self.fc2(h * torch.sigmoid(1.702 * h))
 
@@ -170,6 +177,35 @@ class HfVision(nn.Module):
         return self.visual_projection(self.post_layernorm(x[:, 0, :]))
 
 
+class HfText(nn.Module):
+    """HF transformers' CLIPTextModelWithProjection: positions by an embedding of a
+    position-id buffer sliced to the ids' length, the causal mask built at run time for that
+    length (transformers' _make_causal_mask: a masked fill by an arange comparison, expanded
+    over the batch), pooling at the highest id (the end-of-text token)."""
+
+    def __init__(self, vocab):
+        super().__init__()
+        self.token_embedding = nn.Embedding(vocab, WIDTH)
+        self.position_embedding = nn.Embedding(CONTEXT, WIDTH)
+        self.register_buffer("position_ids", torch.arange(CONTEXT).expand((1, -1)))
+        self.layers = nn.ModuleList([HfLayer() for _ in range(LAYERS)])
+        self.final_layer_norm = nn.LayerNorm(WIDTH)
+        self.text_projection = nn.Linear(WIDTH, EMBED, bias=False)
+
+    def forward(self, input_ids):
+        n, length = input_ids.shape
+        x = self.token_embedding(input_ids) + self.position_embedding(self.position_ids[:, :length])
+        mask = torch.full((length, length), torch.finfo(x.dtype).min)
+        cond = torch.arange(mask.size(-1))
+        mask.masked_fill_(cond < (cond + 1).view(mask.size(-1), 1), 0)
+        mask = mask[None, None, :, :].expand(n, 1, length, length)
+        for layer in self.layers:
+            x = layer(x, mask)
+        x = self.final_layer_norm(x)
+        pooled = x[torch.arange(x.shape[0]), input_ids.to(dtype=torch.int).argmax(dim=-1)]
+        return self.text_projection(pooled)
+
+
 def randomise_norms(model):
     # nn.LayerNorm starts at gamma 1, beta 0; other values test that they are applied.
     for m in model.modules():
@@ -178,13 +214,15 @@ def randomise_norms(model):
             nn.init.normal_(m.bias, 0.0, 0.1)
 
 
-def export(model, example, path, input_name, output_name, opset):
+def export(model, example, path, input_name, output_name, opset, free_length=False):
+    # free_length: the sequence axis left free too, as optimum exports HF's text models.
+    axes = {0: "N", 1: "sequence"} if free_length else {0: "N"}
     torch.onnx.export(model, example, path, input_names=[input_name], output_names=[output_name],
-                      dynamic_axes={input_name: {0: "N"}, output_name: {0: "N"}}, opset_version=opset,
+                      dynamic_axes={input_name: axes, output_name: {0: "N"}}, opset_version=opset,
                       do_constant_folding=True)
 
 
-def full_size(out_dir, tiny, prepare):
+def full_size(out_dir, tiny, tiny_ref, prepare):
     global WIDTH, HEADS, LAYERS, EMBED, PATCH
     WIDTH, HEADS, LAYERS, EMBED, PATCH = 768, 12, 12, 512, 16
     os.makedirs(out_dir, exist_ok=True)
@@ -198,6 +236,24 @@ def full_size(out_dir, tiny, prepare):
             export(model, image[:1], raw, "image", "image_features", 14)
         if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
             sys.exit(f"{raw}: prepare_onnx_model.py failed")
+    # HF's text model at ViT-B/16's text size (width 512, 8 heads, 12 layers, CLIP's 49,408
+    # ids), on the two tiny texts' ids: the embedded ids (what pugs feeds after the cut) and
+    # torch's pooled features, raw float32.
+    WIDTH, HEADS, EMBED = 512, 8, 512
+    ids = np.zeros((2, CONTEXT), np.int64)
+    for r, row in enumerate(tiny_ref["text"]["ids"]):
+        ids[r, :len(row)] = row
+    text = torch.from_numpy(ids)
+    model = HfText(49408).eval()
+    randomise_norms(model)
+    raw = os.path.join(out_dir, "vit_b16_hf_text_torch_export.onnx")
+    with torch.no_grad():
+        model(text).numpy().astype(np.float32).tofile(os.path.join(out_dir, "vit_b16_hf_text_features.f32"))
+        model.token_embedding(text).numpy().astype(np.float32).tofile(os.path.join(out_dir, "vit_b16_hf_text_input.f32"))
+        ids.argmax(axis=1).astype(np.int32).tofile(os.path.join(out_dir, "vit_b16_hf_text_eot.i32"))
+        export(model, text[:1], raw, "text", "text_features", 14, free_length=True)
+    if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
+        sys.exit(f"{raw}: prepare_onnx_model.py failed")
 
 
 def main():
@@ -205,7 +261,7 @@ def main():
     tiny = load("make_tiny_models", os.path.join(HERE, "make_tiny_models.py"))
     prepare = load("prepare_onnx_model", os.path.join(HERE, "../../../../scripts/prepare_onnx_model.py"))
     if len(sys.argv) == 3 and sys.argv[1] == "--full-size":
-        return full_size(sys.argv[2], tiny, prepare)
+        return full_size(sys.argv[2], tiny, json.load(open(os.path.join(HERE, "tiny_reference.json"))), prepare)
     if len(sys.argv) != 1:
         sys.exit("usage: make_torch_exports.py [--full-size DIR]")
     tiny_ref = json.load(open(os.path.join(HERE, "tiny_reference.json")))
@@ -244,6 +300,15 @@ def main():
         ref["image_features_hf"] = hf_model(image).numpy().tolist()
     raw = os.path.join(HERE, "torch_export_image_encoder_hf_opset14.onnx")
     export(hf_model, image[:1], raw, "image", "image_features", 14)
+    if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
+        sys.exit(f"{raw}: prepare_onnx_model.py failed")
+    # HF's text model, its sequence length free as optimum exports it.
+    hf_text = HfText(tiny_ref["vocab_size"]).eval()
+    randomise_norms(hf_text)
+    with torch.no_grad():
+        ref["text_features_hf"] = hf_text(text).numpy().tolist()
+    raw = os.path.join(HERE, "torch_export_text_encoder_hf_opset14.onnx")
+    export(hf_text, text[:1], raw, "text", "text_features", 14, free_length=True)
     if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
         sys.exit(f"{raw}: prepare_onnx_model.py failed")
     with open(os.path.join(HERE, "torch_export_reference.json"), "w") as f:
