@@ -34,7 +34,10 @@ int main(int argc, char** argv) {
                  "materials.json (pugs_vlm) or a bare answer (reference_answer.json): the candidate "
                  "materials, at most 8")
       ->required();
-  cli.add_option("outdir", outdir, "Output folder (sources.pcd, clip.json)")->required();
+  cli.add_option("outdir", outdir,
+                 "Output folder (sources.pcd, clip.json; with --text-encoder also text_features.json, "
+                 "the candidates' features in the --text-features form)")
+      ->required();
   cli.add_option("--visibility", visibility_path, "visibility.json (default: the one beside SOURCES)");
   cli.add_option("--image-encoder", options.image.model, "CLIP image encoder, ONNX ([N,3,224,224] -> [N,E])");
   cli.add_option("--image-input", options.image.input_name, "Image encoder input name (default: its only input)");
@@ -127,6 +130,12 @@ int main(int argc, char** argv) {
     const std::string report = pugs::clip::ClipReportJson(result, options, files);
     const pugs::GaussianCloud labelled = pugs::clip::ApplyClipResult(sources, result, materials);
 
+    // The text encoder's features, in the form --text-features reads: to check an export
+    // against features computed in Python, or to skip the text encoder next time.
+    std::string text_features;
+    if (mode == pugs::clip::ClipMode::kOnnx && options.text_features.empty())
+      text_features = pugs::clip::TextFeaturesJson({result.candidates, result.text_features});
+
     // Everything is computed; write the cloud, then clip.json (the index) last.
     timer.Tic();
     pugs::LogHighlight("Writing " + outdir);
@@ -134,9 +143,13 @@ int main(int argc, char** argv) {
         out,
         [&](const std::filesystem::path& staging) {
           pugs::io::SaveGaussianPcd(staging / "sources.pcd", labelled);
+          if (!text_features.empty())
+            pugs::WriteTextAtomically(staging / "text_features.json", text_features);
           pugs::WriteTextAtomically(staging / "clip.json", report);
         },
-        [](const std::string& name) { return name == "sources.pcd" || name == "clip.json"; });
+        [](const std::string& name) {
+          return name == "sources.pcd" || name == "clip.json" || name == "text_features.json";
+        });
     timer.LogDone(labelled.size(), "points");
   });
 }

@@ -127,7 +127,8 @@ void CheckClipInputs(const ClipStageInputs& in, const std::string& visibility_pa
     if (!names.count(v)) throw DataError(visibility_path, "view '" + v + "' is not in the scene " + in.scene->root.string());
 }
 
-cv::Mat CandidateTextFeatures(const std::vector<std::string>& candidates, const ClipStageOptions& options) {
+cv::Mat CandidateTextFeatures(const std::vector<std::string>& candidates, const ClipStageOptions& options,
+                              cv::Mat* raw) {
   cv::Mat rows;
   if (!options.text_features.empty()) {
     const TextFeatures tf = ReadTextFeatures(options.text_features);
@@ -144,6 +145,7 @@ cv::Mat CandidateTextFeatures(const std::vector<std::string>& candidates, const 
     for (const auto& name : candidates) texts.push_back(Lower(name));  // the bare name, no template
     rows = encoder.Encode(texts);
   }
+  if (raw) *raw = rows.clone();
   return L2NormalizeRows(rows);
 }
 
@@ -171,7 +173,7 @@ ClipStageResult RunClipStage(const ClipStageInputs& in, const ClipStageOptions& 
   if (r.mode == ClipMode::kOnnx) {
     TicToc timer;
     LogHighlight("Encoding " + std::to_string(K) + " material names ");
-    text_unit = CandidateTextFeatures(r.candidates, options);
+    text_unit = CandidateTextFeatures(r.candidates, options, &r.text_features);
     timer.LogDone(K, "text features");
     encoder.emplace(options.image);
   }

@@ -273,4 +273,17 @@ TextFeatures ReadTextFeatures(const std::filesystem::path& path) {
   return tf;
 }
 
+std::string TextFeaturesJson(const TextFeatures& features) {
+  nlohmann::json doc;
+  doc["names"] = features.names;
+  nlohmann::json rows = nlohmann::json::array();
+  for (int r = 0; r < features.features.rows; ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (int c = 0; c < features.features.cols; ++c) row.push_back(features.features.at<float>(r, c));
+    rows.push_back(std::move(row));
+  }
+  doc["features"] = std::move(rows);
+  return doc.dump() + "\n";
+}
+
 }  // namespace pugs::clip

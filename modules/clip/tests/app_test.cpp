@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "clip_test_scene.h"
+#include "pugs/clip/encoders.h"
 #include "pugs/core/atomic_file.h"
 #include "pugs/io/gaussian_io.h"
 
@@ -94,6 +95,19 @@ TEST_F(ClipApp, TinyOnnxModelsRun) {
   EXPECT_EQ(doc["models"]["vocab"]["sha256"].get<std::string>().size(), 64u);
   EXPECT_EQ(doc["options"]["patch"], 48);
   EXPECT_GT(doc["timing"]["batches"].get<int>(), 0);
+  // The text encoder's features as it gave them, in the --text-features form: one row per
+  // candidate, and read back by --text-features they give the same cloud to the bit.
+  const TextFeatures written = ReadTextFeatures(dir_ / "out/text_features.json");
+  EXPECT_EQ(written.names, (std::vector<std::string>{"wood", "steel", "rubber"}));
+  ASSERT_EQ(written.features.rows, 3);
+  ASSERT_EQ(written.features.cols, 8);
+  ASSERT_EQ(Run(P("materials.json") + " " + P("again") + " --image-encoder " +
+                (kData / "tiny_image_encoder.onnx").string() + " --text-features " +
+                P("out/text_features.json") + " --batch 8 --patch 48 --temperature 0.05"),
+            0)
+      << Err();
+  EXPECT_EQ(ReadTextFile(dir_ / "again/sources.pcd"), ReadTextFile(dir_ / "out/sources.pcd"));
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "again/text_features.json"));  // it was the input
 }
 
 TEST_F(ClipApp, RefusalsLeaveNothing) {

@@ -73,6 +73,7 @@ struct ClipStageResult {
   PairCounts pairs;
   std::vector<std::string> not_candidate_materials;  ///< Part-label mode: unmatched names.
   int feature_dim = 0;
+  cv::Mat text_features;  ///< ONNX mode: the candidates' text features as encoded or read (candidate order).
   int batch_used = 0;
   std::size_t batches = 0;                        ///< Image-encoder forwards (calls of Encode).
   double encode_ms = 0.0;                         ///< Time in the image encoder.
@@ -94,7 +95,9 @@ void CheckClipInputs(const ClipStageInputs& inputs, const std::string& visibilit
 
 /// \brief Text features for the candidates (unit rows, candidate order) from the text
 /// encoder or the text-features file; throws DataError for a candidate missing from the file.
-cv::Mat CandidateTextFeatures(const std::vector<std::string>& candidates, const ClipStageOptions& options);
+/// With `raw`, also the rows before normalisation (what the encoder or the file gave).
+cv::Mat CandidateTextFeatures(const std::vector<std::string>& candidates, const ClipStageOptions& options,
+                              cv::Mat* raw = nullptr);
 
 /// \brief `cap` of the indices 0..count-1, evenly spaced: the middle of each of `cap` equal
 /// runs ((2j + 1) count / 2cap); all of them when cap >= count. How max_views_per_point picks.

@@ -118,4 +118,8 @@ struct TextFeatures {
 /// dimension, finite, non-zero rows); throws DataError naming the file.
 TextFeatures ReadTextFeatures(const std::filesystem::path& path);
 
+/// \brief The text-features document ReadTextFeatures reads: {"names": [...], "features":
+/// [[...], ...]} (float32 values written to round-trip exactly).
+std::string TextFeaturesJson(const TextFeatures& features);
+
 }  // namespace pugs::clip
