@@ -5,7 +5,8 @@
 //
 // 1. Visibility: sources as pugs_sources samples them; per (source, view) pair, our filter in
 //    each mode against ground-truth visibility from the sample's gt/depth maps (the source's
-//    camera z within the same tolerance of the GT depth at the pixel containing its projection).
+//    camera z at most the same tolerance behind the GT depth at the pixel containing its
+//    projection; one-sided, as the occlusion test).
 // 2. Propagation accuracy with the ground-truth material assignment substituted for CLIP
 //    (OUR HARNESS, not pugs_clip --part-labels): each source's probabilities = its votes over the
 //    views that see it (rendered-depth mode) of the gt/part label at its projected pixel, mapped
