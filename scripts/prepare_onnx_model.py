@@ -38,8 +38,9 @@ What it rewrites:
     outputs kept (the export's mask post-processing sizes its Resize and Slice at run time,
     which OpenCV 4.6 cannot import).
 What it reports without rewriting: operators OpenCV 4.6 cannot import where they are left
-(Trilu, Where, Range, GatherND on run-time values, a Gather on a graph input) and an Expand whose shape still comes from Shape (runs at
-batch 1 only; pugs_clip falls back to one patch per forward).
+(Trilu, Where, Range, GatherND on run-time values, a Gather on a graph input) and an Expand
+whose shape still comes from Shape (runs at batch 1 only; pugs_clip falls back to one patch
+per forward).
 
 Exit status: 0 written, 1 bad model (nothing written), 2 bad options.
 """
@@ -455,7 +456,8 @@ def shape_values(graph):
     """The values of the integer tensors computed from shapes at run time (torch.onnx sizes its
     attention's Reshape and Slice that way): {name: 0-D or 1-D object array}, each entry an int
     or, where it depends on a dimension the model leaves free (the batch), a Size (a product of
-    free dimensions) or an opaque string."""
+    free dimensions) or an opaque string. Also sets graph.sizes: every tensor's shape as ints
+    and Sizes, ONNX's inferred one with what derive_sizes recovers where that lost a size."""
     values = {name: c.astype(np.int64).astype(object) for name, c in graph.consts.items()
               if c.dtype.kind in "iub" and c.ndim <= 1}
     graph.sizes = {name: [d if isinstance(d, int) else Size.of(d) for d in dims]
