@@ -1094,7 +1094,8 @@ def fold_constants(model):
     comparisons, reshaping, Gather, Range, Where, ConstantOfShape, Expand, Trilu ...): OpenCV
     4.6 refuses, for example, a Sub of two constants of different shapes, and cannot import
     Range, Where or Trilu at all (HF's causal mask, once the sequence length is fixed). Results
-    above FOLD_LIMIT elements stay computations. Returns the count."""
+    above FOLD_LIMIT elements stay computations; constants nothing reads any more go. Returns
+    the count."""
     g = model.graph
     graph = Graph(model, infer=False)
     values = dict(graph.consts)
@@ -1120,6 +1121,8 @@ def fold_constants(model):
         del g.node[:]
         g.node.extend(kept)
         g.initializer.extend(new_inits)
+        # The intermediate values go (OpenCV 4.6 refuses some types, e.g. a bool mask).
+        remove_dead_nodes(model)
     return folded
 
 

@@ -197,6 +197,8 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
        kData / "torch_export_image_encoder_hf_opset14_prepared.onnx", ""},
       {kData / "torch_export_text_encoder_hf_opset14.onnx",
        kData / "torch_export_text_encoder_hf_opset14_prepared.onnx", ""},
+      {kData / "torch2_sdpa_attention.onnx", kData / "torch2_sdpa_attention_prepared.onnx", ""},
+      {kData / "torch2_sdpa_attention_causal.onnx", kData / "torch2_sdpa_attention_causal_prepared.onnx", ""},
       {masks / "tiny_sam_encoder_official_ln2d.onnx", masks / "tiny_sam_encoder_official_ln2d_prepared.onnx",
        ""},
       {masks / "tiny_sam_decoder_official_postprocess.onnx",
@@ -397,6 +399,38 @@ TEST(TextEncoder, TorchOnnxExportsRunAtAnyBatchAfterPrepareOnnxModel) {
             std::max(worst, double(std::abs(one.ptr<float>()[k] - pair.ptr<float>()[b * per_sample + k])));
     }
     EXPECT_LT(worst, 1e-5) << file;
+  }
+}
+
+TEST(PrepareOnnxModel, Torch2ScaledDotProductAttentionRunsAfterTheScript) {
+  // PyTorch >= 2 exports scaled_dot_product_attention with its scale computed from the query's
+  // Shape (Sqrt of a Cast of a Slice) and, with is_causal, a Trilu/Where mask built at run
+  // time: OpenCV 4.6 imports neither; the prepared files give numpy's values at any batch.
+  const auto ref = Reference()["sdpa_attention"];
+  for (const char* form : {"plain", "causal"}) {
+    const std::string stem =
+        std::string("torch2_sdpa_attention") + (form == std::string("causal") ? "_causal" : "");
+    if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+      EXPECT_THROW(io::ReadOnnxModel(kData / (stem + ".onnx"), "attention"), DataError) << stem;
+    }
+    cv::dnn::Net net = io::ReadOnnxModel(kData / (stem + "_prepared.onnx"), "attention");
+    for (int batch : {1, 3, 2}) {  // 2 after 3: a batch-size change within one net
+      const int shape[] = {batch, 6, 16};
+      cv::Mat x(3, shape, CV_32F);
+      for (int b = 0; b < batch; ++b)
+        for (int t = 0; t < 6; ++t)
+          for (int c = 0; c < 16; ++c) x.at<float>(b, t, c) = ((3 * b + 5 * t + 7 * c) % 11) / 10.0f - 0.5f;
+      net.setInput(x);
+      const cv::Mat y = net.forward();
+      ASSERT_EQ(y.total(), x.total()) << stem << " batch " << batch;
+      double worst = 0;
+      for (int b = 0; b < batch; ++b)
+        for (int t = 0; t < 6; ++t)
+          for (int c = 0; c < 16; ++c)
+            worst = std::max(
+                worst, std::abs(y.ptr<float>()[(b * 6 + t) * 16 + c] - ref[form][b][t][c].get<double>()));
+      EXPECT_LT(worst, 1e-5) << stem << " batch " << batch;
+    }
   }
 }
 

@@ -25,6 +25,9 @@ reference outputs the C++ tests compare against. Needs python3-onnx and numpy
                            OpenCV 4.6 cannot import; torch_form_text_encoder_prepared.onnx and
                            ..._prepared_token_embedding.npy: the script's cut of it to the
                            token-embedding form
+  torch2_sdpa_attention{,_causal}.onnx  one attention block as PyTorch >= 2 exports
+                           scaled_dot_product_attention at opset 14 (run-time scale; with
+                           is_causal, the run-time Trilu/Where mask), and their _prepared.onnx
 
 Every op is recorded twice, as an ONNX node and as the numpy computation it stands for, so
 the reference outputs are what the graph computes. The graphs use the op types of real CLIP
@@ -285,6 +288,78 @@ MERGES = [
 ]
 
 
+def sdpa_attention(path, batch, causal):
+    """One attention block as PyTorch >= 2 exports F.scaled_dot_product_attention at opset 14
+    (torch/onnx/symbolic_opset14.py; what nn.MultiheadAttention and HF's SDPA attention call
+    there): the scale 1/sqrt(E) computed at run time from the query's Shape (Slice, Cast, Sqrt,
+    Div, Cast), its square root multiplied into q and into k transposed, and with is_causal the
+    mask built at run time (Shape, Slice, Concat, Expand of 1, Trilu, Equal, Where). OpenCV 4.6
+    cannot import Trilu or Where. Input "x" [N, 6, 16] -> "y" [N, 6, 16]; own weights. Returns
+    the numpy output for `batch` formula inputs."""
+    rng = np.random.default_rng(20261225 + causal)
+    length, width, heads = 6, WIDTH, HEADS
+    dh = width // heads
+    nodes, inits = [], []
+
+    def const(name, value):
+        inits.append(numpy_helper.from_array(np.asarray(value), name))
+        return name
+
+    def node(op, inputs, output, **attrs):
+        nodes.append(oh.make_node(op, inputs, [output], **attrs))
+        return output
+
+    x = np.fromfunction(lambda b, t, c: ((3 * b + 5 * t + 7 * c) % 11) / 10.0 - 0.5, (batch, length, width))
+    x = x.astype(np.float32)
+    w = {k: rng.normal(0, 0.4, (width, width)).astype(np.float32) for k in "qkvo"}
+    heads_shape = const("heads_shape", np.array([0, length, heads, dh], np.int64))
+    split = {}
+    for k in "qkv":
+        t = node("MatMul", ["x", const("w_" + k, w[k])], k + "_proj")
+        t = node("Reshape", [t, heads_shape], k + "_heads")
+        split[k] = node("Transpose", [t], k, perm=[0, 2, 1, 3])  # [N, heads, L, dh]
+    # The scale, as _attention_scale writes it.
+    shape = node("Shape", ["q"], "q_shape")
+    last = node("Slice", [shape, const("minus_one", np.array([-1], np.int64)),
+                          const("int64_max", np.array([np.iinfo(np.int64).max], np.int64))], "q_shape_last")
+    size = node("Cast", [last], "embedding_size", to=TensorProto.FLOAT)
+    scale = node("Div", [const("one", np.array([1.0], np.float32)), node("Sqrt", [size], "sqrt_size")], "scale_raw")
+    scale = node("Cast", [scale], "scale", to=TensorProto.FLOAT)
+    root = node("Sqrt", [scale], "sqrt_scale")
+    kt = node("Transpose", [split["k"]], "k_transposed", perm=[0, 1, 3, 2])
+    scores = node("MatMul", [node("Mul", [split["q"], root], "q_scaled"), node("Mul", [kt, root], "k_scaled")], "scores")
+    if causal:  # _causal_attention_mask
+        minus_two = const("minus_two", np.array([-2], np.int64))
+        target = node("Slice", [shape, minus_two, "minus_one"], "target_length")
+        source = node("Slice", [node("Shape", [split["k"]], "k_shape"), minus_two, "minus_one"], "source_length")
+        size2 = node("Concat", [target, source], "mask_size", axis=0)
+        ones = node("Expand", [const("mask_one", np.array([1.0], np.float32)), size2], "mask_ones")
+        lower = node("Trilu", [ones], "mask_lower", upper=0)
+        zero = const("zero", np.array([0.0], np.float32))
+        masked = node("Equal", [lower, zero], "mask_off")
+        mask = node("Where", [masked, const("minus_inf", np.array([-np.inf], np.float32)), zero], "mask")
+        scores = node("Add", [scores, mask], "scores_masked")
+    probs = node("Softmax", [scores], "probs", axis=-1)
+    o = node("MatMul", [probs, split["v"]], "attended")
+    o = node("Transpose", [o], "attended_tokens", perm=[0, 2, 1, 3])
+    o = node("Reshape", [o, const("tokens_shape", np.array([0, length, width], np.int64))], "attended_flat")
+    node("MatMul", [o, const("w_o", w["o"])], "y")
+    graph = oh.make_graph(nodes, os.path.basename(path)[:-5],
+                          [oh.make_tensor_value_info("x", TensorProto.FLOAT, ["N", length, width])],
+                          [oh.make_tensor_value_info("y", TensorProto.FLOAT, ["N", length, width])], inits)
+    model = oh.make_model(graph, opset_imports=[oh.make_opsetid("", 14)], producer_name="pugs make_tiny_models.py")
+    onnx.checker.check_model(model)
+    onnx.save(model, path)
+    # numpy: the same computation.
+    hs = {k: (x @ w[k]).reshape(batch, length, heads, dh).transpose(0, 2, 1, 3) for k in "qkv"}
+    s = (hs["q"] * dh ** -0.25) @ (hs["k"].transpose(0, 1, 3, 2) * dh ** -0.25)
+    if causal:
+        s = s + np.where(np.tril(np.ones((length, length))) == 0, -np.inf, 0.0)
+    p = np.exp(s - s.max(-1, keepdims=True))
+    p /= p.sum(-1, keepdims=True)
+    return ((p @ hs["v"]).transpose(0, 2, 1, 3).reshape(batch, length, width) @ w["o"]).astype(np.float32)
+
+
 def write_vocab(path):
     text = "#version: 0.2 (pugs tiny test vocabulary)\n" + "\n".join(MERGES) + "\n"
     with gzip.GzipFile(path, "wb", mtime=0) as f:
@@ -388,6 +463,13 @@ def main():
     pooled = g.save(raw, "text", ["N", CONTEXT], pooled, "text_features", ["N", EMBED], inp_type=TensorProto.INT64)
     ref["text_torch_form"] = {"pooled": pooled.tolist()}
     assert prepare.main(["", raw, os.path.join(HERE, "torch_form_text_encoder_prepared.onnx")]) == 0
+    # PyTorch 2's scaled-dot-product attention as its exporter decomposes it, without and with
+    # the causal mask, and through the script.
+    ref["sdpa_attention"] = {"batch": 3, "input": "((3b+5t+7c) mod 11)/10-0.5, [N,6,16]"}
+    for stem, causal in (("torch2_sdpa_attention", False), ("torch2_sdpa_attention_causal", True)):
+        raw = os.path.join(HERE, stem + ".onnx")
+        ref["sdpa_attention"]["causal" if causal else "plain"] = sdpa_attention(raw, 3, causal).tolist()
+        assert prepare.main(["", raw, os.path.join(HERE, stem + "_prepared.onnx")]) == 0
     with open(os.path.join(HERE, "tiny_reference.json"), "w") as f:
         json.dump(ref, f, indent=1)
         f.write("\n")
