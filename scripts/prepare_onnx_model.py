@@ -32,6 +32,14 @@ What it rewrites:
     form pugs_clip runs with --token-embedding: input `token_embeddings` [N, L, W], output
     `text_tokens` [N, L, E] (the projection on every token; pugs pools at the end of text), the
     table written beside OUT as OUT_token_embedding.npy.
+  - What SAM's image encoder export adds (torch.onnx of segment-anything's ImageEncoderViT):
+    its window padding's Mod and relative positions' Range join the shape arithmetic above; a
+    Squeeze with an axes input (torch's unbind; OpenCV 4.6 takes only the attribute) becomes a
+    Reshape; trailing omitted inputs (F.pad's Pad(x, pads, "")) go; an Einsum with a constant
+    first operand gets it last (pugs' Einsum layer, pugs/io/onnx_model.h, takes the computed
+    operands first); an elementwise broadcast between two computed tensors of static sizes
+    (rel_h[..., None] added to the 5-D scores; OpenCV 4.6 fails at forward) is made explicit
+    by an Einsum outer product with ones.
   - With --set-input and --outputs (SAM's decoder: --set-input has_mask_input=0 --outputs
     iou_predictions,low_res_masks, which is all pugs_masks reads): an input fixed to a constant
     (OpenCV 4.6 cannot multiply the [1]-shaped has_mask_input with a tensor) and only the named
@@ -339,7 +347,7 @@ def topological(nodes):
 
 
 SHAPE_ARITHMETIC = {"Shape", "Gather", "Unsqueeze", "Squeeze", "Concat", "Cast", "Identity", "Slice",
-                    "Add", "Sub", "Mul", "Div", "Reshape", "ConstantOfShape", "Equal", "Where"}
+                    "Add", "Sub", "Mul", "Div", "Mod", "Reshape", "ConstantOfShape", "Equal", "Where", "Range"}
 
 
 class Size:
@@ -436,6 +444,27 @@ def derive_sizes(sizes, n, x):
             out = list(a[:-1]) + [b[-1]]
         elif len(a) == len(b):
             out = [p if q == 1 or unknown(q) else q for p, q in zip(a[:-2], b[:-2])] + [a[-2], b[-1]]
+    elif op == "Einsum" and all(d is not None for d in dims):
+        equation = attribute(n, "equation", b"")
+        lhs, arrow, rhs = "".join((equation.decode() if isinstance(equation, bytes) else equation).split()).partition("->")
+        terms = lhs.split(",")
+        labels = {}
+        if arrow and "." not in lhs and len(terms) == len(dims) and all(len(t) == len(d) for t, d in zip(terms, dims)):
+            for t, d in zip(terms, dims):
+                for c, size in zip(t, d):
+                    if c not in labels or unknown(labels[c]):
+                        labels[c] = size
+            out = [labels[c] for c in rhs] if all(c in labels for c in rhs) else None
+    elif op == "Unsqueeze":
+        axes = attribute(n, "axes")
+        if axes is None and len(x) > 1 and x[1] is not None and all(isinstance(a, int) for a in x[1].reshape(-1)):
+            axes = [int(a) for a in x[1].reshape(-1)]
+        if axes is not None:
+            rank = len(dims[0]) + len(axes)
+            axes = sorted(a + rank if a < 0 else a for a in axes)
+            out = list(dims[0])
+            for a in axes:
+                out.insert(a, 1)
     elif op in UNARY:
         out = list(dims[0])
     elif op in ELEMENTWISE and len(dims) == 2 and dims[1] is not None:
@@ -520,12 +549,22 @@ def shape_values(graph):
                     i is not None and all(isinstance(e, int) for e in i.reshape(-1)) for i in x[1:]):
                 steps = x[4] if len(x) > 4 else [1]
                 v = x[0][int(x[1][0]):int(x[2][0]):int(steps[0])]
-            elif op in ("Add", "Sub", "Mul", "Div") and len(x) == 2 and x[1] is not None:
-                symbol = {"Add": "+", "Sub": "-", "Mul": "*", "Div": "/"}[op]
+            elif op == "Range" and len(x) == 3 and all(
+                    i is not None and i.size == 1 and isinstance(i.reshape(-1)[0], int) for i in x):
+                # SAM's torch.arange of a size (its relative positions): small, as shapes are.
+                start, limit, delta = (int(i.reshape(-1)[0]) for i in x)
+                if delta == 0 or abs((limit - start) // delta) > 4096:
+                    continue
+                v = np.array(list(range(start, limit, delta)), object)
+            elif op in ("Add", "Sub", "Mul", "Div", "Mod") and len(x) == 2 and x[1] is not None:
+                if op == "Mod" and attribute(n, "fmod", 0):
+                    continue
+                symbol = {"Add": "+", "Sub": "-", "Mul": "*", "Div": "/", "Mod": "%"}[op]
 
                 def combine(p, q):
                     if isinstance(p, int) and isinstance(q, int):
-                        return {"+": p + q, "-": p - q, "*": p * q, "/": int(p / q)}[symbol]  # ONNX truncates
+                        # ONNX truncates an integer Div; its integer Mod takes the divisor's sign, as Python's %.
+                        return {"+": p + q, "-": p - q, "*": p * q, "/": int(p / q), "%": p % q}[symbol]
                     sizes = all(isinstance(e, (int, Size)) and (not isinstance(e, int) or e > 0) for e in (p, q))
                     if symbol == "*" and sizes:
                         return product([p, q])
@@ -679,6 +718,127 @@ def positive_slice_axes(model):
         count += 1
     if count:
         remove_dead_nodes(model)
+    return count
+
+
+def squeezes_as_reshapes(model):
+    """Squeeze with its axes as an input (opset >= 13; torch's unbind): OpenCV 4.6 takes only
+    the attribute form. Written as a Reshape to the squeezed shape (0 for a free size that
+    keeps its place, -1 for one that moves). Returns the count."""
+    g = model.graph
+    graph = Graph(model)
+    shape_values(graph)
+    count, inits = 0, []
+    for n in g.node:
+        if n.op_type != "Squeeze" or len(n.input) != 2 or graph.const(n.input[1]) is None:
+            continue
+        dims = graph.sizes.get(n.input[0])
+        if dims is None:
+            continue
+        axes = {int(a) + len(dims) if a < 0 else int(a) for a in graph.const(n.input[1]).reshape(-1)}
+        if any(not 0 <= a < len(dims) or dims[a] != 1 for a in axes):
+            continue
+        kept = [(k, d) for k, d in enumerate(dims) if k not in axes]
+        entries = [d if isinstance(d, int) else (0 if k == place else -1) for place, (k, d) in enumerate(kept)]
+        if entries.count(-1) > 1:
+            continue
+        name = n.output[0] + "_pugs_squeezed_shape"
+        inits.append(numpy_helper.from_array(np.array(entries, np.int64), name))
+        n.op_type = "Reshape"
+        n.input[1] = name
+        count += 1
+    if count:
+        g.initializer.extend(inits)
+        remove_dead_nodes(model)
+    return count
+
+
+def explicit_broadcasts(model, fresh):
+    """An elementwise Add/Sub/Mul/Div of two computed tensors of static sizes where one is
+    broadcast along axes of size 1 (SAM's attn.view(B, h, w, h, w) + rel_h[..., None]): OpenCV
+    4.6 fails at forward on every such broadcast (3- to 5-D, any axis, tried). The broadcast operand, without those axes, is expanded by an outer
+    product with ones (an Einsum, which pugs' layer computes), so both operands have one shape.
+    Returns the count."""
+    g = model.graph
+    graph = Graph(model)
+    shape_values(graph)
+    count, new_nodes, inits = 0, {}, []
+    letters = "abcdefghijklmnopqrstuvwxyz"
+    for n in g.node:
+        if n.op_type not in ("Add", "Sub", "Mul", "Div") or len(n.input) != 2 or any(
+                graph.const(i) is not None for i in n.input):
+            continue
+        a, b = (graph.sizes.get(i) for i in n.input)
+        if a is None or b is None or len(a) != len(b) or len(a) > len(letters) or not all(
+                isinstance(d, int) for d in a + b):
+            continue
+        for side in (0, 1):
+            mine, other = (a, b) if side == 0 else (b, a)
+            axes = [k for k in range(len(mine)) if mine[k] == 1 and other[k] > 1]
+            if not axes or any(mine[k] != other[k] and k not in axes for k in range(len(mine))):
+                continue
+            full = letters[:len(mine)]
+            kept = "".join(full[k] for k in range(len(mine)) if k not in axes)
+            spread = "".join(full[k] for k in axes)
+            squeezed, shape, ones, expanded = fresh("unbroadcast"), fresh("unbroadcast_shape"), fresh("ones"), fresh("broadcast")
+            inits += [numpy_helper.from_array(np.array([mine[k] for k in range(len(mine)) if k not in axes] or [1],
+                                                       np.int64), shape),
+                      numpy_helper.from_array(np.ones([other[k] for k in axes], np.float32), ones)]
+            new_nodes[id(n)] = [helper.make_node("Reshape", [n.input[side], shape], [squeezed], name=fresh("Unbroadcast")),
+                                helper.make_node("Einsum", [squeezed, ones], [expanded], name=fresh("Broadcast"),
+                                                 equation=f"{kept},{spread}->{full}")]
+            n.input[side] = expanded
+            count += 1
+            break
+    if count:
+        kept_nodes = []
+        for n in g.node:
+            kept_nodes.extend(new_nodes.get(id(n), []))
+            kept_nodes.append(n)
+        del g.node[:]
+        g.node.extend(kept_nodes)
+        g.initializer.extend(inits)
+    return count
+
+
+def trim_empty_inputs(model):
+    """Trailing omitted optional inputs ("" names, e.g. torch.onnx's Pad(x, pads, "") for
+    F.pad): dropped, which ONNX defines as the same. OpenCV 4.6 looks "" up as a constant and
+    fails. Returns the count."""
+    count = 0
+    for n in model.graph.node:
+        if n.input and not n.input[-1]:
+            while n.input and not n.input[-1]:
+                del n.input[-1]
+            count += 1
+    return count
+
+
+def constants_last_in_einsum(model):
+    """An Einsum of two operands whose first is a constant and second computed: swapped, with
+    the equation's terms. OpenCV 4.6 hands a layer its constant inputs apart from the computed
+    ones, so pugs' Einsum layer (pugs/io/onnx_model.h) takes the computed operands first.
+    Returns the count."""
+    graph = Graph(model, infer=False)
+    count = 0
+    for n in model.graph.node:
+        if n.op_type != "Einsum" or len(n.input) != 2:
+            continue
+        if graph.const(n.input[0]) is None or graph.const(n.input[1]) is not None:
+            continue
+        equation = attribute(n, "equation", b"")
+        equation = "".join((equation.decode() if isinstance(equation, bytes) else equation).split())
+        lhs, arrow, rhs = equation.partition("->")
+        terms = lhs.split(",")
+        if len(terms) != 2:
+            continue
+        if not arrow:  # implicit output: the labels seen once, alphabetically; made explicit
+            rhs = "".join(sorted(c for c in set(lhs) - {","} if lhs.count(c) == 1))
+        n.input[0], n.input[1] = n.input[1], n.input[0]
+        for a in n.attribute:
+            if a.name == "equation":
+                a.s = f"{terms[1]},{terms[0]}->{rhs}".encode()
+        count += 1
     return count
 
 
@@ -841,6 +1001,15 @@ def prepare(model):
     positive = positive_slice_axes(model)
     if positive:
         notes.append(f"{positive} Slice axis list(s) counted from the front")
+    squeezes = squeezes_as_reshapes(model)
+    if squeezes:
+        notes.append(f"{squeezes} Squeeze(s) by an axes input written as Reshape")
+    trimmed = trim_empty_inputs(model)
+    if trimmed:
+        notes.append(f"{trimmed} node(s) without their trailing omitted inputs")
+    reordered = constants_last_in_einsum(model)
+    if reordered:
+        notes.append(f"{reordered} Einsum(s) with their constant operand moved last")
     graph = Graph(model)
 
     # 1. Decomposed LayerNorms.
@@ -957,7 +1126,12 @@ def prepare(model):
         del g.value_info[:]
         g.value_info.extend(live_info)
 
-    # 3. What OpenCV 4.6 will still refuse or limit.
+    # 3. Broadcasts between computed tensors (after the LayerNorms, whose own are fused away).
+    broadcasts = explicit_broadcasts(model, fresh)
+    if broadcasts:
+        notes.append(f"{broadcasts} broadcast(s) between computed tensors made explicit (Einsum with ones)")
+
+    # 4. What OpenCV 4.6 will still refuse or limit.
     graph = Graph(model)
     for n in g.node:
         where = n.name or n.output[0]

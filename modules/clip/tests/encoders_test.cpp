@@ -201,6 +201,9 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
       {kData / "torch2_sdpa_attention_causal.onnx", kData / "torch2_sdpa_attention_causal_prepared.onnx", ""},
       {masks / "tiny_sam_encoder_official_ln2d.onnx", masks / "tiny_sam_encoder_official_ln2d_prepared.onnx",
        ""},
+      {masks / "torch_export_sam_encoder.onnx", masks / "torch_export_sam_encoder_prepared.onnx", ""},
+      {root / "modules/io/tests/data/einsum_constant_first.onnx",
+       root / "modules/io/tests/data/einsum_constant_first_prepared.onnx", ""},
       {masks / "tiny_sam_decoder_official_postprocess.onnx",
        masks / "tiny_sam_decoder_official_prepared.onnx",
        " --set-input has_mask_input=0 --outputs iou_predictions,low_res_masks"}};

@@ -3,8 +3,15 @@
 #include <opencv2/dnn/layer.hpp>
 #include <opencv2/dnn/shape_utils.hpp>
 
+#include <opencv2/core.hpp>
+
+#include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <map>
 #include <mutex>
+#include <string>
+#include <vector>
 
 #include "pugs/core/error.h"
 
@@ -105,11 +112,194 @@ class OnnxLayerNormalization : public cv::dnn::Layer {
   float epsilon_ = 1e-5f;
 };
 
+// ONNX Einsum with one or two operands, explicit ("ij,jk->ik") or implicit output, letters
+// only (no "..." broadcasting, no label repeated within one operand; every label one size).
+// Two operands are contracted as a batched matrix product: the labels both keep are the
+// batch, those only one keeps its rows or columns, those neither keeps the sum (cv::gemm per
+// batch); labels of one operand only that the output drops are summed first. The importer
+// gives computed operands as inputs and constant ones in blobs(), which loses their order:
+// the layer takes the computed operands first (scripts/prepare_onnx_model.py moves constants
+// last in the equation). Needed by SAM's image encoder (its decomposed relative positions).
+class OnnxEinsum : public cv::dnn::Layer {
+ public:
+  explicit OnnxEinsum(const cv::dnn::LayerParams& params) : cv::dnn::Layer(params) {
+    std::string equation;
+    for (char c : params.get<cv::String>("equation", "")) {
+      if (!std::isspace(static_cast<unsigned char>(c))) equation += c;
+    }
+    Require(equation.find('.') == std::string::npos, "Einsum: '...' (broadcast) equations are not supported");
+    const std::size_t arrow = equation.find("->");
+    const std::string lhs = equation.substr(0, arrow);
+    std::size_t start = 0;
+    while (true) {
+      const std::size_t comma = lhs.find(',', start);
+      terms_.push_back(lhs.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+    Require(terms_.size() == 1 || terms_.size() == 2, "Einsum: one or two operands only");
+    std::map<char, int> count;
+    for (const std::string& t : terms_) {
+      for (char c : t) {
+        Require(std::isalpha(static_cast<unsigned char>(c)) != 0, "Einsum: labels must be letters");
+        Require(std::count(t.begin(), t.end(), c) == 1, "Einsum: a label repeated within one operand");
+        ++count[c];
+      }
+    }
+    if (arrow != std::string::npos) {
+      output_ = equation.substr(arrow + 2);
+      for (char c : output_) {
+        Require(count.count(c) == 1, "Einsum: an output label that no operand has");
+        Require(std::count(output_.begin(), output_.end(), c) == 1, "Einsum: a label repeated in the output");
+      }
+    } else {
+      for (const auto& [c, n] : count)  // implicit: the labels seen once, in alphabetical order
+        if (n == 1) output_ += c;
+    }
+  }
+
+  static cv::Ptr<cv::dnn::Layer> Create(cv::dnn::LayerParams& params) {
+    return cv::makePtr<OnnxEinsum>(params);
+  }
+
+  bool getMemoryShapes(const std::vector<cv::dnn::MatShape>& inputs, const int /*required_outputs*/,
+                       std::vector<cv::dnn::MatShape>& outputs,
+                       std::vector<cv::dnn::MatShape>& /*internals*/) const override {
+    std::vector<cv::dnn::MatShape> shapes = inputs;
+    for (const cv::Mat& b : blobs) shapes.push_back(cv::dnn::shape(b));
+    const std::map<char, int> sizes = Sizes(shapes);
+    cv::dnn::MatShape out;
+    for (char c : output_) out.push_back(sizes.at(c));
+    if (out.empty()) out.push_back(1);  // a scalar, as OpenCV holds one
+    outputs.assign(1, out);
+    return false;
+  }
+
+  void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
+               cv::OutputArrayOfArrays /*internals_arr*/) override {
+    std::vector<cv::Mat> operands, outputs;
+    inputs_arr.getMatVector(operands);
+    outputs_arr.getMatVector(outputs);
+    for (const cv::Mat& b : blobs) operands.push_back(b);
+    std::vector<cv::dnn::MatShape> shapes;
+    for (const cv::Mat& m : operands) {
+      Require(m.type() == CV_32F, "Einsum: float operands only");
+      shapes.push_back(cv::dnn::shape(m));
+    }
+    const std::map<char, int> sizes = Sizes(shapes);
+    float* out = outputs[0].ptr<float>();
+    if (terms_.size() == 1) {
+      Rearrange(operands[0], terms_[0], output_, sizes, out);
+      return;
+    }
+    // Label roles: the batch (both operands and the output), rows (first and output), columns
+    // (second and output), the contraction (both, not the output).
+    const std::string &a = terms_[0], &b = terms_[1];
+    std::string batch, rows, cols, sum;
+    for (char c : output_) {
+      const bool in_a = a.find(c) != std::string::npos, in_b = b.find(c) != std::string::npos;
+      (in_a && in_b ? batch : in_a ? rows : cols) += c;
+    }
+    for (char c : a)
+      if (b.find(c) != std::string::npos && output_.find(c) == std::string::npos) sum += c;
+    const auto extent = [&](const std::string& labels) {
+      int n = 1;
+      for (char c : labels) n *= sizes.at(c);
+      return n;
+    };
+    const int nb = extent(batch), nr = extent(rows), nc = extent(cols), ns = extent(sum);
+    // Each operand as [batch, rows or columns, sum] / [batch, sum, columns]; labels of one
+    // operand only that the output drops are summed away by Rearrange.
+    std::vector<float> left(static_cast<std::size_t>(nb) * nr * ns),
+        right(static_cast<std::size_t>(nb) * ns * nc), product(static_cast<std::size_t>(nb) * nr * nc);
+    Rearrange(operands[0], a, batch + rows + sum, sizes, left.data());
+    Rearrange(operands[1], b, batch + sum + cols, sizes, right.data());
+    for (int k = 0; k < nb; ++k) {
+      const cv::Mat l(nr, ns, CV_32F, left.data() + static_cast<std::size_t>(k) * nr * ns);
+      const cv::Mat r(ns, nc, CV_32F, right.data() + static_cast<std::size_t>(k) * ns * nc);
+      cv::Mat p(nr, nc, CV_32F, product.data() + static_cast<std::size_t>(k) * nr * nc);
+      if (ns == 0) {
+        p.setTo(0);
+      } else {
+        cv::gemm(l, r, 1.0, cv::noArray(), 0.0, p);
+      }
+    }
+    const std::string labels = batch + rows + cols;
+    const int product_shape_rank = static_cast<int>(labels.size());
+    cv::dnn::MatShape product_shape;
+    for (char c : labels) product_shape.push_back(sizes.at(c));
+    if (product_shape_rank == 0) product_shape.push_back(1);
+    const cv::Mat whole(static_cast<int>(product_shape.size()), product_shape.data(), CV_32F, product.data());
+    Rearrange(whole, labels.empty() ? std::string() : labels, output_, sizes, out);
+  }
+
+ private:
+  // Each label's size, checked across the operands; refuses operands that do not fit the terms.
+  std::map<char, int> Sizes(std::vector<cv::dnn::MatShape> shapes) const {
+    Require(shapes.size() == terms_.size(),
+            "Einsum: the operand count differs from the equation's (computed operands come first, then "
+            "constants; see scripts/prepare_onnx_model.py)");
+    std::map<char, int> sizes;
+    for (std::size_t k = 0; k < terms_.size(); ++k) {
+      cv::dnn::MatShape& s = shapes[k];
+      // OpenCV holds a 1-D constant as a 2-D Mat (n x 1) and a scalar as 1 x 1: drop such 1s.
+      while (s.size() > terms_[k].size() && std::find(s.begin(), s.end(), 1) != s.end())
+        s.erase(std::find(s.rbegin(), s.rend(), 1).base() - 1);
+      Require(
+          s.size() == terms_[k].size(),
+          "Einsum: an operand's rank differs from its term (computed operands come first, then constants; "
+          "see scripts/prepare_onnx_model.py)");
+      for (std::size_t d = 0; d < terms_[k].size(); ++d) {
+        const auto [it, added] = sizes.emplace(terms_[k][d], s[d]);
+        Require(added || it->second == s[d],
+                "Einsum: one label with two sizes (broadcasting is not supported)");
+      }
+    }
+    return sizes;
+  }
+
+  // dst (labels `to`, dense, row-major) = src (labels `from`) summed over the labels `to` lacks.
+  static void Rearrange(const cv::Mat& src, const std::string& from, const std::string& to,
+                        const std::map<char, int>& sizes, float* dst) {
+    std::size_t total = 1;
+    for (char c : to) total *= static_cast<std::size_t>(sizes.at(c));
+    std::fill(dst, dst + total, 0.0f);
+    // Strides of `to` for each label of `from` (0 where summed).
+    std::vector<std::size_t> stride(from.size(), 0), extent(from.size(), 1);
+    for (std::size_t d = 0; d < from.size(); ++d) {
+      extent[d] = static_cast<std::size_t>(sizes.at(from[d]));
+      const std::size_t at = to.find(from[d]);
+      if (at == std::string::npos) continue;
+      std::size_t s = 1;
+      for (std::size_t e = at + 1; e < to.size(); ++e) s *= static_cast<std::size_t>(sizes.at(to[e]));
+      stride[d] = s;
+    }
+    const cv::Mat dense = src.isContinuous() ? src : src.clone();
+    const float* in = dense.ptr<float>();
+    std::vector<std::size_t> index(from.size(), 0);
+    std::size_t offset = 0;
+    for (std::size_t k = 0; k < dense.total(); ++k) {
+      dst[offset] += in[k];
+      for (std::size_t d = from.size(); d-- > 0;) {  // odometer over src, last label fastest
+        ++index[d];
+        offset += stride[d];
+        if (index[d] < extent[d]) break;
+        offset -= stride[d] * extent[d];
+        index[d] = 0;
+      }
+    }
+  }
+
+  std::vector<std::string> terms_;
+  std::string output_;
+};
+
 struct Operator {
   const char* name;
   cv::dnn::LayerFactory::Constructor create;
 };
-constexpr Operator kOperators[] = {{"LayerNormalization", &OnnxLayerNormalization::Create}};
+constexpr Operator kOperators[] = {{"LayerNormalization", &OnnxLayerNormalization::Create},
+                                   {"Einsum", &OnnxEinsum::Create}};
 
 std::once_flag registered_once;
 std::vector<std::string> registered;

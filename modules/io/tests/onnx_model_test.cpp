@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <map>
+#include <string>
 #include <vector>
 
 #include "pugs/core/error.h"
@@ -56,7 +58,130 @@ double MaxDifference(const cv::Mat& got, const std::vector<double>& want) {
   return worst;
 }
 
+// A tensor of the given shape with the same formula as Input.
+cv::Mat Filled(const std::vector<int>& shape) {
+  cv::Mat x(static_cast<int>(shape.size()), shape.data(), CV_32F);
+  float* p = x.ptr<float>();
+  for (std::size_t k = 0; k < x.total(); ++k)
+    p[k] = static_cast<float>(std::sin(0.7 * k + 0.3) * (1 + k % 5));
+  return x;
+}
+
+struct Operand {
+  std::string labels;
+  std::vector<int> shape;
+  std::vector<double> values;  // row-major
+};
+
+Operand FromMat(const std::string& labels, const cv::Mat& m) {
+  Operand o{labels, std::vector<int>(m.size.p, m.size.p + m.dims), {}};
+  for (std::size_t k = 0; k < m.total(); ++k) o.values.push_back(m.ptr<float>()[k]);
+  return o;
+}
+
+// Einsum by its definition, in double: every assignment of the labels, the operands' product
+// added into the output element the output labels pick.
+std::vector<double> EinsumByDefinition(const std::vector<Operand>& operands, const std::string& output) {
+  std::map<char, int> size;
+  for (const Operand& o : operands)
+    for (std::size_t d = 0; d < o.labels.size(); ++d) size[o.labels[d]] = o.shape[d];
+  std::string labels;
+  for (const auto& [c, n] : size) labels += c;
+  const auto offset = [&](const std::string& of, const std::map<char, int>& at) {
+    std::size_t k = 0;
+    for (char c : of) k = k * static_cast<std::size_t>(size[c]) + static_cast<std::size_t>(at.at(c));
+    return k;
+  };
+  std::size_t out_total = 1, all = 1;
+  for (char c : output) out_total *= static_cast<std::size_t>(size[c]);
+  for (char c : labels) all *= static_cast<std::size_t>(size[c]);
+  std::vector<double> out(out_total, 0.0);
+  for (std::size_t k = 0; k < all; ++k) {
+    std::map<char, int> at;
+    std::size_t rest = k;
+    for (std::size_t d = labels.size(); d-- > 0;) {
+      at[labels[d]] = static_cast<int>(rest % static_cast<std::size_t>(size[labels[d]]));
+      rest /= static_cast<std::size_t>(size[labels[d]]);
+    }
+    double product = 1.0;
+    for (const Operand& o : operands) product *= o.values[offset(o.labels, at)];
+    out[offset(output, at)] += product;
+  }
+  return out;
+}
+
+// A constant of the generators' formulas (float32, as stored).
+Operand Formula(const std::string& labels, const std::vector<int>& shape, double (*f)(int, int, int)) {
+  Operand o{labels, shape, {}};
+  const int a = shape[0], b = shape.size() > 1 ? shape[1] : 1, c = shape.size() > 2 ? shape[2] : 1;
+  for (int i = 0; i < a; ++i)
+    for (int j = 0; j < b; ++j)
+      for (int k = 0; k < c; ++k) o.values.push_back(static_cast<float>(f(i, j, k)));
+  return o;
+}
+
+double EinsumError(const std::filesystem::path& model, const std::vector<int>& input_shape,
+                   const std::vector<Operand>& constants_before, const std::string& input_labels,
+                   const std::vector<Operand>& constants_after, const std::string& output,
+                   int* rank = nullptr) {
+  cv::dnn::Net net = pugs::io::ReadOnnxModel(model, "test");
+  const cv::Mat x = Filled(input_shape);
+  net.setInput(x);
+  const cv::Mat y = net.forward();
+  if (rank) *rank = y.dims;
+  std::vector<Operand> operands = constants_before;
+  operands.push_back(FromMat(input_labels, x));
+  for (const Operand& o : constants_after) operands.push_back(o);
+  return MaxDifference(y, EinsumByDefinition(operands, output));
+}
+
 }  // namespace
+
+TEST(OnnxModel, EinsumMatchesItsDefinition) {
+  // SAM's relative-position form with a constant, at two batch sizes in one net.
+  const Operand r =
+      Formula("hkc", {4, 6, 3}, [](int h, int k, int c) { return 0.1 * (h + 1) - 0.05 * k + 0.2 * c; });
+  cv::dnn::Net net = pugs::io::ReadOnnxModel(kData / "einsum_rel_pos.onnx", "test");
+  for (const int batch : {2, 1}) {
+    const cv::Mat x = Filled({batch, 4, 5, 3});
+    net.setInput(x);
+    const cv::Mat y = net.forward();
+    ASSERT_EQ(y.dims, 4);
+    EXPECT_EQ(y.size[3], 6);
+    EXPECT_LT(MaxDifference(y, EinsumByDefinition({FromMat("bhwc", x), r}, "bhwk")), 1e-5)
+        << "batch " << batch;
+  }
+  // Two computed operands (the same input twice), a transposing sum over one operand, an
+  // outer product with a constant vector.
+  EXPECT_LT(EinsumError(kData / "einsum_two_computed.onnx", {3, 4, 3}, {}, "bij",
+                        {FromMat("bkj", Filled({3, 4, 3}))}, "bik"),
+            1e-5);
+  int rank = 0;
+  EXPECT_LT(EinsumError(kData / "einsum_reduce.onnx", {3, 3, 4}, {}, "bij", {}, "jb", &rank), 1e-5);
+  EXPECT_EQ(rank, 2);
+  EXPECT_LT(EinsumError(kData / "einsum_outer.onnx", {2, 2, 3}, {}, "abc",
+                        {Formula("d", {4}, [](int d, int, int) { return d + 1.0; })}, "abcd"),
+            1e-5);
+}
+
+TEST(OnnxModel, EinsumWithItsConstantFirstNeedsThePrepareScript) {
+  // OpenCV 4.6 gives a layer its constant operands apart from the computed ones, so pugs'
+  // Einsum takes the computed first: a constant-first export is refused with a message naming
+  // the script, which moves the constant last.
+  const Operand w = Formula("kc", {6, 3}, [](int k, int c, int) { return 0.3 * k - 0.2 * c + 0.1; });
+#if CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR <= 6
+  try {
+    cv::dnn::Net net = pugs::io::ReadOnnxModel(kData / "einsum_constant_first.onnx", "test");
+    net.setInput(Filled({2, 4, 3}));
+    net.forward();
+    FAIL() << "no error";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("prepare_onnx_model.py"), std::string::npos) << e.what();
+  }
+#endif
+  EXPECT_LT(EinsumError(kData / "einsum_constant_first_prepared.onnx", {2, 4, 3}, {w}, "bhc", {}, "bhk"),
+            1e-5);
+}
 
 TEST(OnnxModel, LayerNormalizationOverTheLastAxisMatchesItsDefinition) {
   cv::dnn::Net net = pugs::io::ReadOnnxModel(kData / "layer_norm_last_axis.onnx", "test");
@@ -95,11 +220,10 @@ TEST(OnnxModel, RegistersOnlyWhatThisOpenCvLacks) {
   pugs::io::RegisterOnnxOperators();
   pugs::io::RegisterOnnxOperators();  // idempotent
   const auto added = pugs::io::OnnxOperatorsAddedByPugs();
-  EXPECT_LE(added.size(), 1u);
+  EXPECT_LE(added.size(), 2u);
 #if CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR <= 6
-  // Debian 12's OpenCV has no LayerNormalization layer.
-  ASSERT_EQ(added.size(), 1u);
-  EXPECT_EQ(added[0], "LayerNormalization");
+  // Debian 12's OpenCV has neither a LayerNormalization nor an Einsum layer.
+  EXPECT_EQ(added, (std::vector<std::string>{"LayerNormalization", "Einsum"}));
 #endif
 }
 

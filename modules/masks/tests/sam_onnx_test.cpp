@@ -183,6 +183,43 @@ TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
   ExpectTinyDecoderMatches(decoder, expected, "iou_predictions", "low_res_masks");
 }
 
+// segment-anything's ImageEncoderViT, tiny, exported by torch.onnx itself (make_torch_sam.py):
+// OpenCV 4.6 cannot import it (its window padding's Mod, the relative positions' Einsum, ...);
+// after scripts/prepare_onnx_model.py it gives torch's embeddings, and the generator runs on it.
+TEST(SamOnnx, TorchExportedEncoderRunsOncePrepared) {
+  const auto reference = nlohmann::json::parse(ReadTextFile(kData / "torch_export_sam_reference.json"));
+  const auto want = reference["image_embeddings"].get<std::vector<double>>();
+  const int image_shape[] = {1, 3, 64, 64};
+  cv::Mat image(4, image_shape, CV_32F);
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64; ++x)
+        image.ptr<float>(0, c, y)[x] = static_cast<float>(std::sin(0.3 * x + 0.2 * y + c));
+  if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+    EXPECT_THROW(pugs::io::ReadOnnxModel(kData / "torch_export_sam_encoder.onnx", "SAM encoder"),
+                 pugs::DataError);
+  }
+  cv::dnn::Net encoder =
+      pugs::io::ReadOnnxModel(kData / "torch_export_sam_encoder_prepared.onnx", "SAM encoder");
+  encoder.setInput(image, "image");
+  const cv::Mat embedding = encoder.forward("image_embeddings").clone();
+  ASSERT_EQ(embedding.total(), want.size());
+  double worst = 0, largest = 0;
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    worst = std::max(worst, std::abs(embedding.ptr<float>()[i] - want[i]));
+    largest = std::max(largest, std::abs(want[i]));
+  }
+  EXPECT_GT(largest, 0.5);  // a real signal, not zeros
+  EXPECT_LT(worst, 1e-4);
+
+  SamOnnxOptions options = TinyOptions();
+  options.encoder = (kData / "torch_export_sam_encoder_prepared.onnx").string();
+  SamOnnxGenerator generator(options);
+  cv::Mat rgb(48, 64, CV_32FC3);
+  cv::randu(rgb, 0.0f, 1.0f);
+  ExpectDiscsOnGrid(generator.Generate(rgb), 64, 48, 4);
+}
+
 TEST(SamOnnx, RunsEndToEndOnTheTinyModels) {
   SamOnnxGenerator generator(TinyOptions());
   cv::Mat rgb(48, 64, CV_32FC3);

@@ -4,10 +4,13 @@
 ///
 /// OpenCV 4.6 (Debian 12) has no `LayerNormalization` (ONNX opset 17, the form in which
 /// PyTorch >= 2 and HF exports at opset 17 write every LayerNorm), so no transformer exported
-/// that way imports. RegisterOnnxOperators() registers a layer for it with
-/// cv::dnn::LayerFactory under the ONNX name, which the importer uses for operators it does
-/// not know itself; where OpenCV already creates the layer, nothing is registered and
-/// OpenCV's own is used.
+/// that way imports, and no `Einsum` (SAM's image encoder: its decomposed relative positions).
+/// RegisterOnnxOperators() registers a layer for each with cv::dnn::LayerFactory under the
+/// ONNX name, which the importer uses for operators it does not know itself; where OpenCV
+/// already creates the layer, nothing is registered and OpenCV's own is used. The Einsum layer
+/// takes one or two operands without "..." and, since the importer hands a layer its constant
+/// operands apart from the computed ones, the computed operands first
+/// (scripts/prepare_onnx_model.py moves a constant first operand last).
 #pragma once
 
 #include <opencv2/core/utils/logger.hpp>
