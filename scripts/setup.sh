@@ -7,7 +7,8 @@
 #   scripts/setup.sh --models   also python3-onnx (scripts/prepare_onnx_model.py, its test, and
 #                               regenerating the tiny test ONNX models)
 #   scripts/setup.sh --torch    also python3-torch (only to regenerate the torch.onnx test
-#                               exports: modules/clip/tests/data/make_torch_exports.py)
+#                               exports: modules/clip/tests/data/make_torch_exports.py,
+#                               modules/masks/tests/tools/make_torch_sam.py)
 set -euo pipefail
 
 packages=(
