@@ -426,8 +426,7 @@ def derive_sizes(sizes, n, x):
     out = None
     if op == "Reshape" and len(x) > 1 and x[1] is not None and x[1].ndim == 1:
         entries = [dims[0][k] if (e == 0 and k < len(dims[0])) else e for k, e in enumerate(x[1])]
-        if all(isinstance(e, (int, Size)) for e in entries) and entries.count(-1) <= 1 and not any(
-                unknown(d) for d in dims[0]):
+        if all(isinstance(e, (int, Size)) for e in entries) and entries.count(-1) <= 1:
             if -1 in entries:
                 known = product([e for e in entries if e != -1])
                 total = product(dims[0])
@@ -465,6 +464,67 @@ def derive_sizes(sizes, n, x):
             out = list(dims[0])
             for a in axes:
                 out.insert(a, 1)
+    elif op in ("ReduceMean", "ReduceSum", "ReduceMax", "ReduceMin"):
+        axes = attribute(n, "axes")
+        if axes is None and len(x) > 1 and x[1] is not None and all(isinstance(a, int) for a in x[1].reshape(-1)):
+            axes = [int(a) for a in x[1].reshape(-1)]
+        if axes is not None:
+            rank = len(dims[0])
+            axes = {a + rank if a < 0 else a for a in axes}
+            keep = attribute(n, "keepdims", 1)
+            out = [1 if k in axes else d for k, d in enumerate(dims[0]) if keep or k not in axes]
+    elif op == "Slice" and len(x) >= 3 and all(v is not None for v in x[1:3]):
+        known = all(isinstance(e, int) for v in x[1:] if v is not None for e in v.reshape(-1))
+        if known:
+            starts, ends = [int(e) for e in x[1].reshape(-1)], [int(e) for e in x[2].reshape(-1)]
+            rank = len(dims[0])
+            axes = [int(e) for e in x[3].reshape(-1)] if len(x) > 3 and x[3] is not None else list(range(len(starts)))
+            steps = [int(e) for e in x[4].reshape(-1)] if len(x) > 4 and x[4] is not None else [1] * len(starts)
+            out = list(dims[0])
+            for a, b, e, st in zip(axes, starts, ends, steps):
+                a = a + rank if a < 0 else a
+                if not isinstance(out[a], int):
+                    out = None
+                    break
+                out[a] = len(range(*slice(b, e, st).indices(out[a])))
+    elif op == "Pad" and len(x) > 1 and x[1] is not None and all(isinstance(e, int) for e in x[1].reshape(-1)):
+        pads = [int(e) for e in x[1].reshape(-1)]
+        rank = len(dims[0])
+        if len(pads) == 2 * rank and all(isinstance(d, int) for d, p in zip(dims[0], pads) if p or pads[rank:]):
+            out = [d if not (pads[k] or pads[k + rank]) else d + pads[k] + pads[k + rank] for k, d in enumerate(dims[0])]
+    elif op == "Concat":
+        axis = attribute(n, "axis", 0)
+        if all(d is not None and len(d) == len(dims[0]) for d in dims):
+            axis = axis + len(dims[0]) if axis < 0 else axis
+            parts = [d[axis] for d in dims]
+            if all(isinstance(p, int) for p in parts):
+                out = list(dims[0])
+                out[axis] = sum(parts)
+    elif op == "Split" and len(n.output) > 1:
+        axis = attribute(n, "axis", 0)
+        rank = len(dims[0])
+        axis = axis + rank if axis < 0 else axis
+        split = attribute(n, "split")
+        if split is None and len(x) > 1 and x[1] is not None and all(isinstance(e, int) for e in x[1].reshape(-1)):
+            split = [int(e) for e in x[1].reshape(-1)]
+        if split is None and isinstance(dims[0][axis], int) and dims[0][axis] % len(n.output) == 0:
+            split = [dims[0][axis] // len(n.output)] * len(n.output)
+        if split is not None and len(split) == len(n.output):
+            for o, part in zip(n.output, split):
+                shape = list(dims[0])
+                shape[axis] = part
+                have = sizes.get(o)
+                sizes[o] = shape if have is None or len(have) != len(shape) else [
+                    s if unknown(h) else h for h, s in zip(have, shape)]
+        return
+    elif op == "Squeeze":
+        axes = attribute(n, "axes")
+        if axes is None and len(x) > 1 and x[1] is not None and all(isinstance(a, int) for a in x[1].reshape(-1)):
+            axes = [int(a) for a in x[1].reshape(-1)]
+        if axes is not None:
+            rank = len(dims[0])
+            axes = {a + rank if a < 0 else a for a in axes}
+            out = [d for k, d in enumerate(dims[0]) if k not in axes]
     elif op in UNARY:
         out = list(dims[0])
     elif op in ELEMENTWISE and len(dims) == 2 and dims[1] is not None:
@@ -973,7 +1033,7 @@ def prepare(model):
     # cut has fixed the sequence length), and the broadcast Expands dropped while shape
     # inference still sees the batch axis; then the Reshape targets.
     constants = reshapes = folded = 0
-    for _ in range(8):
+    for _ in range(32):
         more_constants, _ = resolve_shapes(model, targets=False)
         more_folded = fold_constants(model)
         constants, folded = constants + more_constants, folded + more_folded

@@ -208,28 +208,49 @@ class OnnxEinsum : public cv::dnn::Layer {
       return n;
     };
     const int nb = extent(batch), nr = extent(rows), nc = extent(cols), ns = extent(sum);
+    const auto all_kept = [&](const std::string& term) {
+      return std::all_of(term.begin(), term.end(),
+                         [&](char c) { return output_.find(c) != std::string::npos; });
+    };
+    if (sum.empty() && all_kept(a) && all_kept(b)) {
+      ElementwiseProduct(operands[0], operands[1], sizes, out);  // a broadcast, in the output's order
+      return;
+    }
     // Each operand as [batch, rows or columns, sum] / [batch, sum, columns]; labels of one
     // operand only that the output drops are summed away by Rearrange.
     std::vector<float> left(static_cast<std::size_t>(nb) * nr * ns),
-        right(static_cast<std::size_t>(nb) * ns * nc), product(static_cast<std::size_t>(nb) * nr * nc);
+        right(static_cast<std::size_t>(nb) * ns * nc);
     Rearrange(operands[0], a, batch + rows + sum, sizes, left.data());
     Rearrange(operands[1], b, batch + sum + cols, sizes, right.data());
+    const std::string labels = batch + rows + cols;
+    // The product goes straight to the output when it is in the output's order (SAM's
+    // broadcasts, an outer product with ones), else through a buffer.
+    std::vector<float> buffer;
+    float* product = out;
+    if (labels != output_) {
+      buffer.resize(static_cast<std::size_t>(nb) * nr * nc);
+      product = buffer.data();
+    }
     for (int k = 0; k < nb; ++k) {
-      const cv::Mat l(nr, ns, CV_32F, left.data() + static_cast<std::size_t>(k) * nr * ns);
-      const cv::Mat r(ns, nc, CV_32F, right.data() + static_cast<std::size_t>(k) * ns * nc);
-      cv::Mat p(nr, nc, CV_32F, product.data() + static_cast<std::size_t>(k) * nr * nc);
-      if (ns == 0) {
-        p.setTo(0);
+      const float* lk = left.data() + static_cast<std::size_t>(k) * nr * ns;
+      const float* rk = right.data() + static_cast<std::size_t>(k) * ns * nc;
+      float* pk = product + static_cast<std::size_t>(k) * nr * nc;
+      if (sum.empty()) {  // nothing contracted: an outer product, no gemm needed
+        for (int i = 0; i < nr; ++i)
+          for (int j = 0; j < nc; ++j) pk[static_cast<std::size_t>(i) * nc + j] = lk[i] * rk[j];
+      } else if (ns == 0) {
+        std::fill(pk, pk + static_cast<std::size_t>(nr) * nc, 0.0f);
       } else {
+        const cv::Mat l(nr, ns, CV_32F, const_cast<float*>(lk)), r(ns, nc, CV_32F, const_cast<float*>(rk));
+        cv::Mat p(nr, nc, CV_32F, pk);
         cv::gemm(l, r, 1.0, cv::noArray(), 0.0, p);
       }
     }
-    const std::string labels = batch + rows + cols;
-    const int product_shape_rank = static_cast<int>(labels.size());
+    if (labels == output_) return;
     cv::dnn::MatShape product_shape;
     for (char c : labels) product_shape.push_back(sizes.at(c));
-    if (product_shape_rank == 0) product_shape.push_back(1);
-    const cv::Mat whole(static_cast<int>(product_shape.size()), product_shape.data(), CV_32F, product.data());
+    if (product_shape.empty()) product_shape.push_back(1);
+    const cv::Mat whole(static_cast<int>(product_shape.size()), product_shape.data(), CV_32F, product);
     Rearrange(whole, labels.empty() ? std::string() : labels, output_, sizes, out);
   }
 
@@ -258,6 +279,49 @@ class OnnxEinsum : public cv::dnn::Layer {
     return sizes;
   }
 
+  // out (the output's labels) = a * b where every label of a and b is kept: each output element
+  // reads one element of each (SAM's broadcasts, an outer product with ones). Runs of the
+  // output's last label, strided in a and b.
+  void ElementwiseProduct(const cv::Mat& a_mat, const cv::Mat& b_mat, const std::map<char, int>& sizes,
+                          float* out) const {
+    const auto strides = [&](const std::string& term) {
+      std::vector<std::size_t> s(output_.size(), 0);
+      for (std::size_t d = 0; d < term.size(); ++d) {
+        std::size_t step = 1;
+        for (std::size_t e = d + 1; e < term.size(); ++e) step *= static_cast<std::size_t>(sizes.at(term[e]));
+        s[output_.find(term[d])] = step;
+      }
+      return s;
+    };
+    const cv::Mat a_dense = a_mat.isContinuous() ? a_mat : a_mat.clone();
+    const cv::Mat b_dense = b_mat.isContinuous() ? b_mat : b_mat.clone();
+    const float *pa = a_dense.ptr<float>(), *pb = b_dense.ptr<float>();
+    const std::vector<std::size_t> sa = strides(terms_[0]), sb = strides(terms_[1]);
+    const std::size_t dims = output_.size();
+    if (dims == 0) {
+      out[0] = pa[0] * pb[0];
+      return;
+    }
+    std::vector<std::size_t> extent(dims), index(dims - 1, 0);
+    std::size_t total = 1;
+    for (std::size_t d = 0; d < dims; ++d)
+      total *= extent[d] = static_cast<std::size_t>(sizes.at(output_[d]));
+    const std::size_t run = extent[dims - 1], la = sa[dims - 1], lb = sb[dims - 1];
+    std::size_t oa = 0, ob = 0;
+    for (std::size_t o = 0; o < total; o += run) {
+      for (std::size_t i = 0; i < run; ++i) out[o + i] = pa[oa + i * la] * pb[ob + i * lb];
+      for (std::size_t e = dims - 1; e-- > 0;) {  // odometer over the other output labels
+        ++index[e];
+        oa += sa[e];
+        ob += sb[e];
+        if (index[e] < extent[e]) break;
+        oa -= sa[e] * extent[e];
+        ob -= sb[e] * extent[e];
+        index[e] = 0;
+      }
+    }
+  }
+
   // dst (labels `to`, dense, row-major) = src (labels `from`) summed over the labels `to` lacks.
   static void Rearrange(const cv::Mat& src, const std::string& from, const std::string& to,
                         const std::map<char, int>& sizes, float* dst) {
@@ -276,16 +340,28 @@ class OnnxEinsum : public cv::dnn::Layer {
     }
     const cv::Mat dense = src.isContinuous() ? src : src.clone();
     const float* in = dense.ptr<float>();
-    std::vector<std::size_t> index(from.size(), 0);
+    if (from == to) {
+      std::copy(in, in + total, dst);
+      return;
+    }
+    // Runs of the last label: contiguous in dst too when it stays last (a row copy or add).
+    std::size_t run = 1, dims = from.size();
+    if (dims > 0 && stride[dims - 1] == 1) {
+      run = extent[dims - 1];
+      --dims;
+    }
+    std::vector<std::size_t> index(dims, 0);
     std::size_t offset = 0;
-    for (std::size_t k = 0; k < dense.total(); ++k) {
-      dst[offset] += in[k];
-      for (std::size_t d = from.size(); d-- > 0;) {  // odometer over src, last label fastest
-        ++index[d];
-        offset += stride[d];
-        if (index[d] < extent[d]) break;
-        offset -= stride[d] * extent[d];
-        index[d] = 0;
+    for (std::size_t k = 0; k < dense.total(); k += run) {
+      float* d = dst + offset;
+      const float* s = in + k;
+      for (std::size_t i = 0; i < run; ++i) d[i] += s[i];
+      for (std::size_t e = dims; e-- > 0;) {  // odometer over the other labels, last fastest
+        ++index[e];
+        offset += stride[e];
+        if (index[e] < extent[e]) break;
+        offset -= stride[e] * extent[e];
+        index[e] = 0;
       }
     }
   }

@@ -162,6 +162,14 @@ TEST(OnnxModel, EinsumMatchesItsDefinition) {
   EXPECT_LT(EinsumError(kData / "einsum_outer.onnx", {2, 2, 3}, {}, "abc",
                         {Formula("d", {4}, [](int d, int, int) { return d + 1.0; })}, "abcd"),
             1e-5);
+  // The product read in the output's order, strided in the operands: a label inserted in the
+  // middle (SAM's rel_w[:, :, :, None, :]) and an elementwise product.
+  EXPECT_LT(EinsumError(kData / "einsum_outer_middle.onnx", {2, 2, 3}, {}, "abd",
+                        {Formula("c", {4}, [](int c, int, int) { return c + 1.0; })}, "abcd"),
+            1e-5);
+  EXPECT_LT(EinsumError(kData / "einsum_hadamard.onnx", {2, 2, 3}, {}, "abc",
+                        {FromMat("abc", Filled({2, 2, 3}))}, "abc"),
+            1e-5);
 }
 
 TEST(OnnxModel, EinsumWithItsConstantFirstNeedsThePrepareScript) {

@@ -13,6 +13,9 @@ outputs are committed, so the tests need no Python.
   einsum_two_computed.onnx    X [N,4,3] -> Einsum("bij,bkj->bik", X, X) -> Y [N,4,4]
   einsum_reduce.onnx          X [N,3,4] -> Einsum("bij->jb", X) -> Y [4,N]
   einsum_outer.onnx           X [N,2,3] -> Einsum("abc,d->abcd", X, V[d] = d + 1) -> Y [N,2,3,4]
+  einsum_outer_middle.onnx    X [N,2,3] -> Einsum("abd,c->abcd", X, V[c] = c + 1) -> Y [N,2,4,3]
+                              (SAM's rel_w[:, :, :, None, :] broadcast, made explicit)
+  einsum_hadamard.onnx        X [N,2,3] -> Einsum("abc,abc->abc", X, X) -> Y [N,2,3]
   einsum_constant_first.onnx  X [N,4,3] -> Einsum("kc,bhc->bhk", W[k,c] = 0.3 k - 0.2 c + 0.1, X)
                               -> Y [N,4,6]; as exported (the constant first, which OpenCV 4.6
                               hands the layer apart from X: refused) and _prepared.onnx (through
@@ -67,6 +70,11 @@ def main():
     save("einsum_outer", oh.make_node("Einsum", ["X", "V"], ["Y"], equation="abc,d->abcd"),
          [oh.make_tensor_value_info("X", f, ["N", 2, 3])], [oh.make_tensor_value_info("Y", f, ["N", 2, 3, 4])],
          [numpy_helper.from_array(np.arange(1, 5, dtype=np.float32), "V")])
+    save("einsum_outer_middle", oh.make_node("Einsum", ["X", "V"], ["Y"], equation="abd,c->abcd"),
+         [oh.make_tensor_value_info("X", f, ["N", 2, 3])], [oh.make_tensor_value_info("Y", f, ["N", 2, 4, 3])],
+         [numpy_helper.from_array(np.arange(1, 5, dtype=np.float32), "V")])
+    save("einsum_hadamard", oh.make_node("Einsum", ["X", "X"], ["Y"], equation="abc,abc->abc"),
+         [oh.make_tensor_value_info("X", f, ["N", 2, 3])], [oh.make_tensor_value_info("Y", f, ["N", 2, 3])], [])
     k, c = np.meshgrid(np.arange(6), np.arange(3), indexing="ij")
     save("einsum_constant_first", oh.make_node("Einsum", ["W", "X"], ["Y"], equation="kc,bhc->bhk"),
          [oh.make_tensor_value_info("X", f, ["N", 4, 3])], [oh.make_tensor_value_info("Y", f, ["N", 4, 6])],
