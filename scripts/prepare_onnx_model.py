@@ -415,6 +415,16 @@ def unknown(d):
             str(d.powers[0][0]).startswith(("?", "unk__")))
 
 
+def axes_of(n, x):
+    """A node's axes: its attribute (below opset 13) or its second input's known values (`x`:
+    the inputs' values, ints or arrays); None when neither is known."""
+    axes = attribute(n, "axes")
+    if axes is None and len(x) > 1 and x[1] is not None and all(
+            isinstance(a, (int, np.integer)) for a in np.asarray(x[1]).reshape(-1)):
+        axes = [int(a) for a in np.asarray(x[1]).reshape(-1)]
+    return None if axes is None else list(axes)
+
+
 def derive_sizes(sizes, n, x):
     """Where ONNX's shape inference lost a free size (a Reshape by -1 of a tensor holding the
     batch, e.g. HF's view(N * heads, -1, head_dim), and everything after it), the sizes that
@@ -455,9 +465,7 @@ def derive_sizes(sizes, n, x):
                         labels[c] = size
             out = [labels[c] for c in rhs] if all(c in labels for c in rhs) else None
     elif op == "Unsqueeze":
-        axes = attribute(n, "axes")
-        if axes is None and len(x) > 1 and x[1] is not None and all(isinstance(a, int) for a in x[1].reshape(-1)):
-            axes = [int(a) for a in x[1].reshape(-1)]
+        axes = axes_of(n, x)
         if axes is not None:
             rank = len(dims[0]) + len(axes)
             axes = sorted(a + rank if a < 0 else a for a in axes)
@@ -465,9 +473,7 @@ def derive_sizes(sizes, n, x):
             for a in axes:
                 out.insert(a, 1)
     elif op in ("ReduceMean", "ReduceSum", "ReduceMax", "ReduceMin"):
-        axes = attribute(n, "axes")
-        if axes is None and len(x) > 1 and x[1] is not None and all(isinstance(a, int) for a in x[1].reshape(-1)):
-            axes = [int(a) for a in x[1].reshape(-1)]
+        axes = axes_of(n, x)
         if axes is not None:
             rank = len(dims[0])
             axes = {a + rank if a < 0 else a for a in axes}
@@ -518,9 +524,7 @@ def derive_sizes(sizes, n, x):
                     s if unknown(h) else h for h, s in zip(have, shape)]
         return
     elif op == "Squeeze":
-        axes = attribute(n, "axes")
-        if axes is None and len(x) > 1 and x[1] is not None and all(isinstance(a, int) for a in x[1].reshape(-1)):
-            axes = [int(a) for a in x[1].reshape(-1)]
+        axes = axes_of(n, x)
         if axes is not None:
             rank = len(dims[0])
             axes = {a + rank if a < 0 else a for a in axes}
@@ -1294,9 +1298,7 @@ def evaluate_constant_node(n, x):
     if op == "Where" and len(x) == 3:
         return np.where(x[0], x[1], x[2]).astype(np.result_type(x[1], x[2]))
     if op in ("Unsqueeze", "Squeeze"):
-        axes = attribute(n, "axes")
-        if axes is None and len(x) > 1 and x[1] is not None:
-            axes = [int(a) for a in x[1].reshape(-1)]
+        axes = axes_of(n, x)
         if op == "Squeeze":
             return np.squeeze(x[0], axis=None if axes is None else tuple(axes))
         y, rank = x[0], x[0].ndim + len(axes)

@@ -103,6 +103,18 @@ void ExpectDiscsOnGrid(const std::vector<Mask>& masks, int width, int height, in
   }
 }
 
+// The tests' encoder input: x[c, y, x] = sin(0.3 x + 0.2 y + c), 1x3x64x64 (the generators'
+// reference images).
+cv::Mat FormulaImage() {
+  const int shape[] = {1, 3, 64, 64};
+  cv::Mat image(4, shape, CV_32F);
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64; ++x)
+        image.ptr<float>(0, c, y)[x] = static_cast<float>(std::sin(0.3 * x + 0.2 * y + c));
+  return image;
+}
+
 // Runs a tiny decoder on the reference's embedding and prompt (point (20, 30) and the padding
 // point, no mask, a 48x64 image) and checks iou_predictions and low_res_masks against the
 // reference's `iou_key` and `low_key`. has_mask_input is fed only where the decoder has it.
@@ -140,11 +152,7 @@ void ExpectTinyDecoderMatches(cv::dnn::Net& decoder, const nlohmann::json& expec
 // (tiny_sam_expected.json): every operator of the tiny models computes what ONNX specifies.
 TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
   const auto expected = nlohmann::json::parse(ReadTextFile(kData / "tiny_sam_expected.json"));
-  const int image_shape[] = {1, 3, 64, 64};
-  cv::Mat image(4, image_shape, CV_32F);
-  for (int c = 0; c < 3; ++c)
-    for (int y = 0; y < 64; ++y)
-      for (int x = 0; x < 64; ++x) image.ptr<float>(0, c, y)[x] = static_cast<float>(std::sin(0.3 * x + 0.2 * y + c));
+  const cv::Mat image = FormulaImage();
   cv::dnn::Net encoder = cv::dnn::readNetFromONNX((kData / "tiny_sam_encoder.onnx").string());
   encoder.setInput(image, "image");
   const cv::Mat embedding = encoder.forward("image_embeddings").clone();
@@ -189,12 +197,7 @@ TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
 TEST(SamOnnx, TorchExportedEncoderRunsOncePrepared) {
   const auto reference = nlohmann::json::parse(ReadTextFile(kData / "torch_export_sam_reference.json"));
   const auto want = reference["image_embeddings"].get<std::vector<double>>();
-  const int image_shape[] = {1, 3, 64, 64};
-  cv::Mat image(4, image_shape, CV_32F);
-  for (int c = 0; c < 3; ++c)
-    for (int y = 0; y < 64; ++y)
-      for (int x = 0; x < 64; ++x)
-        image.ptr<float>(0, c, y)[x] = static_cast<float>(std::sin(0.3 * x + 0.2 * y + c));
+  const cv::Mat image = FormulaImage();
   if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
     EXPECT_THROW(pugs::io::ReadOnnxModel(kData / "torch_export_sam_encoder.onnx", "SAM encoder"),
                  pugs::DataError);
