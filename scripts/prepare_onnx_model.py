@@ -820,13 +820,15 @@ def squeezes_as_reshapes(model):
 def explicit_broadcasts(model, fresh):
     """An elementwise Add/Sub/Mul/Div of two computed tensors of static sizes where one is
     broadcast along axes of size 1 (SAM's attn.view(B, h, w, h, w) + rel_h[..., None]): OpenCV
-    4.6 fails at forward on every such broadcast (3- to 5-D, any axis, tried). The broadcast operand, without those axes, is expanded by an outer
-    product with ones (an Einsum, which pugs' layer computes), so both operands have one shape.
-    Returns the count."""
+    4.6 fails at forward on every such broadcast (3- to 5-D, any axis, tried). The broadcast
+    operand, without those axes, is expanded by an outer product with ones (an Einsum, opset >=
+    12, which pugs' layer computes), so both operands have one shape. Returns (count, count of
+    those left because the opset is below 12)."""
     g = model.graph
+    opset = next((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), 0)
     graph = Graph(model)
     shape_values(graph)
-    count, new_nodes, inits = 0, {}, []
+    count, left, new_nodes, inits = 0, 0, {}, []
     letters = "abcdefghijklmnopqrstuvwxyz"
     for n in g.node:
         if n.op_type not in ("Add", "Sub", "Mul", "Div") or len(n.input) != 2 or any(
@@ -841,6 +843,9 @@ def explicit_broadcasts(model, fresh):
             axes = [k for k in range(len(mine)) if mine[k] == 1 and other[k] > 1]
             if not axes or any(mine[k] != other[k] and k not in axes for k in range(len(mine))):
                 continue
+            if opset < 12:
+                left += 1
+                break
             full = letters[:len(mine)]
             kept = "".join(full[k] for k in range(len(mine)) if k not in axes)
             spread = "".join(full[k] for k in axes)
@@ -862,7 +867,7 @@ def explicit_broadcasts(model, fresh):
         del g.node[:]
         g.node.extend(kept_nodes)
         g.initializer.extend(inits)
-    return count
+    return count, left
 
 
 def trim_empty_inputs(model):
@@ -1191,9 +1196,12 @@ def prepare(model):
         g.value_info.extend(live_info)
 
     # 3. Broadcasts between computed tensors (after the LayerNorms, whose own are fused away).
-    broadcasts = explicit_broadcasts(model, fresh)
+    broadcasts, left = explicit_broadcasts(model, fresh)
     if broadcasts:
         notes.append(f"{broadcasts} broadcast(s) between computed tensors made explicit (Einsum with ones)")
+    if left:
+        warnings.append(f"{left} broadcast(s) between computed tensors left as they are (the Einsum that would "
+                        "make them explicit needs opset 12; OpenCV 4.6 fails on them at forward): export at opset >= 12")
 
     # 4. What OpenCV 4.6 will still refuse or limit.
     graph = Graph(model)
