@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""prepare_onnx_model.py IN.onnx OUT.onnx [--set-input NAME=VALUE] [--outputs A,B]: rewrites an exported model (a CLIP image or text
+"""prepare_onnx_model.py IN.onnx OUT.onnx [--set-input NAME=VALUE] [--set-dim NAME=SIZE] [--outputs A,B]: rewrites an exported model (a CLIP image or text
 encoder, a SAM encoder) into forms that Debian 12's OpenCV 4.6 DNN computes correctly, with
 the same results. Needs python3-onnx (scripts/setup.sh --models). See docs/clip.md, "Real CLIP
 exports and OpenCV 4.6".
@@ -40,7 +40,16 @@ What it rewrites:
     operands first); an elementwise broadcast between two computed tensors of static sizes
     (rel_h[..., None] added to the 5-D scores; OpenCV 4.6 fails at forward) is made explicit
     by an Einsum outer product with ones.
-  - With --set-input and --outputs (SAM's decoder: --set-input has_mask_input=0 --outputs
+  - What SAM's decoder export adds (torch.onnx of segment_anything/utils/onnx.py's
+    SamOnnxModel; with --set-dim num_points=2, so that its sizes are static): the Expand of
+    point_labels to the embedding's shape (a computed tensor: made explicit as above), Unsqueeze
+    axes counted from the end (OpenCV 4.6 takes them from the front only), Mul by a constant
+    that broadcasts over a computed tensor without being its per-sample shape (the point
+    embeddings times (labels == i); OpenCV 4.6 applies it along the wrong axis) broadcast to
+    that shape, and the dense positional encoding's MatMul, Sin, Cos and Split of constants
+    evaluated.
+  - With --set-dim NAME=SIZE: the inputs' free dimension NAME fixed to SIZE.
+  - With --set-input and --outputs (SAM's decoder: --set-input has_mask_input=0 --set-dim num_points=2 --outputs
     iou_predictions,low_res_masks, which is all pugs_masks reads): an input fixed to a constant
     (OpenCV 4.6 cannot multiply the [1]-shaped has_mask_input with a tensor) and only the named
     outputs kept (the export's mask post-processing sizes its Resize and Slice at run time,
@@ -818,45 +827,80 @@ def squeezes_as_reshapes(model):
 
 
 def explicit_broadcasts(model, fresh):
-    """An elementwise Add/Sub/Mul/Div of two computed tensors of static sizes where one is
-    broadcast along axes of size 1 (SAM's attn.view(B, h, w, h, w) + rel_h[..., None]): OpenCV
-    4.6 fails at forward on every such broadcast (3- to 5-D, any axis, tried). The broadcast
-    operand, without those axes, is expanded by an outer product with ones (an Einsum, opset >=
-    12, which pugs' layer computes), so both operands have one shape. Returns (count, count of
-    those left because the opset is below 12)."""
+    """Broadcasts of computed tensors of static sizes, which OpenCV 4.6 fails on: an elementwise
+    Add/Sub/Mul/Div of two computed tensors where one is broadcast along axes of size 1 (SAM's
+    attn.view(B, h, w, h, w) + rel_h[..., None]; it fails at forward on every such broadcast
+    tried, 3- to 5-D, any axis), and an Expand of a computed tensor to a constant shape (SAM's
+    point_labels.unsqueeze(-1).expand_as(...); refused at import). The broadcast operand,
+    without its axes of size 1, is expanded by an outer product with ones (an Einsum, opset >=
+    12, which pugs' layer computes). Returns (count, count of those left because the opset is
+    below 12)."""
     g = model.graph
     opset = next((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), 0)
     graph = Graph(model)
     shape_values(graph)
     count, left, new_nodes, inits = 0, 0, {}, []
     letters = "abcdefghijklmnopqrstuvwxyz"
+
+    def expand(name, mine, target, before):
+        # Nodes writing `name` (sizes `mine`, of target's rank) broadcast to `target`; the new name.
+        axes = [k for k in range(len(mine)) if mine[k] != target[k]]
+        full = letters[:len(target)]
+        kept = "".join(full[k] for k in range(len(mine)) if k not in axes)
+        spread = "".join(full[k] for k in axes)
+        squeezed, shape, ones, expanded = fresh("unbroadcast"), fresh("unbroadcast_shape"), fresh("ones"), fresh("broadcast")
+        inits.extend([numpy_helper.from_array(np.array([mine[k] for k in range(len(mine)) if k not in axes] or [1],
+                                                       np.int64), shape),
+                      numpy_helper.from_array(np.ones([target[k] for k in axes], np.float32), ones)])
+        new_nodes.setdefault(id(before), []).extend([
+            helper.make_node("Reshape", [name, shape], [squeezed], name=fresh("Unbroadcast")),
+            helper.make_node("Einsum", [squeezed, ones], [expanded], name=fresh("Broadcast"),
+                             equation=f"{kept},{spread}->{full}")])
+        return expanded
+
+    def broadcastable(mine, target):
+        return (len(mine) == len(target) and len(target) <= len(letters) and
+                all(isinstance(d, int) for d in mine + target) and
+                all(m == t or m == 1 for m, t in zip(mine, target)) and mine != target)
+
     for n in g.node:
+        if n.op_type == "Expand" and graph.const(n.input[0]) is None and graph.const(n.input[1]) is not None:
+            mine, target = graph.sizes.get(n.input[0]), [int(d) for d in graph.const(n.input[1]).reshape(-1)]
+            if mine is None or len(mine) > len(target):
+                continue
+            mine = [1] * (len(target) - len(mine)) + list(mine)
+            target = [max(m, t) if isinstance(m, int) else t for m, t in zip(mine, target)]
+            if not broadcastable(mine, target):
+                continue
+            if opset < 12:
+                left += 1
+                continue
+            source = n.input[0]
+            if len(mine) != len(graph.sizes[source]):  # leading axes of 1 first
+                source_shape = fresh("rank_shape")
+                inits.append(numpy_helper.from_array(np.array(mine, np.int64), source_shape))
+                ranked = fresh("ranked")
+                new_nodes.setdefault(id(n), []).append(helper.make_node("Reshape", [source, source_shape], [ranked]))
+                source = ranked
+            out = expand(source, mine, target, n)
+            n.op_type, n.input[0] = "Identity", out
+            del n.input[1:]
+            count += 1
+            continue
         if n.op_type not in ("Add", "Sub", "Mul", "Div") or len(n.input) != 2 or any(
                 graph.const(i) is not None for i in n.input):
             continue
         a, b = (graph.sizes.get(i) for i in n.input)
-        if a is None or b is None or len(a) != len(b) or len(a) > len(letters) or not all(
-                isinstance(d, int) for d in a + b):
+        if a is None or b is None:
             continue
         for side in (0, 1):
             mine, other = (a, b) if side == 0 else (b, a)
-            axes = [k for k in range(len(mine)) if mine[k] == 1 and other[k] > 1]
-            if not axes or any(mine[k] != other[k] and k not in axes for k in range(len(mine))):
+            if not broadcastable(mine, other):
                 continue
             if opset < 12:
                 left += 1
                 break
-            full = letters[:len(mine)]
-            kept = "".join(full[k] for k in range(len(mine)) if k not in axes)
-            spread = "".join(full[k] for k in axes)
-            squeezed, shape, ones, expanded = fresh("unbroadcast"), fresh("unbroadcast_shape"), fresh("ones"), fresh("broadcast")
-            inits += [numpy_helper.from_array(np.array([mine[k] for k in range(len(mine)) if k not in axes] or [1],
-                                                       np.int64), shape),
-                      numpy_helper.from_array(np.ones([other[k] for k in axes], np.float32), ones)]
-            new_nodes[id(n)] = [helper.make_node("Reshape", [n.input[side], shape], [squeezed], name=fresh("Unbroadcast")),
-                                helper.make_node("Einsum", [squeezed, ones], [expanded], name=fresh("Broadcast"),
-                                                 equation=f"{kept},{spread}->{full}")]
-            n.input[side] = expanded
+            n.input[side] = expand(n.input[side], mine, other, n)
             count += 1
             break
     if count:
@@ -908,6 +952,79 @@ def constants_last_in_einsum(model):
             if a.name == "equation":
                 a.s = f"{terms[1]},{terms[0]}->{rhs}".encode()
         count += 1
+    return count
+
+
+def positive_unsqueeze_axes(model):
+    """Unsqueeze axes counted from the end (torch's unsqueeze(-1)): OpenCV 4.6 takes only axes
+    from the front. Counted from the front of the output's rank. Returns the count."""
+    g = model.graph
+    graph = Graph(model)
+    count = 0
+    for n in g.node:
+        if n.op_type != "Unsqueeze":
+            continue
+        shape = graph.shapes.get(n.input[0])
+        from_input = len(n.input) > 1 and graph.const(n.input[1]) is not None
+        axes = graph.const(n.input[1]) if from_input else attribute(n, "axes")
+        if shape is None or axes is None or not np.any(np.asarray(axes) < 0):
+            continue
+        rank = len(shape) + np.asarray(axes).size
+        positive = np.where(np.asarray(axes) < 0, np.asarray(axes) + rank, np.asarray(axes)).astype(np.int64)
+        if from_input:
+            name = n.input[1] + "_pugs_positive"
+            if graph.const(name) is None:  # one copy per shared axes constant
+                g.initializer.append(numpy_helper.from_array(positive.reshape(np.asarray(axes).shape), name))
+                graph.consts[name] = positive
+            n.input[1] = name
+        else:
+            for a in n.attribute:
+                if a.name == "axes":
+                    del a.ints[:]
+                    a.ints.extend(int(v) for v in positive.reshape(-1))
+        count += 1
+    if count:
+        remove_dead_nodes(model)
+    return count
+
+
+def per_sample_factors(model):
+    """A Mul (or Div by) a constant that broadcasts over a computed tensor of static sizes
+    without matching its per-sample shape (SAM's point_embeddings[i] * (labels == i), a [1, C]
+    constant on [1, N, C]): OpenCV 4.6 applies such a constant along the wrong axis and fails at
+    forward (as LayerNorm's gamma Mul). The constant becomes the per-sample shape (the tensor's
+    shape without its batch axis), which OpenCV 4.6 multiplies into every sample. Only
+    constants of up to 2^20 values that way. Returns the count."""
+    g = model.graph
+    graph = Graph(model)
+    shape_values(graph)
+    count, inits = 0, []
+    for n in g.node:
+        if n.op_type not in ("Mul", "Div") or len(n.input) != 2:
+            continue
+        sides = (0, 1) if n.op_type == "Mul" else (1,)
+        for side in sides:
+            c, x = graph.const(n.input[side]), graph.sizes.get(n.input[1 - side])
+            if c is None or graph.const(n.input[1 - side]) is not None or x is None or c.size == 1 or c.ndim > len(x):
+                continue
+            sample = x[1:]
+            if not sample or not all(isinstance(d, int) for d in sample) or list(c.shape) == sample:
+                continue
+            aligned = c.reshape((1,) * (len(x) - c.ndim) + c.shape)
+            if aligned.shape[0] != 1 or any(a not in (1, d) for a, d in zip(aligned.shape[1:], sample)):
+                continue
+            if int(np.prod(sample)) > 1 << 20:
+                continue
+            name = n.input[side] + "_pugs_per_sample"
+            if graph.const(name) is None and name not in {t.name for t in inits}:
+                inits.append(numpy_helper.from_array(
+                    np.ascontiguousarray(np.broadcast_to(aligned[0], sample)).astype(c.dtype), name))
+            n.input[side] = name
+            count += 1
+            break
+    if count:
+        g.initializer.extend(inits)
+        remove_dead_nodes(model)
     return count
 
 
@@ -1070,6 +1187,9 @@ def prepare(model):
     positive = positive_slice_axes(model)
     if positive:
         notes.append(f"{positive} Slice axis list(s) counted from the front")
+    positive = positive_unsqueeze_axes(model)
+    if positive:
+        notes.append(f"{positive} Unsqueeze axis list(s) counted from the front")
     squeezes = squeezes_as_reshapes(model)
     if squeezes:
         notes.append(f"{squeezes} Squeeze(s) by an axes input written as Reshape")
@@ -1196,6 +1316,9 @@ def prepare(model):
         g.value_info.extend(live_info)
 
     # 3. Broadcasts between computed tensors (after the LayerNorms, whose own are fused away).
+    factors = per_sample_factors(model)
+    if factors:
+        notes.append(f"{factors} constant factor(s) broadcast to the per-sample shape")
     broadcasts, left = explicit_broadcasts(model, fresh)
     if broadcasts:
         notes.append(f"{broadcasts} broadcast(s) between computed tensors made explicit (Einsum with ones)")
@@ -1284,8 +1407,17 @@ def evaluate_constant_node(n, x):
         if x[0].dtype.kind == "f":
             return (x[0] / x[1]).astype(x[0].dtype)
         return np.trunc(x[0] / x[1]).astype(x[0].dtype)  # ONNX integer division truncates
-    if op in ("Identity", "Neg", "Sqrt", "Not"):
-        return {"Identity": lambda v: v, "Neg": np.negative, "Sqrt": np.sqrt, "Not": np.logical_not}[op](x[0])
+    unary = {"Identity": lambda v: v, "Neg": np.negative, "Sqrt": np.sqrt, "Not": np.logical_not, "Sin": np.sin,
+             "Cos": np.cos, "Exp": np.exp, "Log": np.log, "Abs": np.abs, "Floor": np.floor, "Ceil": np.ceil,
+             "Reciprocal": np.reciprocal, "Relu": lambda v: np.maximum(v, 0)}
+    if op in unary:
+        y = unary[op](x[0])
+        return y.astype(x[0].dtype) if x[0].dtype.kind == "f" else y
+    if op == "Pow" and len(x) == 2 and x[0].dtype.kind == "f":
+        return np.power(x[0], x[1]).astype(x[0].dtype)
+    if op == "MatMul" and len(x) == 2:
+        # SAM's dense positional encoding: a constant grid times its constant Gaussian matrix.
+        return np.matmul(x[0], x[1]).astype(np.result_type(x[0], x[1]))
     if op == "Reshape" and len(x) == 2:
         return x[0].reshape([int(d) if d != 0 else x[0].shape[k] for k, d in enumerate(x[1])])
     if op == "Cast":
@@ -1348,18 +1480,29 @@ def fold_constants(model):
         x = [values.get(i) if i else None for i in n.input]
         y = None
         required = [v for i, v in zip(n.input, x) if i]
-        if n.op_type != "Constant" and required and all(v is not None for v in required) and len(n.output) == 1:
+        if n.op_type != "Constant" and required and all(v is not None for v in required):
             try:
-                y = evaluate_constant_node(n, x)
+                if n.op_type == "Split":  # several outputs (torch's repeat_interleave splits its sizes)
+                    axis = attribute(n, "axis", 0)
+                    sizes = attribute(n, "split")
+                    if sizes is None and len(x) > 1 and x[1] is not None:
+                        sizes = [int(s) for s in x[1].reshape(-1)]
+                    if sizes is None:
+                        sizes = [x[0].shape[axis] // len(n.output)] * len(n.output)
+                    y = np.split(x[0], np.cumsum(sizes)[:-1], axis=axis) if len(sizes) == len(n.output) else None
+                elif len(n.output) == 1:
+                    y = evaluate_constant_node(n, x)
+                    y = None if y is None else [y]
             except (ValueError, IndexError, TypeError, KeyError):
                 y = None
-            if y is not None and np.asarray(y).size > FOLD_LIMIT:
+            if y is not None and sum(np.asarray(part).size for part in y) > FOLD_LIMIT:
                 y = None
         if y is None:
             kept.append(n)
             continue
-        values[n.output[0]] = np.asarray(y)
-        new_inits.append(numpy_helper.from_array(np.asarray(y), n.output[0]))
+        for name, part in zip(n.output, y):
+            values[name] = np.asarray(part)
+            new_inits.append(numpy_helper.from_array(np.asarray(part), name))
         folded += 1
     if folded:
         del g.node[:]
@@ -1382,7 +1525,17 @@ def parse_arguments(argv):
                              "has_mask_input=0, which OpenCV 4.6 cannot multiply); repeatable")
     parser.add_argument("--outputs", metavar="A,B", help="keep only these graph outputs (e.g. SAM's "
                         "iou_predictions,low_res_masks: its mask post-processing does not import)")
+    parser.add_argument("--set-dim", action="append", default=[], metavar="NAME=SIZE",
+                        help="fix the inputs' free dimension NAME to SIZE, so that the shapes it sizes "
+                             "become constants (e.g. SAM's decoder: num_points=2, what pugs_masks sends); "
+                             "repeatable")
     a = parser.parse_args(argv[1:])  # exits 2 on bad options
+    dims = {}
+    for item in a.set_dim:
+        name, sep, value = item.partition("=")
+        if not name or not sep or not value.isdigit() or int(value) < 1:
+            parser.error(f"--set-dim wants NAME=SIZE (a positive integer), not '{item}'")
+        dims[name] = int(value)
     fixed = {}
     for item in a.set_input:
         name, sep, value = item.partition("=")
@@ -1395,14 +1548,30 @@ def parse_arguments(argv):
     keep = [k for k in (a.outputs or "").split(",") if k]
     if a.outputs is not None and not keep:
         parser.error("--outputs wants output names separated by commas")
-    return a.input, a.output, fixed, keep
+    return a.input, a.output, fixed, keep, dims
+
+
+def fix_dimensions(model, dims):
+    """The graph inputs' free dimensions named in `dims` ({dim_param: size}) fixed to that size
+    (the outputs' too). Raises ValueError for a name no input has. Notes."""
+    found = set()
+    for v in list(model.graph.input) + list(model.graph.output):
+        for d in v.type.tensor_type.shape.dim:
+            if d.HasField("dim_param") and d.dim_param in dims:
+                found.add(d.dim_param)
+                d.dim_value = dims[d.dim_param]  # clears dim_param (a oneof)
+    missing = sorted(set(dims) - found)
+    if missing:
+        raise ValueError(f"--set-dim {missing[0]}: no input has a dimension of that name")
+    del model.graph.value_info[:]  # inferred anew from the fixed sizes
+    return [f"dimension {name} fixed to {size}" for name, size in dims.items()]
 
 
 def main(argv):
-    src, dst, fixed, keep = parse_arguments(argv)
+    src, dst, fixed, keep, dims = parse_arguments(argv)
     try:
         model = onnx.load(src)
-        notes = fix_inputs_and_outputs(model, fixed, keep)
+        notes = fix_dimensions(model, dims) + fix_inputs_and_outputs(model, fixed, keep)
         folded = fold_constants(model)
         if folded:
             notes.append(f"{folded} node(s) of constants evaluated")

@@ -202,6 +202,8 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
       {masks / "tiny_sam_encoder_official_ln2d.onnx", masks / "tiny_sam_encoder_official_ln2d_prepared.onnx",
        ""},
       {masks / "torch_export_sam_encoder.onnx", masks / "torch_export_sam_encoder_prepared.onnx", ""},
+      {masks / "torch_export_sam_decoder.onnx", masks / "torch_export_sam_decoder_prepared.onnx",
+       " --set-input has_mask_input=0 --set-dim num_points=2 --outputs iou_predictions,low_res_masks"},
       {root / "modules/io/tests/data/einsum_constant_first.onnx",
        root / "modules/io/tests/data/einsum_constant_first_prepared.onnx", ""},
       {masks / "tiny_sam_decoder_official_postprocess.onnx",
@@ -235,6 +237,8 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
   EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --outputs no_such_output"), 1);
   EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --set-input point_coords=0"),
             1);  // not fixed
+  EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --set-dim num_points"), 2);
+  EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --set-dim no_such_dim=2"), 1);
   EXPECT_FALSE(std::filesystem::exists(dir / "a.onnx"));
   EXPECT_FALSE(std::filesystem::exists(dir / "b.onnx"));
   std::filesystem::remove_all(dir);

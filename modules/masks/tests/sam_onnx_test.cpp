@@ -117,7 +117,8 @@ cv::Mat FormulaImage() {
 
 // Runs a tiny decoder on the reference's embedding and prompt (point (20, 30) and the padding
 // point, no mask, a 48x64 image) and checks iou_predictions and low_res_masks against the
-// reference's `iou_key` and `low_key`. has_mask_input is fed only where the decoder has it.
+// reference's `iou_key` and `low_key`. has_mask_input and orig_im_size are fed only where the
+// decoder has them.
 void ExpectTinyDecoderMatches(cv::dnn::Net& decoder, const nlohmann::json& expected,
                               const std::string& iou_key, const std::string& low_key) {
   const auto want_embedding = expected["image_embeddings"].get<std::vector<double>>();
@@ -135,7 +136,8 @@ void ExpectTinyDecoderMatches(cv::dnn::Net& decoder, const nlohmann::json& expec
   if (decoder.getLayer(0)->outputNameToIndex("has_mask_input") >= 0)
     decoder.setInput(cv::Mat(1, 1, CV_32F, cv::Scalar(0)), "has_mask_input");
   const cv::Mat orig_size = (cv::Mat_<float>(1, 2) << 48.0f, 64.0f);
-  decoder.setInput(orig_size, "orig_im_size");
+  if (decoder.getLayer(0)->outputNameToIndex("orig_im_size") >= 0)
+    decoder.setInput(orig_size, "orig_im_size");
   std::vector<cv::Mat> outs;
   decoder.forward(outs, std::vector<cv::String>{"iou_predictions", "low_res_masks"});
   const auto want_iou = expected[iou_key].get<std::vector<double>>();
@@ -191,10 +193,13 @@ TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
   ExpectTinyDecoderMatches(decoder, expected, "iou_predictions", "low_res_masks");
 }
 
-// segment-anything's ImageEncoderViT, tiny, exported by torch.onnx itself (make_torch_sam.py):
-// OpenCV 4.6 cannot import it (its window padding's Mod, the relative positions' Einsum, ...);
-// after scripts/prepare_onnx_model.py it gives torch's embeddings, and the generator runs on it.
-TEST(SamOnnx, TorchExportedEncoderRunsOncePrepared) {
+// segment-anything's ImageEncoderViT and SamOnnxModel (its export wrapper of the prompt encoder
+// and mask decoder), tiny, exported by torch.onnx itself (make_torch_sam.py): OpenCV 4.6 cannot
+// import them (the window padding's Mod, the relative positions' Einsum; the decoder's run-time
+// Expand/Where over the point count, ...); after scripts/prepare_onnx_model.py (the decoder
+// with --set-input has_mask_input=0 --set-dim num_points=2 --outputs
+// iou_predictions,low_res_masks) they give torch's numbers, and the generator runs on them.
+TEST(SamOnnx, TorchExportedEncoderAndDecoderRunOncePrepared) {
   const auto reference = nlohmann::json::parse(ReadTextFile(kData / "torch_export_sam_reference.json"));
   const auto want = reference["image_embeddings"].get<std::vector<double>>();
   const cv::Mat image = FormulaImage();
@@ -221,6 +226,25 @@ TEST(SamOnnx, TorchExportedEncoderRunsOncePrepared) {
   cv::Mat rgb(48, 64, CV_32FC3);
   cv::randu(rgb, 0.0f, 1.0f);
   ExpectDiscsOnGrid(generator.Generate(rgb), 64, 48, 4);
+
+  if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+    EXPECT_THROW(pugs::io::ReadOnnxModel(kData / "torch_export_sam_decoder.onnx", "SAM decoder"),
+                 pugs::DataError);
+  }
+  cv::dnn::Net decoder =
+      pugs::io::ReadOnnxModel(kData / "torch_export_sam_decoder_prepared.onnx", "SAM decoder");
+  ExpectTinyDecoderMatches(decoder, reference, "iou_predictions", "low_res_masks");
+  // Both torch exports in the generator (random weights: whatever masks pass its thresholds,
+  // each a valid mask of the image).
+  options.decoder = (kData / "torch_export_sam_decoder_prepared.onnx").string();
+  options.pred_iou_thresh = 0.0;  // untrained scores: keep what the decoder gives
+  options.stability_score_thresh = 0.0;
+  SamOnnxGenerator torch_generator(options);
+  for (const Mask& m : torch_generator.Generate(rgb)) {
+    EXPECT_EQ(m.pixels.rows, 48);
+    EXPECT_EQ(m.pixels.cols, 64);
+    EXPECT_EQ(m.area, cv::countNonZero(m.pixels));
+  }
 }
 
 TEST(SamOnnx, RunsEndToEndOnTheTinyModels) {

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes a tiny SAM image encoder exported by torch.onnx itself, so that the tests run the graph
+"""Writes a tiny SAM image encoder and mask decoder exported by torch.onnx itself, so that the tests run the graph
 a real export of segment-anything's ImageEncoderViT contains rather than forms written by hand:
 the patch embedding and NHWC tokens, the absolute position embedding, windowed attention
 (window_partition's F.pad and reshapes, window_unpartition's crop) and one global block, the
@@ -14,8 +14,16 @@ python3-onnx (scripts/setup.sh --torch); the outputs are committed. Deterministi
 
   torch_export_sam_encoder.onnx           "image" [1,3,64,64] -> "image_embeddings" [1,8,8,8], opset 14
   torch_export_sam_encoder_prepared.onnx  that file through scripts/prepare_onnx_model.py
-  torch_export_sam_reference.json         torch's embeddings of the image
-                                          sin(0.3 x + 0.2 y + c) (the SamOnnx tests' image)
+  torch_export_sam_decoder.onnx           segment_anything/utils/onnx.py's SamOnnxModel over the
+                                          prompt encoder, mask decoder and TwoWayTransformer
+                                          (tiny; the I/O of tiny_sam_decoder_official_postprocess.onnx),
+                                          opset 17, the point count free, as its export script writes it
+  torch_export_sam_decoder_prepared.onnx  that file through the script with --set-input
+                                          has_mask_input=0 --set-dim num_points=2 --outputs
+                                          iou_predictions,low_res_masks
+  torch_export_sam_reference.json         torch's embeddings of the image sin(0.3 x + 0.2 y + c)
+                                          (the SamOnnx tests' image) and the decoder's outputs on
+                                          them for the tests' prompt
 
 With --full-size DIR it writes instead, to DIR, the encoder at SAM ViT-B's size (1024x1024,
 patch 16, width 768, 12 heads, 12 blocks, window 14, global blocks 2, 5, 8, 11, 256 channels;
@@ -24,6 +32,7 @@ formula image at 1024x1024 as raw float32 (sam_vit_b_embeddings.f32), for docs/m
 """
 import importlib.util
 import json
+import math
 import os
 import sys
 
@@ -152,6 +161,153 @@ class ImageEncoderViT(nn.Module):
         return self.neck(x.permute(0, 3, 1, 2))
 
 
+# --- The decoder: segment_anything/utils/onnx.py's SamOnnxModel over the prompt encoder, the
+# mask decoder and its TwoWayTransformer (segment_anything/modeling), tiny: an 8x8x8 embedding,
+# 64 px image, 4 mask tokens, low-res masks 32x32 (the sizes of tiny_sam_decoder.onnx).
+E, C, S = 8, 8, 64
+
+
+class MLP(nn.Module):
+    def __init__(self, i, h, o, n, sigmoid=False):
+        super().__init__()
+        dims = [h] * (n - 1)
+        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip([i] + dims, dims + [o]))
+        self.n, self.sigmoid = n, sigmoid
+    def forward(self, x):
+        for k, layer in enumerate(self.layers):
+            x = F.relu(layer(x)) if k < self.n - 1 else layer(x)
+        return torch.sigmoid(x) if self.sigmoid else x
+
+class DecoderAttention(nn.Module):
+    def __init__(self, dim, heads, downsample=1):
+        super().__init__()
+        self.internal, self.heads = dim // downsample, heads
+        self.q_proj, self.k_proj, self.v_proj = (nn.Linear(dim, self.internal) for _ in range(3))
+        self.out_proj = nn.Linear(self.internal, dim)
+    def _separate(self, x):
+        b, n, c = x.shape
+        return x.reshape(b, n, self.heads, c // self.heads).transpose(1, 2)
+    def _recombine(self, x):
+        b, h, n, c = x.shape
+        return x.transpose(1, 2).reshape(b, n, h * c)
+    def forward(self, q, k, v):
+        q, k, v = self._separate(self.q_proj(q)), self._separate(self.k_proj(k)), self._separate(self.v_proj(v))
+        _, _, _, c = q.shape
+        attn = q @ k.permute(0, 1, 3, 2)
+        attn = attn / math.sqrt(c)
+        attn = torch.softmax(attn, dim=-1)
+        return self.out_proj(self._recombine(attn @ v))
+
+class TwoWayBlock(nn.Module):
+    def __init__(self, dim, heads, mlp, skip_first_pe):
+        super().__init__()
+        self.self_attn = DecoderAttention(dim, heads)
+        self.norm1, self.norm2, self.norm3, self.norm4 = (nn.LayerNorm(dim) for _ in range(4))
+        self.cross_t2i, self.cross_i2t = DecoderAttention(dim, heads, 2), DecoderAttention(dim, heads, 2)
+        self.mlp = nn.Sequential(nn.Linear(dim, mlp), nn.ReLU(), nn.Linear(mlp, dim))
+        self.skip_first_pe = skip_first_pe
+    def forward(self, queries, keys, query_pe, key_pe):
+        if self.skip_first_pe:
+            queries = self.self_attn(queries, queries, queries)
+        else:
+            q = queries + query_pe
+            queries = queries + self.self_attn(q, q, queries)
+        queries = self.norm1(queries)
+        q, k = queries + query_pe, keys + key_pe
+        queries = self.norm2(queries + self.cross_t2i(q, k, keys))
+        queries = self.norm3(queries + self.mlp(queries))
+        q, k = queries + query_pe, keys + key_pe
+        keys = self.norm4(keys + self.cross_i2t(k, q, queries))
+        return queries, keys
+
+class TwoWayTransformer(nn.Module):
+    def __init__(self, depth=2, dim=C, heads=2, mlp=16):
+        super().__init__()
+        self.layers = nn.ModuleList(TwoWayBlock(dim, heads, mlp, i == 0) for i in range(depth))
+        self.final_attn = DecoderAttention(dim, heads, 2)
+        self.norm_final = nn.LayerNorm(dim)
+    def forward(self, image_embedding, image_pe, point_embedding):
+        bs, c, h, w = image_embedding.shape
+        image_embedding = image_embedding.flatten(2).permute(0, 2, 1)
+        image_pe = image_pe.flatten(2).permute(0, 2, 1)
+        queries, keys = point_embedding, image_embedding
+        for layer in self.layers:
+            queries, keys = layer(queries, keys, point_embedding, image_pe)
+        q, k = queries + point_embedding, keys + image_pe
+        queries = self.norm_final(queries + self.final_attn(q, k, keys))
+        return queries, keys
+
+class SamOnnxModel(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.gaussian = nn.Parameter(torch.randn(2, C // 2))  # PositionEmbeddingRandom's buffer
+        self.point_embeddings = nn.ParameterList(nn.Parameter(torch.randn(1, C)) for _ in range(4))
+        self.not_a_point = nn.Parameter(torch.randn(1, C))
+        self.no_mask = nn.Parameter(torch.randn(1, C))
+        self.mask_downscaling = nn.Sequential(nn.Conv2d(1, 2, 2, 2), LayerNorm2d(2), nn.GELU(), nn.Conv2d(2, 4, 2, 2),
+                                              LayerNorm2d(4), nn.GELU(), nn.Conv2d(4, C, 1))
+        self.num_mask_tokens = 4
+        self.iou_token, self.mask_tokens = nn.Embedding(1, C), nn.Embedding(4, C)
+        self.transformer = TwoWayTransformer()
+        self.output_upscaling = nn.Sequential(nn.ConvTranspose2d(C, C // 4, 2, 2), LayerNorm2d(C // 4), nn.GELU(),
+                                              nn.ConvTranspose2d(C // 4, C // 8, 2, 2), nn.GELU())
+        self.hypers = nn.ModuleList(MLP(C, C, C // 8, 3) for _ in range(4))
+        self.iou_head = MLP(C, 16, 4, 3)
+    def _pe_encoding(self, coords):
+        coords = 2 * coords - 1
+        coords = coords @ self.gaussian
+        coords = 2 * np.pi * coords
+        return torch.cat([torch.sin(coords), torch.cos(coords)], dim=-1)
+    def get_dense_pe(self):
+        y = (torch.arange(E, dtype=torch.float32) + 0.5) / E
+        x = (torch.arange(E, dtype=torch.float32) + 0.5) / E
+        grid = torch.stack([x[None, :].expand(E, E), y[:, None].expand(E, E)], dim=-1)
+        return self._pe_encoding(grid).permute(2, 0, 1).unsqueeze(0)
+    def _embed_points(self, point_coords, point_labels):
+        point_coords = point_coords + 0.5
+        point_coords = point_coords / S
+        point_embedding = self._pe_encoding(point_coords)
+        point_labels = point_labels.unsqueeze(-1).expand_as(point_embedding)
+        point_embedding = point_embedding * (point_labels != -1)
+        point_embedding = point_embedding + self.not_a_point * (point_labels == -1)
+        for i in range(4):
+            point_embedding = point_embedding + self.point_embeddings[i] * (point_labels == i)
+        return point_embedding
+    def _embed_masks(self, input_mask, has_mask_input):
+        mask_embedding = has_mask_input * self.mask_downscaling(input_mask)
+        return mask_embedding + (1 - has_mask_input) * self.no_mask.reshape(1, -1, 1, 1)
+    def forward(self, image_embeddings, point_coords, point_labels, mask_input, has_mask_input, orig_im_size):
+        sparse = self._embed_points(point_coords, point_labels)
+        dense = self._embed_masks(mask_input, has_mask_input)
+        output_tokens = torch.cat([self.iou_token.weight, self.mask_tokens.weight], dim=0)
+        output_tokens = output_tokens.unsqueeze(0).expand(sparse.size(0), -1, -1)
+        tokens = torch.cat((output_tokens, sparse), dim=1)
+        src = torch.repeat_interleave(image_embeddings, tokens.shape[0], dim=0)
+        src = src + dense
+        pos_src = torch.repeat_interleave(self.get_dense_pe(), tokens.shape[0], dim=0)
+        b, c, h, w = src.shape
+        hs, src = self.transformer(src, pos_src, tokens)
+        iou_token_out = hs[:, 0, :]
+        mask_tokens_out = hs[:, 1:(1 + self.num_mask_tokens), :]
+        src = src.transpose(1, 2).view(b, c, h, w)
+        up = self.output_upscaling(src)
+        hyper_in = torch.stack([self.hypers[i](mask_tokens_out[:, i, :]) for i in range(4)], dim=1)
+        b, c, h, w = up.shape
+        masks = (hyper_in @ up.view(b, c, h * w)).view(b, -1, h, w)
+        scores = self.iou_head(iou_token_out)
+        # mask_postprocessing (sized at run time by orig_im_size)
+        upscaled = F.interpolate(masks, (S, S), mode="bilinear", align_corners=False)
+        prepadded = self.resize_longest(orig_im_size).to(torch.int64)
+        upscaled = upscaled[..., : prepadded[0], : prepadded[1]]
+        orig = orig_im_size.to(torch.int64)
+        upscaled = F.interpolate(upscaled, size=(orig[0], orig[1]), mode="bilinear", align_corners=False)
+        return upscaled, scores, masks
+    def resize_longest(self, input_image_size):
+        input_image_size = input_image_size.to(torch.float32)
+        scale = S / torch.max(input_image_size)
+        return torch.floor(scale * input_image_size + 0.5)
+
+
 def formula_image(side):
     # The SamOnnx tests' image: x[c, y, x] = sin(0.3 x + 0.2 y + c).
     c, y, x = np.meshgrid(np.arange(3), np.arange(side), np.arange(side), indexing="ij")
@@ -168,14 +324,18 @@ def build(**sizes):
     return model
 
 
-def export_and_prepare(model, image, raw):
-    torch.onnx.export(model, image, raw, input_names=["image"], output_names=["image_embeddings"],
-                      opset_version=14, do_constant_folding=True)
+def load_prepare():
     spec = importlib.util.spec_from_file_location(
         "prepare_onnx_model", os.path.join(HERE, "../../../../scripts/prepare_onnx_model.py"))
     prepare = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(prepare)
-    if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
+    return prepare
+
+
+def export_and_prepare(model, image, raw):
+    torch.onnx.export(model, image, raw, input_names=["image"], output_names=["image_embeddings"],
+                      opset_version=14, do_constant_folding=True)
+    if load_prepare().main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
         sys.exit(f"{raw}: prepare_onnx_model.py failed")
 
 
@@ -195,11 +355,36 @@ def main():
     model = build()
     image = formula_image(64)
     with torch.no_grad():
-        embeddings = model(image).numpy()
+        embeddings = model(image)
         export_and_prepare(model, image, os.path.join(out, "torch_export_sam_encoder.onnx"))
+    # The decoder on those embeddings and the tests' prompt: point (20, 30) and the padding
+    # point, no mask, a 48x64 image. Exported as segment-anything's export script does (opset
+    # 17, the point count free); prepared with the options docs/masks.md gives.
+    decoder = SamOnnxModel().eval()
+    for m in decoder.modules():
+        if isinstance(m, (nn.LayerNorm, LayerNorm2d)):
+            nn.init.uniform_(m.weight, 0.8, 1.2)
+            nn.init.normal_(m.bias, 0.0, 0.1)
+    prompt = (embeddings, torch.tensor([[[20.0, 30.0], [0.0, 0.0]]]), torch.tensor([[1.0, -1.0]]),
+              torch.zeros(1, 1, 4 * E, 4 * E), torch.tensor([0.0]), torch.tensor([48.0, 64.0]))
+    raw = os.path.join(out, "torch_export_sam_decoder.onnx")
+    with torch.no_grad():
+        _, scores, low_res = decoder(*prompt)
+        torch.onnx.export(decoder, prompt, raw,
+                          input_names=["image_embeddings", "point_coords", "point_labels", "mask_input",
+                                       "has_mask_input", "orig_im_size"],
+                          output_names=["masks", "iou_predictions", "low_res_masks"],
+                          dynamic_axes={"point_coords": {1: "num_points"}, "point_labels": {1: "num_points"}},
+                          opset_version=17, do_constant_folding=True)
+    if load_prepare().main(["", raw, raw.replace(".onnx", "_prepared.onnx"), "--set-input", "has_mask_input=0",
+                            "--set-dim", "num_points=2", "--outputs", "iou_predictions,low_res_masks"]) != 0:
+        sys.exit(f"{raw}: prepare_onnx_model.py failed")
     with open(os.path.join(out, "torch_export_sam_reference.json"), "w") as f:
         json.dump({"image": "sin(0.3 x + 0.2 y + c), 1x3x64x64", "torch": torch.__version__,
-                   "image_embeddings": [float(v) for v in embeddings.reshape(-1)]}, f, indent=1)
+                   "image_embeddings": [float(v) for v in embeddings.numpy().reshape(-1)],
+                   "prompt": "point (20, 30) label 1, padding point (0, 0) label -1, no mask, image 48x64",
+                   "iou_predictions": [float(v) for v in scores.numpy().reshape(-1)],
+                   "low_res_masks": [float(v) for v in low_res.numpy().reshape(-1)]}, f, indent=1)
         f.write("\n")
 
 
