@@ -994,7 +994,8 @@ def per_sample_factors(model):
     constant on [1, N, C]): OpenCV 4.6 applies such a constant along the wrong axis and fails at
     forward (as LayerNorm's gamma Mul). The constant becomes the per-sample shape (the tensor's
     shape without its batch axis), which OpenCV 4.6 multiplies into every sample. Only
-    constants of up to 2^20 values that way. Returns the count."""
+    constants of up to 2^20 values that way; one value per channel of axis 1 (NCHW scales),
+    which OpenCV 4.6 applies correctly, stays. Returns the count."""
     g = model.graph
     graph = Graph(model)
     shape_values(graph)
@@ -1013,6 +1014,8 @@ def per_sample_factors(model):
             aligned = c.reshape((1,) * (len(x) - c.ndim) + c.shape)
             if aligned.shape[0] != 1 or any(a not in (1, d) for a, d in zip(aligned.shape[1:], sample)):
                 continue
+            if [k for k, a in enumerate(aligned.shape) if a != 1] == [1]:
+                continue  # one value per channel (axis 1): what OpenCV 4.6 applies correctly
             if int(np.prod(sample)) > 1 << 20:
                 continue
             name = n.input[side] + "_pugs_per_sample"
