@@ -1181,27 +1181,18 @@ def prepare(model):
         notes.append(f"{folded} node(s) of constants they made evaluated")
     if expands:
         notes.append(f"{expands} Expand(s) of a constant dropped where the readers broadcast it anyway")
-    prefixes = rewrite_prefix_tokens(model, fresh)
-    if prefixes:
-        notes.append(f"{prefixes} class-token concatenation(s) rewritten as Pad + Add")
-    squeezed = squeeze_constant_addends(model)
-    if squeezed:
-        notes.append(f"{squeezed} constant addend(s) without their batch axis of 1")
-    positive = positive_slice_axes(model)
-    if positive:
-        notes.append(f"{positive} Slice axis list(s) counted from the front")
-    positive = positive_unsqueeze_axes(model)
-    if positive:
-        notes.append(f"{positive} Unsqueeze axis list(s) counted from the front")
-    squeezes = squeezes_as_reshapes(model)
-    if squeezes:
-        notes.append(f"{squeezes} Squeeze(s) by an axes input written as Reshape")
-    trimmed = trim_empty_inputs(model)
-    if trimmed:
-        notes.append(f"{trimmed} node(s) without their trailing omitted inputs")
-    reordered = constants_last_in_einsum(model)
-    if reordered:
-        notes.append(f"{reordered} Einsum(s) with their constant operand moved last")
+    # Then the local rewrites, in this order; each says how many places it changed.
+    rewrites = ((lambda: rewrite_prefix_tokens(model, fresh), "class-token concatenation(s) rewritten as Pad + Add"),
+                (lambda: squeeze_constant_addends(model), "constant addend(s) without their batch axis of 1"),
+                (lambda: positive_slice_axes(model), "Slice axis list(s) counted from the front"),
+                (lambda: positive_unsqueeze_axes(model), "Unsqueeze axis list(s) counted from the front"),
+                (lambda: squeezes_as_reshapes(model), "Squeeze(s) by an axes input written as Reshape"),
+                (lambda: trim_empty_inputs(model), "node(s) without their trailing omitted inputs"),
+                (lambda: constants_last_in_einsum(model), "Einsum(s) with their constant operand moved last"))
+    for rewrite, note in rewrites:
+        made = rewrite()
+        if made:
+            notes.append(f"{made} {note}")
     graph = Graph(model)
 
     # 1. Decomposed LayerNorms.
