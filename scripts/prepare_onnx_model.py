@@ -424,6 +424,18 @@ def unknown(d):
             str(d.powers[0][0]).startswith(("?", "unk__")))
 
 
+def split_sizes(n, x, length):
+    """A Split's part sizes: its attribute (below opset 13), its second input's known values, or
+    `length` (the split axis's size, an int or None) in equal parts; None when not known."""
+    sizes = attribute(n, "split")
+    if sizes is None and len(x) > 1 and x[1] is not None and all(
+            isinstance(e, (int, np.integer)) for e in np.asarray(x[1]).reshape(-1)):
+        sizes = [int(e) for e in np.asarray(x[1]).reshape(-1)]
+    if sizes is None and isinstance(length, (int, np.integer)) and length % len(n.output) == 0:
+        sizes = [int(length) // len(n.output)] * len(n.output)
+    return None if sizes is None or len(sizes) != len(n.output) else list(sizes)
+
+
 def axes_of(n, x):
     """A node's axes: its attribute (below opset 13) or its second input's known values (`x`:
     the inputs' values, ints or arrays); None when neither is known."""
@@ -519,12 +531,8 @@ def derive_sizes(sizes, n, x):
         axis = attribute(n, "axis", 0)
         rank = len(dims[0])
         axis = axis + rank if axis < 0 else axis
-        split = attribute(n, "split")
-        if split is None and len(x) > 1 and x[1] is not None and all(isinstance(e, int) for e in x[1].reshape(-1)):
-            split = [int(e) for e in x[1].reshape(-1)]
-        if split is None and isinstance(dims[0][axis], int) and dims[0][axis] % len(n.output) == 0:
-            split = [dims[0][axis] // len(n.output)] * len(n.output)
-        if split is not None and len(split) == len(n.output):
+        split = split_sizes(n, x, dims[0][axis])
+        if split is not None:
             for o, part in zip(n.output, split):
                 shape = list(dims[0])
                 shape[axis] = part
@@ -1478,12 +1486,8 @@ def fold_constants(model):
             try:
                 if n.op_type == "Split":  # several outputs (torch's repeat_interleave splits its sizes)
                     axis = attribute(n, "axis", 0)
-                    sizes = attribute(n, "split")
-                    if sizes is None and len(x) > 1 and x[1] is not None:
-                        sizes = [int(s) for s in x[1].reshape(-1)]
-                    if sizes is None:
-                        sizes = [x[0].shape[axis] // len(n.output)] * len(n.output)
-                    y = np.split(x[0], np.cumsum(sizes)[:-1], axis=axis) if len(sizes) == len(n.output) else None
+                    sizes = split_sizes(n, x, x[0].shape[axis])
+                    y = None if sizes is None else np.split(x[0], np.cumsum(sizes)[:-1], axis=axis)
                 elif len(n.output) == 1:
                     y = evaluate_constant_node(n, x)
                     y = None if y is None else [y]
