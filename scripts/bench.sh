@@ -2,8 +2,8 @@
 # Builds and runs the rasterizer benchmarks (and, with --masks, the mask-set I/O ones; with
 # --onnx-model, an ONNX image encoder's forward), writing Google Benchmark JSON.
 #
-#   scripts/bench.sh [--data DIR] [--out FILE.json] [--threads N] [--masks] [--onnx-model M.onnx]
-#                    [-- extra benchmark flags]
+#   scripts/bench.sh [--data DIR] [--out FILE.json] [--threads N] [--masks] [--onnx-model M.onnx
+#                    [--onnx-input-size S] [--onnx-batches 1,16]] [-- extra benchmark flags]
 #
 # --data DIR: a NeRF-synthetic scene (transforms_train.json + train/*.png), e.g.
 #   ../shared/data/nerf_synthetic_lego; adds BM_TrainStep/200 and /400 (one full training step:
@@ -16,6 +16,8 @@
 # --onnx-model M.onnx: also bench_onnx, one forward of that image encoder ([N,3,224,224]) at
 #   batch 1 and 16 through OpenCV DNN as pugs_clip runs it (items = patches). A ViT-B-shaped
 #   model with random weights: python3 modules/io/bench/make_vit_onnx.py M.onnx --patch 16.
+#   --onnx-input-size S and --onnx-batches LIST change the input side and the batches (a SAM
+#   image encoder: --onnx-input-size 1024 --onnx-batches 1).
 # The build goes to build-bench/ (Release, only the core, io, raster and masks modules).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -24,6 +26,8 @@ out="${root}/build-bench/bench_raster.json"
 threads=""
 masks=0
 onnx_model=""
+onnx_size=224
+onnx_batches="1,16"
 extra=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -32,8 +36,10 @@ while [[ $# -gt 0 ]]; do
     --threads) threads="$2"; shift 2 ;;
     --masks) masks=1; shift ;;
     --onnx-model) onnx_model="$2"; shift 2 ;;
+    --onnx-input-size) onnx_size="$2"; shift 2 ;;
+    --onnx-batches) onnx_batches="$2"; shift 2 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
     *) echo "bench.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -77,7 +83,8 @@ if [[ "${masks}" == 1 ]]; then
   "${build}/bench/bench_masks" --benchmark_out="${tmp}/masks.json" --benchmark_out_format=json "${extra[@]}"
 fi
 if [[ -n "${onnx_model}" ]]; then
-  "${build}/bench/bench_onnx" --model "${onnx_model}" --benchmark_out="${tmp}/onnx.json" \
+  "${build}/bench/bench_onnx" --model "${onnx_model}" --input-size "${onnx_size}" --batches "${onnx_batches}" \
+    --benchmark_out="${tmp}/onnx.json" \
     --benchmark_out_format=json "${extra[@]}"
 fi
 # One JSON: the main run's context, every run's benchmarks.

@@ -1,9 +1,10 @@
 // One forward of the user's ONNX image encoder through OpenCV DNN (io::ReadOnnxModel, the
 // importer pugs_clip uses): the cost of pugs_clip is one such forward per (point, view) pair.
 //
-//   bench_onnx --model M.onnx [--input-size 224] [benchmark flags]
+//   bench_onnx --model M.onnx [--input-size 224] [--batches 1,16] [benchmark flags]
 //   BM_OnnxForward/<batch>: a [batch, 3, S, S] input of fixed pseudo-random values; items =
-//   patches, so items_per_second is patches per second. Batches 1 and 16 (pugs_clip's default).
+//   patches, so items_per_second is patches per second. Batches 1 and 16 (pugs_clip's default)
+//   unless --batches says otherwise (a SAM encoder: --input-size 1024 --batches 1).
 // A ViT-B-shaped model with random weights comes from modules/io/bench/make_vit_onnx.py.
 // Threads: OpenCV's (cv::setNumThreads; PUGS_BENCH_THREADS=n sets them, default all cores).
 #include <benchmark/benchmark.h>
@@ -44,28 +45,39 @@ void BM_OnnxForward(benchmark::State& state) {
 
 int main(int argc, char** argv) {
   std::vector<char*> args;
+  std::vector<long> batches = {1, 16};
   for (int i = 0; i < argc; ++i) {
     if (std::strcmp(argv[i], "--model") == 0 && i + 1 < argc) {
       g_model = argv[++i];
     } else if (std::strcmp(argv[i], "--input-size") == 0 && i + 1 < argc) {
       g_input_size = std::atoi(argv[++i]);
+    } else if (std::strcmp(argv[i], "--batches") == 0 && i + 1 < argc) {
+      batches.clear();
+      for (const char* p = argv[++i]; *p;) {
+        char* end = nullptr;
+        const long b = std::strtol(p, &end, 10);
+        if (end == p || b < 1) {
+          batches.assign(1, 0);  // refused below
+          break;
+        }
+        batches.push_back(b);
+        p = *end == ',' ? end + 1 : end;
+      }
     } else {
       args.push_back(argv[i]);
     }
   }
-  if (g_model.empty() || g_input_size < 16) {
-    std::fprintf(stderr, "usage: bench_onnx --model M.onnx [--input-size 224] [benchmark flags]\n");
+  if (g_model.empty() || g_input_size < 16 || batches.empty() || batches[0] < 1) {
+    std::fprintf(stderr,
+                 "usage: bench_onnx --model M.onnx [--input-size 224] [--batches 1,16] [benchmark flags]\n");
     return 2;
   }
   if (const char* t = std::getenv("PUGS_BENCH_THREADS")) cv::setNumThreads(std::atoi(t));
   int n = int(args.size());
   benchmark::Initialize(&n, args.data());
-  benchmark::RegisterBenchmark("BM_OnnxForward", BM_OnnxForward)
-      ->Arg(1)
-      ->Arg(16)
-      ->Unit(benchmark::kMillisecond)
-      ->UseRealTime()
-      ->MinTime(5.0);
+  auto* registered = benchmark::RegisterBenchmark("BM_OnnxForward", BM_OnnxForward);
+  for (const long b : batches) registered->Arg(b);
+  registered->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(5.0);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
   return 0;
