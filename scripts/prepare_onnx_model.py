@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""prepare_onnx_model.py IN.onnx OUT.onnx [--set-input NAME=VALUE] [--set-dim NAME=SIZE] [--outputs A,B]: rewrites an exported model (a CLIP image or text
+"""prepare_onnx_model.py IN.onnx OUT.onnx [--set-input NAME=VALUE] [--broadcast-input NAME=VALUE] [--set-dim NAME=SIZE] [--outputs A,B]: rewrites an exported model (a CLIP image or text
 encoder, a SAM encoder) into forms that Debian 12's OpenCV 4.6 DNN computes correctly, with
 the same results. Needs python3-onnx (scripts/setup.sh --models). See docs/clip.md, "Real CLIP
 exports and OpenCV 4.6".
@@ -54,6 +54,11 @@ What it rewrites:
     (OpenCV 4.6 cannot multiply the [1]-shaped has_mask_input with a tensor) and only the named
     outputs kept (the export's mask post-processing sizes its Resize and Slice at run time,
     which OpenCV 4.6 cannot import).
+  - A whole CLIP model as optimum exports it (input_ids, pixel_values, attention_mask in;
+    logits, text_embeds, image_embeds out) cut into its image encoder (--outputs image_embeds)
+    or its text encoder (--outputs text_embeds --broadcast-input attention_mask=1: the mask a
+    constant of ones, size 1 along its free axes; exact, as CLIP pools at the end-of-text
+    token, which attends to no padding), each then rewritten as above.
 What it reports without rewriting: operators OpenCV 4.6 cannot import where they are left
 (Trilu, Where, Range, GatherND on run-time values, a Gather on a graph input) and an Expand
 whose shape still comes from Shape (runs at batch 1 only; pugs_clip falls back to one patch
@@ -1357,23 +1362,30 @@ def ancestors(graph, name, limit=12):
     return seen
 
 
-def fix_inputs_and_outputs(model, fixed, keep):
-    """Graph inputs in `fixed` ({name: value}) become constants of their declared shape; with
-    `keep`, only those graph outputs stay, with the nodes and inputs they need. Notes."""
+def fix_inputs_and_outputs(model, fixed, keep, broadcast=None):
+    """Graph inputs in `fixed` ({name: value}) become constants of their declared shape, those
+    in `broadcast` constants of size 1 along their free axes (for an input the model only
+    broadcasts); with `keep`, only those graph outputs stay, with the nodes and inputs they
+    need. Notes."""
     g, notes = model.graph, []
     inits = {t.name for t in g.initializer}
-    for name, value in fixed.items():
-        declared = [i for i in g.input if i.name == name and i.name not in inits]
-        if not declared:
-            raise ValueError(f"--set-input {name}: the model has no such input")
-        t = declared[0].type.tensor_type
-        dims = [d.dim_value if d.HasField("dim_value") else None for d in t.shape.dim]
-        if any(d is None for d in dims):
-            raise ValueError(f"--set-input {name}: its shape {dims} is not fixed")
-        g.initializer.append(numpy_helper.from_array(
-            np.full(dims, value, dtype=onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[t.elem_type]), name))
-        g.input.remove(declared[0])
-        notes.append(f"input {name} fixed to {value:g}")
+    for option, inputs in (("--set-input", fixed), ("--broadcast-input", broadcast or {})):
+        for name, value in inputs.items():
+            declared = [i for i in g.input if i.name == name and i.name not in inits]
+            if not declared:
+                raise ValueError(f"{option} {name}: the model has no such input")
+            t = declared[0].type.tensor_type
+            dims = [d.dim_value if d.HasField("dim_value") else None for d in t.shape.dim]
+            free = [d.dim_param or "?" for d in t.shape.dim if not d.HasField("dim_value")]
+            if free and option == "--set-input":
+                raise ValueError(f"--set-input {name}: its shape {dims} is not fixed "
+                                 "(--broadcast-input gives its free axes size 1)")
+            g.initializer.append(numpy_helper.from_array(
+                np.full([d or 1 for d in dims], value, dtype=onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[t.elem_type]),
+                name))
+            g.input.remove(declared[0])
+            notes.append(f"input {name} fixed to {value:g}" +
+                         (f" (size 1 along its free axes {', '.join(free)})" if free else ""))
     if keep:
         outputs = {o.name: o for o in g.output}
         missing = [k for k in keep if k not in outputs]
@@ -1521,6 +1533,10 @@ def parse_arguments(argv):
     parser.add_argument("--set-input", action="append", default=[], metavar="NAME=VALUE",
                         help="make a graph input of fixed shape a constant filled with VALUE (e.g. SAM's "
                              "has_mask_input=0, which OpenCV 4.6 cannot multiply); repeatable")
+    parser.add_argument("--broadcast-input", action="append", default=[], metavar="NAME=VALUE",
+                        help="the same for an input with free axes, which the constant gets with size 1 (it "
+                             "must only be broadcast: HF CLIP's attention_mask=1, exact because CLIP pools at "
+                             "the end-of-text token, which attends to no padding); repeatable")
     parser.add_argument("--outputs", metavar="A,B", help="keep only these graph outputs (e.g. SAM's "
                         "iou_predictions,low_res_masks: its mask post-processing does not import)")
     parser.add_argument("--set-dim", action="append", default=[], metavar="NAME=SIZE",
@@ -1534,19 +1550,21 @@ def parse_arguments(argv):
         if not name or not sep or not value.isdigit() or int(value) < 1:
             parser.error(f"--set-dim wants NAME=SIZE (a positive integer), not '{item}'")
         dims[name] = int(value)
-    fixed = {}
-    for item in a.set_input:
-        name, sep, value = item.partition("=")
-        try:
-            fixed[name] = float(value)
-        except ValueError:
-            sep = ""
-        if not name or not sep:
-            parser.error(f"--set-input wants NAME=NUMBER, not '{item}'")
+    fixed, broadcast = {}, {}
+    for option, items, values in (("--set-input", a.set_input, fixed),
+                                  ("--broadcast-input", a.broadcast_input, broadcast)):
+        for item in items:
+            name, sep, value = item.partition("=")
+            try:
+                values[name] = float(value)
+            except ValueError:
+                sep = ""
+            if not name or not sep:
+                parser.error(f"{option} wants NAME=NUMBER, not '{item}'")
     keep = [k for k in (a.outputs or "").split(",") if k]
     if a.outputs is not None and not keep:
         parser.error("--outputs wants output names separated by commas")
-    return a.input, a.output, fixed, keep, dims
+    return a.input, a.output, fixed, broadcast, keep, dims
 
 
 def fix_dimensions(model, dims):
@@ -1566,10 +1584,10 @@ def fix_dimensions(model, dims):
 
 
 def main(argv):
-    src, dst, fixed, keep, dims = parse_arguments(argv)
+    src, dst, fixed, broadcast, keep, dims = parse_arguments(argv)
     try:
         model = onnx.load(src)
-        notes = fix_dimensions(model, dims) + fix_inputs_and_outputs(model, fixed, keep)
+        notes = fix_dimensions(model, dims) + fix_inputs_and_outputs(model, fixed, keep, broadcast)
         folded = fold_constants(model)
         if folded:
             notes.append(f"{folded} node(s) of constants evaluated")

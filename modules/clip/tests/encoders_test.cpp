@@ -197,6 +197,10 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
        kData / "torch_export_image_encoder_hf_opset14_prepared.onnx", ""},
       {kData / "torch_export_text_encoder_hf_opset14.onnx",
        kData / "torch_export_text_encoder_hf_opset14_prepared.onnx", ""},
+      {kData / "torch_export_clip_hf_opset14.onnx",
+       kData / "torch_export_clip_hf_opset14_image_prepared.onnx", " --outputs image_embeds"},
+      {kData / "torch_export_clip_hf_opset14.onnx", kData / "torch_export_clip_hf_opset14_text_prepared.onnx",
+       " --outputs text_embeds --broadcast-input attention_mask=1"},
       {kData / "torch2_sdpa_attention.onnx", kData / "torch2_sdpa_attention_prepared.onnx", ""},
       {kData / "torch2_sdpa_attention_causal.onnx", kData / "torch2_sdpa_attention_causal_prepared.onnx", ""},
       {masks / "tiny_sam_encoder_official_ln2d.onnx", masks / "tiny_sam_encoder_official_ln2d_prepared.onnx",
@@ -221,7 +225,8 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
                             "torch_export_text_encoder_opset14_prepared_token_embedding.npy",
                             "torch_export_text_encoder_opset17_prepared_token_embedding.npy",
                             "torch_export_text_encoder_batch_first_opset17_prepared_token_embedding.npy",
-                            "torch_export_text_encoder_hf_opset14_prepared_token_embedding.npy"})
+                            "torch_export_text_encoder_hf_opset14_prepared_token_embedding.npy",
+                            "torch_export_clip_hf_opset14_text_prepared_token_embedding.npy"})
     EXPECT_EQ(ReadTextFile(dir / table), ReadTextFile(kData / table)) << table;
   const auto status = [](const std::string& command) {
     const int rc = std::system((command + " 2>/dev/null >/dev/null").c_str());
@@ -238,6 +243,8 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
   EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --set-input point_coords=0"),
             1);  // not fixed
   EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --set-dim num_points"), 2);
+  EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --broadcast-input has_mask_input"), 2);
+  EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --broadcast-input no_such_input=1"), 1);
   EXPECT_EQ(status(tool + decoder + (dir / "a.onnx").string() + " --set-dim no_such_dim=2"), 1);
   EXPECT_FALSE(std::filesystem::exists(dir / "a.onnx"));
   EXPECT_FALSE(std::filesystem::exists(dir / "b.onnx"));
@@ -285,6 +292,8 @@ TEST(ImageEncoder, OutputNamesAndImportErrors) {
     const std::string what = e.what();
     EXPECT_NE(what.find("gather_on_ids.onnx: OpenCV"), std::string::npos) << what;
     EXPECT_NE(what.find("Gather"), std::string::npos) << what;
+    EXPECT_EQ(what.find('\n'), std::string::npos) << what;  // one line, with the way out
+    EXPECT_NE(what.find("scripts/prepare_onnx_model.py"), std::string::npos) << what;
   }
   const auto garbage = std::filesystem::temp_directory_path() / ("pugs_clip_garbage_" + std::to_string(::getpid()) + ".onnx");
   WriteTextAtomically(garbage, "not a protobuf at all");
@@ -377,6 +386,33 @@ TEST(TextEncoder, TorchOnnxExportsRunCutByPrepareOnnxModel) {
               2e-4)
         << stem;
   }
+}
+
+TEST(PrepareOnnxModel, WholeHfClipModelRunsHalfByHalf) {
+  // optimum's export of a whole CLIPModel (input_ids, pixel_values and attention_mask in;
+  // logits, text_embeds and image_embeds out) is cut to its image half by --outputs
+  // image_embeds and to its text half by --outputs text_embeds --broadcast-input
+  // attention_mask=1. The image half keeps the L2 normalisation; the text half ends at the
+  // projection. The all-ones mask gives what the texts' true masks gave torch: CLIP pools at
+  // the end-of-text token, which attends to no padding.
+  const auto ref = TorchReference();
+  if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+    ImageEncoderOptions whole;
+    whole.model = (kData / "torch_export_clip_hf_opset14.onnx").string();
+    EXPECT_THROW(ImageEncoder{whole}, DataError);  // as exported: run-time shapes, three inputs
+  }
+  int used = 0;
+  for (int batch : {1, 2, 3}) {
+    EXPECT_LT(WorstFeatureError("torch_export_clip_hf_opset14_image_prepared.onnx", batch,
+                                ref["image_embeds_hf_clip"], &used),
+              2e-5)
+        << batch;
+    EXPECT_EQ(used, batch);
+  }
+  EXPECT_LT(WorstTextFeatureError("torch_export_clip_hf_opset14_text_prepared.onnx",
+                                  "torch_export_clip_hf_opset14_text_prepared_token_embedding.npy",
+                                  ref["text_features_hf_clip"]),
+            2e-4);
 }
 
 TEST(TextEncoder, TorchOnnxExportsRunAtAnyBatchAfterPrepareOnnxModel) {

@@ -426,13 +426,27 @@ cv::dnn::Net ReadOnnxModel(const std::filesystem::path& path, const std::string&
     net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
     return net;
   } catch (const cv::Exception& e) {
-    // The importer's message names the node it cannot handle; keep its first line.
-    std::string message = e.what();
-    const auto node = message.find("Node [");
-    if (node != std::string::npos) message = message.substr(node);
-    message = message.substr(0, message.find('\n', 200));
-    throw DataError(
-        path, std::string("OpenCV ") + CV_VERSION + " cannot import this " + what + " model: " + message);
+    // The importer's message names the node it cannot handle: keep that part, on one line
+    // (OpenCV continues it on lines that start with "> ").
+    const std::string what_opencv = e.what();
+    const auto node = what_opencv.find("Node [");
+    std::string message;
+    bool line_start = false;
+    for (std::size_t k = node == std::string::npos ? 0 : node; k < what_opencv.size() && message.size() < 400;
+         ++k) {
+      const char c = what_opencv[k];
+      if (c == '\n') {
+        line_start = true;
+      } else if (!(line_start && (c == '>' || c == ' ' || c == '\t'))) {
+        if (line_start && !message.empty()) message += ' ';
+        line_start = false;
+        message += c;
+      }
+    }
+    throw DataError(path, std::string("OpenCV ") + CV_VERSION + " cannot import this " + what +
+                              " model: " + message +
+                              " (scripts/prepare_onnx_model.py rewrites torch.onnx and optimum exports "
+                              "into forms it imports: docs/clip.md)");
   }
 }
 

@@ -15,8 +15,12 @@ outputs are committed). Deterministic: a rerun writes the same bytes.
       (CLIPVisionModelWithProjection's computation; other weights)
   torch_export_text_encoder_hf_opset14.onnx  HF's text model (CLIPTextModelWithProjection's
       computation, its causal mask built at run time; the sequence axis free; other weights)
+  torch_export_clip_hf_opset14.onnx  HF's whole CLIPModel as optimum exports it ("input_ids",
+      "pixel_values", "attention_mask" -> logits, "text_embeds", "image_embeds"; other weights)
   ..._prepared.onnx (and the text encoders' ..._prepared_token_embedding.npy): the same files
-      through scripts/prepare_onnx_model.py
+      through scripts/prepare_onnx_model.py; the whole model's as ..._image_prepared.onnx
+      (--outputs image_embeds) and ..._text_prepared.onnx (--outputs text_embeds
+      --broadcast-input attention_mask=1)
   torch_export_reference.json   torch's outputs for the inputs of tiny_reference.json (the
       formula images, the two texts' ids), per variant
 
@@ -122,7 +126,7 @@ class HfAttention(nn.Module):
     def split(self, t, n, length):
         return t.view(n, length, HEADS, self.head_dim).transpose(1, 2).contiguous()
 
-    def forward(self, x, mask=None):
+    def forward(self, x, mask=None, padding=None):
         n, length, _ = x.size()
         flat = (n * HEADS, -1, self.head_dim)
         q = self.split(self.q_proj(x) * self.scale, n, length).view(*flat)
@@ -131,6 +135,8 @@ class HfAttention(nn.Module):
         w = torch.bmm(q, k.transpose(1, 2))
         if mask is not None:  # the text model's causal mask, added per sample and head
             w = (w.view(n, HEADS, length, -1) + mask).view(n * HEADS, length, -1)
+        if padding is not None:  # then the padding mask from attention_mask, the same way
+            w = (w.view(n, HEADS, length, -1) + padding).view(n * HEADS, length, -1)
         p = w.softmax(dim=-1)
         o = torch.bmm(p, v).view(n, HEADS, length, self.head_dim).transpose(1, 2).reshape(n, length, WIDTH)
         return self.out_proj(o)
@@ -145,8 +151,8 @@ class HfLayer(nn.Module):
         self.self_attn = HfAttention()
         self.fc1, self.fc2 = nn.Linear(WIDTH, 4 * WIDTH), nn.Linear(4 * WIDTH, WIDTH)
 
-    def forward(self, x, mask=None):
-        x = x + self.self_attn(self.layer_norm1(x), mask)
+    def forward(self, x, mask=None, padding=None):
+        x = x + self.self_attn(self.layer_norm1(x), mask, padding)
         h = self.fc1(self.layer_norm2(x))
         return x + self.fc2(h * torch.sigmoid(1.702 * h))
 
@@ -192,18 +198,45 @@ class HfText(nn.Module):
         self.final_layer_norm = nn.LayerNorm(WIDTH)
         self.text_projection = nn.Linear(WIDTH, EMBED, bias=False)
 
-    def forward(self, input_ids):
+    def forward(self, input_ids, attention_mask=None):
         n, length = input_ids.shape
         x = self.token_embedding(input_ids) + self.position_embedding(self.position_ids[:, :length])
         mask = torch.full((length, length), torch.finfo(x.dtype).min)
         cond = torch.arange(mask.size(-1))
         mask.masked_fill_(cond < (cond + 1).view(mask.size(-1), 1), 0)
         mask = mask[None, None, :, :].expand(n, 1, length, length)
+        padding = None
+        if attention_mask is not None:
+            # transformers' _prepare_4d_attention_mask: 0 where attended, the float minimum at
+            # padding, expanded to [N, 1, L, L] from the mask's own sizes.
+            rows, columns = attention_mask.size()
+            expanded = attention_mask[:, None, None, :].expand(rows, 1, length, columns).to(x.dtype)
+            inverted = 1.0 - expanded
+            padding = inverted.masked_fill(inverted.to(torch.bool), torch.finfo(x.dtype).min)
         for layer in self.layers:
-            x = layer(x, mask)
+            x = layer(x, mask, padding)
         x = self.final_layer_norm(x)
         pooled = x[torch.arange(x.shape[0]), input_ids.to(dtype=torch.int).argmax(dim=-1)]
         return self.text_projection(pooled)
+
+
+class HfClip(nn.Module):
+    """HF transformers' CLIPModel as optimum exports it whole (its CLIPOnnxConfig): inputs
+    input_ids, pixel_values and attention_mask; outputs logits_per_image, logits_per_text and
+    the L2-normalised text_embeds and image_embeds."""
+
+    def __init__(self, vocab):
+        super().__init__()
+        self.vision_model, self.text_model = HfVision(), HfText(vocab)
+        self.logit_scale = nn.Parameter(torch.tensor(2.6592))
+
+    def forward(self, input_ids, pixel_values, attention_mask):
+        image = self.vision_model(pixel_values)
+        text = self.text_model(input_ids, attention_mask)
+        image = image / image.norm(p=2, dim=-1, keepdim=True)
+        text = text / text.norm(p=2, dim=-1, keepdim=True)
+        logits_per_text = torch.matmul(text, image.t()) * self.logit_scale.exp()
+        return logits_per_text.t(), logits_per_text, text, image
 
 
 def randomise_norms(model):
@@ -311,6 +344,34 @@ def main():
     export(hf_text, text[:1], raw, "text", "text_features", 14, free_length=True)
     if prepare.main(["", raw, raw.replace(".onnx", "_prepared.onnx")]) != 0:
         sys.exit(f"{raw}: prepare_onnx_model.py failed")
+    # HF's whole CLIPModel as optimum exports it (three inputs, four outputs; other weights),
+    # cut to either half by the script's --outputs. Reference: torch's normalised image_embeds,
+    # and the texts' projected features before the normalisation (what the text cut gives: it
+    # ends at the projection), both with the texts' true attention masks.
+    clip = HfClip(tiny_ref["vocab_size"]).eval()
+    randomise_norms(clip)
+    attention = (text != 0).to(torch.int64)
+    with torch.no_grad():
+        _, _, text_embeds, image_embeds = clip(text, image, attention)
+        text_features = clip.text_model(text, attention)
+        assert torch.allclose(text_embeds, text_features / text_features.norm(dim=-1, keepdim=True))
+        ref["image_embeds_hf_clip"] = image_embeds.numpy().tolist()
+        ref["text_features_hf_clip"] = text_features.numpy().tolist()
+    raw = os.path.join(HERE, "torch_export_clip_hf_opset14.onnx")
+    torch.onnx.export(clip, (text[:1], image[:1], attention[:1]), raw,
+                      input_names=["input_ids", "pixel_values", "attention_mask"],
+                      output_names=["logits_per_image", "logits_per_text", "text_embeds", "image_embeds"],
+                      dynamic_axes={"input_ids": {0: "text_batch", 1: "sequence"},
+                                    "attention_mask": {0: "text_batch", 1: "sequence"},
+                                    "pixel_values": {0: "image_batch"},
+                                    "logits_per_image": {0: "image_batch", 1: "text_batch"},
+                                    "logits_per_text": {0: "text_batch", 1: "image_batch"},
+                                    "text_embeds": {0: "text_batch"}, "image_embeds": {0: "image_batch"}},
+                      opset_version=14, do_constant_folding=True)
+    for half, options in (("image", ["--outputs", "image_embeds"]),
+                          ("text", ["--outputs", "text_embeds", "--broadcast-input", "attention_mask=1"])):
+        if prepare.main(["", raw, raw.replace(".onnx", f"_{half}_prepared.onnx")] + options) != 0:
+            sys.exit(f"{raw}: prepare_onnx_model.py --outputs {half} failed")
     with open(os.path.join(HERE, "torch_export_reference.json"), "w") as f:
         json.dump(ref, f, indent=1)
 
