@@ -206,6 +206,8 @@ TEST(PrepareOnnxModel, ReproducesTheCommittedFilesAndRefusesBadInput) {
       {masks / "tiny_sam_encoder_official_ln2d.onnx", masks / "tiny_sam_encoder_official_ln2d_prepared.onnx",
        ""},
       {masks / "torch_export_sam_encoder.onnx", masks / "torch_export_sam_encoder_prepared.onnx", ""},
+      {masks / "torch_export_mobile_sam_encoder.onnx",
+       masks / "torch_export_mobile_sam_encoder_prepared.onnx", ""},
       {masks / "torch_export_sam_decoder.onnx", masks / "torch_export_sam_decoder_prepared.onnx",
        " --set-input has_mask_input=0 --set-dim num_points=2 --outputs iou_predictions,low_res_masks"},
       {root / "modules/io/tests/data/einsum_constant_first.onnx",

@@ -247,6 +247,49 @@ TEST(SamOnnx, TorchExportedEncoderAndDecoderRunOncePrepared) {
   }
 }
 
+TEST(SamOnnx, TorchExportedMobileSamEncoderRunsOncePrepared) {
+  // MobileSAM's TinyViT encoder as torch.onnx exports it (BatchNorm folded into the
+  // convolutions, MBConv blocks, strided depthwise patch merging, windowed attention with a
+  // bias table gathered by relative offset, F.pad of the windows): OpenCV 4.6 refuses the Pad
+  // as exported; after the script, torch's embeddings, and the generator runs on it with
+  // SAM's decoder (MobileSAM keeps SAM's prompt encoder and mask decoder).
+  const auto reference = nlohmann::json::parse(ReadTextFile(kData / "torch_export_sam_reference.json"));
+  const auto want = reference["mobile_sam_image_embeddings"].get<std::vector<double>>();
+  if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
+    EXPECT_THROW(pugs::io::ReadOnnxModel(kData / "torch_export_mobile_sam_encoder.onnx", "SAM encoder"),
+                 pugs::DataError);
+  }
+  cv::dnn::Net encoder =
+      pugs::io::ReadOnnxModel(kData / "torch_export_mobile_sam_encoder_prepared.onnx", "SAM encoder");
+  encoder.setInput(FormulaImage(), "image");
+  const cv::Mat embedding = encoder.forward("image_embeddings").clone();
+  ASSERT_EQ(embedding.total(), want.size());
+  double worst = 0, largest = 0;
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    worst = std::max(worst, std::abs(embedding.ptr<float>()[i] - want[i]));
+    largest = std::max(largest, std::abs(want[i]));
+  }
+  EXPECT_GT(largest, 0.5);
+  EXPECT_LT(worst, 1e-4);
+
+  SamOnnxOptions options = TinyOptions();
+  options.encoder = (kData / "torch_export_mobile_sam_encoder_prepared.onnx").string();
+  SamOnnxGenerator generator(options);
+  cv::Mat rgb(48, 64, CV_32FC3);
+  cv::randu(rgb, 0.0f, 1.0f);
+  ExpectDiscsOnGrid(generator.Generate(rgb), 64, 48, 4);
+  options.decoder = (kData / "torch_export_sam_decoder_prepared.onnx").string();
+  options.pred_iou_thresh = 0.0;  // untrained scores: keep what the decoder gives
+  options.stability_score_thresh = 0.0;
+  SamOnnxGenerator torch_generator(options);
+  const auto masks = torch_generator.Generate(rgb);
+  for (const Mask& m : masks) {
+    EXPECT_EQ(m.pixels.rows, 48);
+    EXPECT_EQ(m.pixels.cols, 64);
+    EXPECT_EQ(m.area, cv::countNonZero(m.pixels));
+  }
+}
+
 TEST(SamOnnx, RunsEndToEndOnTheTinyModels) {
   SamOnnxGenerator generator(TinyOptions());
   cv::Mat rgb(48, 64, CV_32FC3);

@@ -21,14 +21,19 @@ python3-onnx (scripts/setup.sh --torch); the outputs are committed. Deterministi
   torch_export_sam_decoder_prepared.onnx  that file through the script with --set-input
                                           has_mask_input=0 --set-dim num_points=2 --outputs
                                           iou_predictions,low_res_masks
+  torch_export_mobile_sam_encoder.onnx    MobileSAM's image encoder (TinyViT, mobile_sam/modeling/
+                                          tiny_vit_sam.py's computation), tiny, the same I/O, opset 14
+  torch_export_mobile_sam_encoder_prepared.onnx  that file through the script
   torch_export_sam_reference.json         torch's embeddings of the image sin(0.3 x + 0.2 y + c)
-                                          (the SamOnnx tests' image) and the decoder's outputs on
-                                          them for the tests' prompt
+                                          (the SamOnnx tests' image) from both encoders and the
+                                          decoder's outputs on SAM's for the tests' prompt
 
-With --full-size DIR it writes instead, to DIR, the encoder at SAM ViT-B's size (1024x1024,
-patch 16, width 768, 12 heads, 12 blocks, window 14, global blocks 2, 5, 8, 11, 256 channels;
-about 360 MB, random weights), that file through the script, and torch's embeddings of the same
-formula image at 1024x1024 as raw float32 (sam_vit_b_embeddings.f32), for docs/masks.md.
+With --full-size DIR it writes instead, to DIR, MobileSAM's TinyViT-5M (1024x1024, stage widths
+64/128/160/320, depths 2/2/6/2, heads 2/4/5/10, windows 7/7/14/7, 256 channels; 23 MB) and the
+encoder at SAM ViT-B's size (1024x1024, patch 16, width 768, 12 heads, 12 blocks, window 14,
+global blocks 2, 5, 8, 11, 256 channels; about 360 MB), random weights, each through the
+script, and torch's embeddings of the same formula image at 1024x1024 as raw float32
+(mobile_sam_tiny_vit_embeddings.f32, sam_vit_b_embeddings.f32), for docs/masks.md.
 """
 import importlib.util
 import json
@@ -159,6 +164,152 @@ class ImageEncoderViT(nn.Module):
         for b in self.blocks:
             x = b(x)
         return self.neck(x.permute(0, 3, 1, 2))
+
+
+# --- MobileSAM's image encoder: TinyViT (mobile_sam/modeling/tiny_vit_sam.py), the SAM encoder
+# a CPU user picks. Convolutions with BatchNorm (folded by torch.onnx in eval mode), MBConv
+# blocks, patch merging by strided depthwise convolutions, windowed attention with learned
+# biases per relative offset (a Gather of the bias table by a constant index), a depthwise
+# local convolution between attention and MLP, SAM's neck.
+
+
+class ConvBN(nn.Sequential):
+    def __init__(self, a, b, ks=1, stride=1, pad=0, groups=1):
+        super().__init__(nn.Conv2d(a, b, ks, stride, pad, groups=groups, bias=False), nn.BatchNorm2d(b))
+
+
+class MBConv(nn.Module):
+    def __init__(self, dim, expand):
+        super().__init__()
+        hidden = int(dim * expand)
+        self.conv1, self.conv2 = ConvBN(dim, hidden), ConvBN(hidden, hidden, 3, 1, 1, groups=hidden)
+        self.conv3 = ConvBN(hidden, dim)
+
+    def forward(self, x):
+        y = F.gelu(self.conv2(F.gelu(self.conv1(x))))
+        return F.gelu(self.conv3(y) + x)
+
+
+class PatchMerging(nn.Module):
+    """From NCHW or [B, H*W, C] at `resolution` to [B, H'*W', out]; stride 1 for MobileSAM's
+    widest stages (out 320, 448, 576), as its code has it; here for the last merge."""
+
+    def __init__(self, resolution, dim, out, stride):
+        super().__init__()
+        self.resolution = resolution
+        self.conv1, self.conv2 = ConvBN(dim, out), ConvBN(out, out, 3, stride, 1, groups=out)
+        self.conv3 = ConvBN(out, out)
+
+    def forward(self, x):
+        if x.ndim == 3:
+            H, W = self.resolution
+            x = x.view(len(x), H, W, -1).permute(0, 3, 1, 2)
+        x = self.conv3(F.gelu(self.conv2(F.gelu(self.conv1(x)))))
+        return x.flatten(2).transpose(1, 2)
+
+
+class TinyAttention(nn.Module):
+    def __init__(self, dim, heads, window):
+        super().__init__()
+        self.heads, self.key_dim = heads, dim // heads
+        self.scale = self.key_dim ** -0.5
+        self.norm = nn.LayerNorm(dim)
+        self.qkv, self.proj = nn.Linear(dim, 3 * dim), nn.Linear(dim, dim)
+        points = [(i, j) for i in range(window) for j in range(window)]
+        offsets, idxs = {}, []
+        for p1 in points:
+            for p2 in points:
+                idxs.append(offsets.setdefault((abs(p1[0] - p2[0]), abs(p1[1] - p2[1])), len(offsets)))
+        self.attention_biases = nn.Parameter(torch.randn(heads, len(offsets)) * 0.5)
+        self.register_buffer("attention_bias_idxs", torch.LongTensor(idxs).view(len(points), len(points)),
+                             persistent=False)
+
+    def forward(self, x):
+        B, N, _ = x.shape
+        q, k, v = self.qkv(self.norm(x)).view(B, N, self.heads, -1).split([self.key_dim] * 3, dim=3)
+        q, k, v = q.permute(0, 2, 1, 3), k.permute(0, 2, 1, 3), v.permute(0, 2, 1, 3)
+        attn = (q @ k.transpose(-2, -1)) * self.scale + self.attention_biases[:, self.attention_bias_idxs]
+        x = (attn.softmax(dim=-1) @ v).transpose(1, 2).reshape(B, N, -1)
+        return self.proj(x)
+
+
+class TinyViTBlock(nn.Module):
+    def __init__(self, dim, heads, window, resolution):
+        super().__init__()
+        self.window, self.resolution = window, resolution
+        self.attn = TinyAttention(dim, heads, window)
+        self.local_conv = ConvBN(dim, dim, 3, 1, 1, groups=dim)
+        self.norm, self.fc1, self.fc2 = nn.LayerNorm(dim), nn.Linear(dim, 4 * dim), nn.Linear(4 * dim, dim)
+
+    def forward(self, x):
+        H, W = self.resolution
+        B, L, C = x.shape
+        ws = self.window
+        res = x
+        if H == ws and W == ws:
+            x = self.attn(x)
+        else:
+            x = x.view(B, H, W, C)
+            pad_b, pad_r = (ws - H % ws) % ws, (ws - W % ws) % ws
+            if pad_b > 0 or pad_r > 0:
+                x = F.pad(x, (0, 0, 0, pad_r, 0, pad_b))
+            pH, pW = H + pad_b, W + pad_r
+            nH, nW = pH // ws, pW // ws
+            x = x.view(B, nH, ws, nW, ws, C).transpose(2, 3).reshape(B * nH * nW, ws * ws, C)
+            x = self.attn(x)
+            x = x.view(B, nH, nW, ws, ws, C).transpose(2, 3).reshape(B, pH, pW, C)
+            if pad_b > 0 or pad_r > 0:
+                x = x[:, :H, :W].contiguous()
+            x = x.view(B, L, C)
+        x = res + x
+        x = self.local_conv(x.transpose(1, 2).reshape(B, C, H, W)).view(B, C, L).transpose(1, 2)
+        return x + self.fc2(F.gelu(self.fc1(self.norm(x))))
+
+
+class TinyViT(nn.Module):
+    """MobileSAM's encoder: stage 0 MBConv blocks, then TinyViT blocks; each stage but the last
+    ends in a patch merging (stride 2, the last one stride 1); the neck as SAM's. The default
+    sizes are tiny (64x64 input, the I/O of tiny_sam_encoder.onnx: 8 channels on an 8x8 grid;
+    windows 5 (the 8x8 grid padded to 10x10) and 8 (the whole grid: no partition))."""
+
+    def __init__(self, img=64, dims=(8, 16, 16), depths=(1, 1, 1), heads=(0, 2, 2), windows=(0, 5, 8), out=8):
+        super().__init__()
+        self.patch_embed = nn.Sequential(ConvBN(3, dims[0] // 2, 3, 2, 1), nn.GELU(), ConvBN(dims[0] // 2, dims[0], 3, 2, 1))
+        r = img // 4
+        self.stages = nn.ModuleList()
+        for i, (dim, depth) in enumerate(zip(dims, depths)):
+            blocks = [MBConv(dim, 4.0) if i == 0 else TinyViTBlock(dim, heads[i], windows[i], (r, r))
+                      for _ in range(depth)]
+            if i + 1 < len(dims):
+                stride = 1 if dims[i + 1] in (320, 448, 576) or i + 2 == len(dims) else 2
+                blocks.append(PatchMerging((r, r), dim, dims[i + 1], stride))
+                r //= stride
+            self.stages.append(nn.Sequential(*blocks))
+        self.grid = r
+        self.neck = nn.Sequential(nn.Conv2d(dims[-1], out, 1, bias=False), LayerNorm2d(out),
+                                  nn.Conv2d(out, out, 3, padding=1, bias=False), LayerNorm2d(out))
+
+    def forward(self, x):
+        x = self.patch_embed(x)
+        for stage in self.stages:
+            x = stage(x)
+        B, _, C = x.shape
+        return self.neck(x.view(B, self.grid, self.grid, C).permute(0, 3, 1, 2))
+
+
+def build_tiny_vit(**sizes):
+    torch.manual_seed(20261226)
+    model = TinyViT(**sizes)
+    for m in model.modules():  # running statistics and affine parts away from 0 and 1
+        if isinstance(m, nn.BatchNorm2d):
+            nn.init.uniform_(m.weight, 0.5, 1.5)
+            nn.init.normal_(m.bias, 0.0, 0.2)
+            m.running_mean.normal_(0.0, 0.2)
+            m.running_var.uniform_(0.5, 2.0)
+        elif isinstance(m, (nn.LayerNorm, LayerNorm2d)):
+            nn.init.uniform_(m.weight, 0.8, 1.2)
+            nn.init.normal_(m.bias, 0.0, 0.1)
+    return model.eval()
 
 
 # --- The decoder: segment_anything/utils/onnx.py's SamOnnxModel over the prompt encoder, the
@@ -339,16 +490,23 @@ def export_and_prepare(model, image, raw):
         sys.exit(f"{raw}: prepare_onnx_model.py failed")
 
 
+def full_size(out):
+    os.makedirs(out, exist_ok=True)
+    image = formula_image(1024)
+    # MobileSAM's TinyViT-5M (mobile_sam's build_sam_vit_t), then SAM ViT-B.
+    models = (("mobile_sam_tiny_vit", build_tiny_vit(img=1024, dims=(64, 128, 160, 320), depths=(2, 2, 6, 2),
+                                                     heads=(2, 4, 5, 10), windows=(7, 7, 14, 7), out=256)),
+              ("sam_vit_b", build(img=1024, patch=16, dim=768, depth=12, heads=12, out=256, window=14,
+                                  global_idx=(2, 5, 8, 11))))
+    for stem, model in models:
+        with torch.no_grad():
+            model(image).numpy().astype(np.float32).tofile(os.path.join(out, stem + "_embeddings.f32"))
+            export_and_prepare(model, image, os.path.join(out, stem + "_torch_export.onnx"))
+
+
 def main():
     if len(sys.argv) == 3 and sys.argv[1] == "--full-size":
-        out = sys.argv[2]
-        os.makedirs(out, exist_ok=True)
-        model = build(img=1024, patch=16, dim=768, depth=12, heads=12, out=256, window=14, global_idx=(2, 5, 8, 11))
-        image = formula_image(1024)
-        with torch.no_grad():
-            model(image).numpy().astype(np.float32).tofile(os.path.join(out, "sam_vit_b_embeddings.f32"))
-            export_and_prepare(model, image, os.path.join(out, "sam_vit_b_torch_export.onnx"))
-        return
+        return full_size(sys.argv[2])
     if len(sys.argv) != 2:
         sys.exit("usage: make_torch_sam.py OUT_DIR | --full-size DIR")
     out = sys.argv[1]
@@ -379,9 +537,15 @@ def main():
     if load_prepare().main(["", raw, raw.replace(".onnx", "_prepared.onnx"), "--set-input", "has_mask_input=0",
                             "--set-dim", "num_points=2", "--outputs", "iou_predictions,low_res_masks"]) != 0:
         sys.exit(f"{raw}: prepare_onnx_model.py failed")
+    # MobileSAM's encoder, tiny, with the same I/O (so the same decoder reads its embeddings).
+    mobile = build_tiny_vit()
+    with torch.no_grad():
+        mobile_embeddings = mobile(image)
+        export_and_prepare(mobile, image, os.path.join(out, "torch_export_mobile_sam_encoder.onnx"))
     with open(os.path.join(out, "torch_export_sam_reference.json"), "w") as f:
         json.dump({"image": "sin(0.3 x + 0.2 y + c), 1x3x64x64", "torch": torch.__version__,
                    "image_embeddings": [float(v) for v in embeddings.numpy().reshape(-1)],
+                   "mobile_sam_image_embeddings": [float(v) for v in mobile_embeddings.numpy().reshape(-1)],
                    "prompt": "point (20, 30) label 1, padding point (0, 0) label -1, no mask, image 48x64",
                    "iou_predictions": [float(v) for v in scores.numpy().reshape(-1)],
                    "low_res_masks": [float(v) for v in low_res.numpy().reshape(-1)]}, f, indent=1)
