@@ -3,7 +3,8 @@
 # --onnx-model, an ONNX image encoder's forward), writing Google Benchmark JSON.
 #
 #   scripts/bench.sh [--data DIR] [--out FILE.json] [--threads N] [--masks] [--onnx-model M.onnx
-#                    [--onnx-input-size S] [--onnx-batches 1,16]] [-- extra benchmark flags]
+#                    [--onnx-input-size S] [--onnx-batches 1,16] [--onnx-isa opencv,auto]]
+#                    [-- extra benchmark flags]
 #
 # --data DIR: a NeRF-synthetic scene (transforms_train.json + train/*.png), e.g.
 #   ../shared/data/nerf_synthetic_lego; adds BM_TrainStep/200 and /400 (one full training step:
@@ -17,7 +18,9 @@
 #   batch 1 and 16 through OpenCV DNN as pugs_clip runs it (items = patches). A ViT-B-shaped
 #   model with random weights: python3 modules/io/bench/make_vit_onnx.py M.onnx --patch 16.
 #   --onnx-input-size S and --onnx-batches LIST change the input side and the batches (a SAM
-#   image encoder: --onnx-input-size 1024 --onnx-batches 1).
+#   image encoder: --onnx-input-size 1024 --onnx-batches 1). --onnx-isa LIST runs it once per
+#   instruction set of pugs' layers named (auto, avx512, avx2, opencv: pugs/io/onnx_model.h),
+#   as BM_OnnxForward_<isa>, to compare them with OpenCV's own layers.
 # The build goes to build-bench/ (Release, only the core, io, raster and masks modules).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -28,6 +31,7 @@ masks=0
 onnx_model=""
 onnx_size=224
 onnx_batches="1,16"
+onnx_isa=()
 extra=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -38,8 +42,9 @@ while [[ $# -gt 0 ]]; do
     --onnx-model) onnx_model="$2"; shift 2 ;;
     --onnx-input-size) onnx_size="$2"; shift 2 ;;
     --onnx-batches) onnx_batches="$2"; shift 2 ;;
+    --onnx-isa) onnx_isa=(--isa "$2"); shift 2 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
     *) echo "bench.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -84,6 +89,7 @@ if [[ "${masks}" == 1 ]]; then
 fi
 if [[ -n "${onnx_model}" ]]; then
   "${build}/bench/bench_onnx" --model "${onnx_model}" --input-size "${onnx_size}" --batches "${onnx_batches}" \
+    "${onnx_isa[@]}" \
     --benchmark_out="${tmp}/onnx.json" \
     --benchmark_out_format=json "${extra[@]}"
 fi

@@ -1,18 +1,22 @@
 #include "pugs/io/onnx_model.h"
 
+#include <opencv2/dnn/all_layers.hpp>
 #include <opencv2/dnn/layer.hpp>
 #include <opencv2/dnn/shape_utils.hpp>
 
 #include <opencv2/core.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
 #include <cmath>
+#include <cstdlib>
 #include <map>
 #include <mutex>
 #include <string>
 #include <vector>
 
+#include "layer_kernels.h"
 #include "pugs/core/error.h"
 
 namespace pugs::io {
@@ -370,6 +374,345 @@ class OnnxEinsum : public cv::dnn::Layer {
   std::string output_;
 };
 
+// pugs' matrix multiply for OpenCV's InnerProduct layer, which the importer makes of MatMul
+// and Gemm. With constant weights [N, K] (every projection and MLP of a transformer), the
+// weights are packed once into panels of 16 or 32 columns and each block of rows is multiplied
+// by a register-blocked AVX2 or AVX-512 kernel (layer_kernels.h); a product of two computed
+// tensors (attention's q k^T, weights times v) is multiplied slice by slice the same way. Each
+// output element is the bias plus the products in K order, one fused multiply-add each.
+// OpenCV 4.6 computes every row as a matrix-vector product, re-reading the weights per row.
+// Everything else (several inputs, other types or shapes, instruction set "opencv") goes to
+// OpenCV's own layer, which this one wraps, so shapes and those results stay OpenCV's.
+enum class KernelIsa : int { kOpenCv = 0, kAvx2 = 1, kAvx512 = 2 };
+std::atomic<int> g_kernel_isa{-1};  // -1: not chosen yet (PUGS_ONNX_ISA or auto on first use)
+
+bool CpuHasAvx2Fma() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
+bool CpuHasAvx512() { return CpuHasAvx2Fma() && __builtin_cpu_supports("avx512f"); }
+
+KernelIsa CurrentKernelIsa() {
+  if (g_kernel_isa.load() < 0)
+    SetOnnxKernelIsa(std::getenv("PUGS_ONNX_ISA") ? std::getenv("PUGS_ONNX_ISA") : "auto");
+  return static_cast<KernelIsa>(g_kernel_isa.load());
+}
+
+class PugsInnerProduct : public cv::dnn::Layer {
+ public:
+  explicit PugsInnerProduct(const cv::dnn::LayerParams& params)
+      : cv::dnn::Layer(params), opencv_(cv::dnn::InnerProductLayer::create(params)) {
+    const KernelIsa kernel = CurrentKernelIsa();
+    if (kernel == KernelIsa::kOpenCv) return;
+    width_ = kernel == KernelIsa::kAvx512 ? internal::kGemmPanelWidthAvx512 : internal::kGemmPanelWidthAvx2;
+    panel_ = kernel == KernelIsa::kAvx512 ? &internal::GemmPanelAvx512 : &internal::GemmPanelAvx2;
+    const int outputs = params.get<int>("num_output", 0);
+    if (blobs.empty() || outputs <= 0 || blobs[0].type() != CV_32F || !blobs[0].isContinuous() ||
+        blobs[0].total() % static_cast<std::size_t>(outputs) != 0)
+      return;
+    const bool bias = params.get<bool>("bias_term", true);
+    if (bias && (blobs.size() < 2 || blobs[1].type() != CV_32F ||
+                 blobs[1].total() != static_cast<std::size_t>(outputs)))
+      return;
+    n_ = outputs;
+    k_ = static_cast<int>(blobs[0].total() / static_cast<std::size_t>(outputs));
+    axis_ = params.get<int>("axis", 1);
+    // Panel p holds columns [p W, p W + W) as k rows of W; the last one zero-padded.
+    const int count = (n_ + width_ - 1) / width_;
+    panels_.assign(static_cast<std::size_t>(count) * k_ * width_, 0.0f);
+    bias_.assign(static_cast<std::size_t>(count) * width_, 0.0f);
+    const float* w = blobs[0].ptr<float>();
+    for (int j = 0; j < n_; ++j) {
+      float* column = panels_.data() + static_cast<std::size_t>(j / width_) * k_ * width_ + j % width_;
+      for (int q = 0; q < k_; ++q)
+        column[static_cast<std::size_t>(q) * width_] = w[static_cast<std::size_t>(j) * k_ + q];
+      if (bias) bias_[static_cast<std::size_t>(j)] = blobs[1].ptr<float>()[j];
+    }
+  }
+
+  static cv::Ptr<cv::dnn::Layer> Create(cv::dnn::LayerParams& params) {
+    return cv::makePtr<PugsInnerProduct>(params);
+  }
+
+  bool getMemoryShapes(const std::vector<cv::dnn::MatShape>& inputs, const int required_outputs,
+                       std::vector<cv::dnn::MatShape>& outputs,
+                       std::vector<cv::dnn::MatShape>& internals) const override {
+    return opencv_->getMemoryShapes(inputs, required_outputs, outputs, internals);
+  }
+
+  void finalize(cv::InputArrayOfArrays inputs, cv::OutputArrayOfArrays outputs) override {
+    opencv_->finalize(inputs, outputs);
+  }
+
+  int64 getFLOPS(const std::vector<cv::dnn::MatShape>& inputs,
+                 const std::vector<cv::dnn::MatShape>& outputs) const override {
+    return opencv_->getFLOPS(inputs, outputs);
+  }
+
+  void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
+               cv::OutputArrayOfArrays internals_arr) override {
+    std::vector<cv::Mat> inputs, outputs;
+    if (panel_ != nullptr && inputs_arr.kind() == cv::_InputArray::STD_VECTOR_MAT) {
+      inputs_arr.getMatVector(inputs);
+      outputs_arr.getMatVector(outputs);
+    }
+    const auto dense = [](const cv::Mat& m) { return m.type() == CV_32F && m.isContinuous(); };
+    if (inputs.size() == 2 && outputs.size() == 1 && panels_.empty() && dense(inputs[0]) &&
+        dense(inputs[1]) && dense(outputs[0]) && MultiplyComputed(inputs[0], inputs[1], outputs[0]))
+      return;
+    if (inputs.size() != 1 || outputs.size() != 1 || panels_.empty() || !dense(inputs[0]) ||
+        !dense(outputs[0])) {
+      opencv_->forward(inputs_arr, outputs_arr, internals_arr);
+      return;
+    }
+    const cv::Mat& x = inputs[0];
+    const int axis = cv::dnn::normalize_axis(axis_, x.dims);
+    const std::size_t rows = x.total(0, axis);
+    if (x.total(axis) != static_cast<std::size_t>(k_) || outputs[0].total() != rows * n_) {
+      opencv_->forward(inputs_arr, outputs_arr, internals_arr);
+      return;
+    }
+    Multiply(x.ptr<float>(), rows, outputs[0].ptr<float>());
+  }
+
+ private:
+  // Tasks of (block of rows, panel), panels fastest, so that one thread's consecutive tasks
+  // reuse the block of rows from its cache.
+  void Multiply(const float* a, std::size_t rows, float* c) const {
+    constexpr std::size_t kRowBlock = 96;  // a multiple of both kernels' 6 and 12 rows
+    const int count = (n_ + width_ - 1) / width_;
+    const std::size_t blocks = (rows + kRowBlock - 1) / kRowBlock;
+    cv::parallel_for_(cv::Range(0, static_cast<int>(blocks * count)), [&](const cv::Range& range) {
+      for (int t = range.start; t < range.end; ++t) {
+        const std::size_t r0 = static_cast<std::size_t>(t / count) * kRowBlock;
+        const int p = t % count;
+        panel_(a + r0 * k_, k_, static_cast<int>(std::min(kRowBlock, rows - r0)), k_,
+               panels_.data() + static_cast<std::size_t>(p) * k_ * width_,
+               bias_.data() + static_cast<std::size_t>(p) * width_,
+               c + r0 * n_ + static_cast<std::size_t>(p) * width_, n_, std::min(width_, n_ - p * width_));
+      }
+    });
+  }
+
+  // A product of two computed tensors, as OpenCV 4.6's layer computes it: [S..., m, n] x
+  // [S..., n, k] -> [S..., m, k], slice by slice (no broadcasting). Each task packs the panel
+  // of B it needs (n x W: 1/m of its multiplications). False (nothing written) for shapes
+  // outside that form, which then go to OpenCV's layer.
+  bool MultiplyComputed(const cv::Mat& a, const cv::Mat& b, cv::Mat& c) const {
+    const int dims = a.dims;
+    if (dims < 2 || b.dims != dims || c.dims != dims) return false;
+    const int m = a.size[dims - 2], n = a.size[dims - 1], k = b.size[dims - 1];
+    if (b.size[dims - 2] != n || c.size[dims - 2] != m || c.size[dims - 1] != k) return false;
+    const std::size_t slices = a.total(0, dims - 2);
+    if (b.total(0, dims - 2) != slices || c.total(0, dims - 2) != slices) return false;
+    constexpr std::size_t kRowBlock = 96;
+    const int count = (k + width_ - 1) / width_;
+    const std::size_t blocks = (static_cast<std::size_t>(m) + kRowBlock - 1) / kRowBlock;
+    const float* pa = a.ptr<float>();
+    const float* pb = b.ptr<float>();
+    float* pc = c.ptr<float>();
+    cv::parallel_for_(cv::Range(0, static_cast<int>(slices * blocks * count)), [&](const cv::Range& range) {
+      std::vector<float> panel(static_cast<std::size_t>(n) * width_),
+          zeros(static_cast<std::size_t>(width_), 0.0f);
+      for (int t = range.start; t < range.end; ++t) {
+        const std::size_t slice = static_cast<std::size_t>(t) / (blocks * count);
+        const std::size_t r0 = (static_cast<std::size_t>(t) / count % blocks) * kRowBlock;
+        const int p = t % count, cols = std::min(width_, k - p * width_);
+        const float* bs = pb + slice * n * k + static_cast<std::size_t>(p) * width_;
+        for (int q = 0; q < n; ++q) {
+          float* row = panel.data() + static_cast<std::size_t>(q) * width_;
+          std::copy(bs + static_cast<std::size_t>(q) * k, bs + static_cast<std::size_t>(q) * k + cols, row);
+          std::fill(row + cols, row + width_, 0.0f);
+        }
+        panel_(pa + (slice * m + r0) * n, n, static_cast<int>(std::min(kRowBlock, m - r0)), n, panel.data(),
+               zeros.data(), pc + (slice * m + r0) * k + static_cast<std::size_t>(p) * width_, k, cols);
+      }
+    });
+    return true;
+  }
+
+  cv::Ptr<cv::dnn::InnerProductLayer> opencv_;
+  using PanelKernel = void (*)(const float*, long, int, int, const float*, const float*, float*, long, int);
+  PanelKernel panel_ = nullptr;  // null: OpenCV's layer does everything
+  // panels_ and bias_ empty: no constant weights (a product of two computed tensors)
+  int n_ = 0, k_ = 0, axis_ = 1, width_ = 0;
+  std::vector<float> panels_, bias_;
+};
+
+// pugs' Softmax over OpenCV 4.6's, which computes a scalar exp per value (9 ns each here: 7 s
+// of SAM ViT-B's 15 s forward, its global attention's 4096-wide rows): over the last axis of a
+// float tensor, rows in parallel, each by a vector kernel (layer_kernels.h). Other axes, log
+// softmax and kernel "opencv" go to OpenCV's layer, which this one wraps.
+class PugsSoftmax : public cv::dnn::Layer {
+ public:
+  explicit PugsSoftmax(const cv::dnn::LayerParams& params)
+      : cv::dnn::Layer(params), opencv_(cv::dnn::SoftmaxLayer::create(params)) {
+    const KernelIsa kernel = CurrentKernelIsa();
+    axis_ = params.get<int>("axis", 1);
+    if (kernel == KernelIsa::kOpenCv || params.get<bool>("log_softmax", false)) return;
+    rows_ = kernel == KernelIsa::kAvx512 ? &internal::SoftmaxRowsAvx512 : &internal::SoftmaxRowsAvx2;
+  }
+
+  static cv::Ptr<cv::dnn::Layer> Create(cv::dnn::LayerParams& params) {
+    return cv::makePtr<PugsSoftmax>(params);
+  }
+
+  bool getMemoryShapes(const std::vector<cv::dnn::MatShape>& inputs, const int required_outputs,
+                       std::vector<cv::dnn::MatShape>& outputs,
+                       std::vector<cv::dnn::MatShape>& internals) const override {
+    return opencv_->getMemoryShapes(inputs, required_outputs, outputs, internals);
+  }
+
+  void finalize(cv::InputArrayOfArrays inputs, cv::OutputArrayOfArrays outputs) override {
+    opencv_->finalize(inputs, outputs);
+  }
+
+  int64 getFLOPS(const std::vector<cv::dnn::MatShape>& inputs,
+                 const std::vector<cv::dnn::MatShape>& outputs) const override {
+    return opencv_->getFLOPS(inputs, outputs);
+  }
+
+  void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
+               cv::OutputArrayOfArrays internals_arr) override {
+    std::vector<cv::Mat> inputs, outputs;
+    if (rows_ != nullptr && inputs_arr.kind() == cv::_InputArray::STD_VECTOR_MAT) {
+      inputs_arr.getMatVector(inputs);
+      outputs_arr.getMatVector(outputs);
+    }
+    const auto dense = [](const cv::Mat& m) { return m.type() == CV_32F && m.isContinuous(); };
+    if (inputs.size() != 1 || outputs.size() != 1 || !dense(inputs[0]) || !dense(outputs[0]) ||
+        inputs[0].dims < 1 || outputs[0].total() != inputs[0].total()) {
+      opencv_->forward(inputs_arr, outputs_arr, internals_arr);
+      return;
+    }
+    const cv::Mat& x = inputs[0];
+    const int axis = cv::dnn::normalize_axis(axis_, x.dims);
+    const std::size_t n = x.total(axis);
+    if (n != static_cast<std::size_t>(x.size[axis]) || n == 0 || n > (1u << 30)) {  // not the last axis
+      opencv_->forward(inputs_arr, outputs_arr, internals_arr);
+      return;
+    }
+    const std::size_t rows = x.total() / n;
+    const float* in = x.ptr<float>();
+    float* out = outputs[0].ptr<float>();
+    constexpr std::size_t kRowsPerTask = 64;
+    cv::parallel_for_(
+        cv::Range(0, static_cast<int>((rows + kRowsPerTask - 1) / kRowsPerTask)), [&](const cv::Range& r) {
+          const std::size_t first = static_cast<std::size_t>(r.start) * kRowsPerTask;
+          const std::size_t last = std::min(rows, static_cast<std::size_t>(r.end) * kRowsPerTask);
+          rows_(in + first * n, out + first * n, static_cast<long>(last - first), static_cast<int>(n));
+        });
+  }
+
+ private:
+  cv::Ptr<cv::dnn::SoftmaxLayer> opencv_;
+  using RowsKernel = void (*)(const float*, float*, long, int);
+  RowsKernel rows_ = nullptr;  // null: OpenCV's layer does everything
+  int axis_ = 1;
+};
+
+// pugs' Permute over OpenCV 4.6's, which, past four axes (SAM's window partitions are 6-D),
+// finds each element's source by divisions per element (2.7 s of SAM ViT-B's forward). Here
+// the output is walked row by row (its last axis), the source offset kept by an odometer over
+// the other axes: a row is one copy where the last axis stays last, else a strided gather. No
+// arithmetic, so the result is OpenCV's exactly. Other types and orders that are not a
+// permutation of every axis go to OpenCV's layer, which this one wraps.
+class PugsPermute : public cv::dnn::Layer {
+ public:
+  explicit PugsPermute(const cv::dnn::LayerParams& params)
+      : cv::dnn::Layer(params), opencv_(cv::dnn::PermuteLayer::create(params)) {
+    if (CurrentKernelIsa() == KernelIsa::kOpenCv || !params.has("order")) return;
+    const cv::dnn::DictValue order = params.get("order");
+    for (int i = 0; i < order.size(); ++i) order_.push_back(order.get<int>(i));
+  }
+
+  static cv::Ptr<cv::dnn::Layer> Create(cv::dnn::LayerParams& params) {
+    return cv::makePtr<PugsPermute>(params);
+  }
+
+  bool getMemoryShapes(const std::vector<cv::dnn::MatShape>& inputs, const int required_outputs,
+                       std::vector<cv::dnn::MatShape>& outputs,
+                       std::vector<cv::dnn::MatShape>& internals) const override {
+    return opencv_->getMemoryShapes(inputs, required_outputs, outputs, internals);
+  }
+
+  void finalize(cv::InputArrayOfArrays inputs, cv::OutputArrayOfArrays outputs) override {
+    opencv_->finalize(inputs, outputs);
+  }
+
+  void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
+               cv::OutputArrayOfArrays internals_arr) override {
+    std::vector<cv::Mat> inputs, outputs;
+    if (!order_.empty() && inputs_arr.kind() == cv::_InputArray::STD_VECTOR_MAT) {
+      inputs_arr.getMatVector(inputs);
+      outputs_arr.getMatVector(outputs);
+    }
+    if (inputs.size() != 1 || outputs.size() != 1 || !Permutes(inputs[0], outputs[0])) {
+      opencv_->forward(inputs_arr, outputs_arr, internals_arr);
+      return;
+    }
+    const cv::Mat& x = inputs[0];
+    const int dims = x.dims;
+    std::vector<std::size_t> extent(dims), stride(dims);  // per output axis: size, input stride
+    std::size_t step = 1;
+    std::vector<std::size_t> input_stride(dims);
+    for (int a = dims - 1; a >= 0; --a) {
+      input_stride[a] = step;
+      step *= static_cast<std::size_t>(x.size[a]);
+    }
+    for (int i = 0; i < dims; ++i) {
+      extent[i] = static_cast<std::size_t>(x.size[order_[i]]);
+      stride[i] = input_stride[order_[i]];
+    }
+    const std::size_t run = extent[dims - 1], run_stride = stride[dims - 1];
+    const std::size_t rows = run == 0 ? 0 : x.total() / run;
+    const float* in = x.ptr<float>();
+    float* out = outputs[0].ptr<float>();
+    constexpr std::size_t kRowsPerTask = 64;
+    cv::parallel_for_(
+        cv::Range(0, static_cast<int>((rows + kRowsPerTask - 1) / kRowsPerTask)), [&](const cv::Range& r) {
+          const std::size_t first = static_cast<std::size_t>(r.start) * kRowsPerTask;
+          const std::size_t last = std::min(rows, static_cast<std::size_t>(r.end) * kRowsPerTask);
+          std::vector<std::size_t> index(dims > 1 ? dims - 1 : 1, 0);
+          std::size_t offset = 0, rest = first;
+          for (int i = dims - 2; i >= 0; --i) {  // the first row's output index and input offset
+            index[i] = rest % extent[i];
+            rest /= extent[i];
+            offset += index[i] * stride[i];
+          }
+          for (std::size_t row = first; row < last; ++row) {
+            float* dst = out + row * run;
+            if (run_stride == 1) {
+              std::copy(in + offset, in + offset + run, dst);
+            } else {
+              for (std::size_t j = 0; j < run; ++j) dst[j] = in[offset + j * run_stride];
+            }
+            for (int i = dims - 2; i >= 0; --i) {  // odometer, last axis fastest
+              offset += stride[i];
+              if (++index[i] < extent[i]) break;
+              offset -= stride[i] * extent[i];
+              index[i] = 0;
+            }
+          }
+        });
+  }
+
+ private:
+  // True if `x` and `y` are dense float tensors and y's shape is x's in the order given.
+  bool Permutes(const cv::Mat& x, const cv::Mat& y) const {
+    if (x.type() != CV_32F || y.type() != CV_32F || !x.isContinuous() || !y.isContinuous() ||
+        x.dims != static_cast<int>(order_.size()) || y.dims != x.dims || x.total() != y.total())
+      return false;
+    std::vector<bool> seen(order_.size(), false);
+    for (std::size_t i = 0; i < order_.size(); ++i) {
+      const int a = order_[i];
+      if (a < 0 || a >= x.dims || seen[a] || y.size[static_cast<int>(i)] != x.size[a]) return false;
+      seen[a] = true;
+    }
+    return true;
+  }
+
+  cv::Ptr<cv::dnn::PermuteLayer> opencv_;
+  std::vector<int> order_;  // empty: OpenCV's layer does everything
+};
+
 struct Operator {
   const char* name;
   cv::dnn::LayerFactory::Constructor create;
@@ -403,6 +746,14 @@ void RegisterOnnxOperators() {
       cv::dnn::LayerFactory::registerLayer(op.name, op.create);
       added.emplace_back(op.name);
     }
+#if CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6
+    // OpenCV keeps every constructor registered for a type and creates with the last one; the
+    // InnerProduct, Softmax and Permute parameters the wrappers read are checked against
+    // OpenCV 4.6's.
+    cv::dnn::LayerFactory::registerLayer("InnerProduct", &PugsInnerProduct::Create);
+    cv::dnn::LayerFactory::registerLayer("Softmax", &PugsSoftmax::Create);
+    cv::dnn::LayerFactory::registerLayer("Permute", &PugsPermute::Create);
+#endif
     std::lock_guard<std::mutex> lock(registered_mutex);
     registered = std::move(added);
   });
@@ -413,8 +764,39 @@ std::vector<std::string> OnnxOperatorsAddedByPugs() {
   return registered;
 }
 
+void SetOnnxKernelIsa(const std::string& name) {
+  KernelIsa kernel = KernelIsa::kOpenCv;
+  if (name == "auto") {
+    kernel = CpuHasAvx512() ? KernelIsa::kAvx512 : CpuHasAvx2Fma() ? KernelIsa::kAvx2 : KernelIsa::kOpenCv;
+  } else if (name == "avx512" || name == "avx2") {
+    if (!(name == "avx512" ? CpuHasAvx512() : CpuHasAvx2Fma()))
+      throw OptionError("ONNX layer instruction set " + name + ": this CPU lacks it");
+    kernel = name == "avx512" ? KernelIsa::kAvx512 : KernelIsa::kAvx2;
+  } else if (name != "opencv") {
+    throw OptionError("ONNX layer instruction set '" + name +
+                      "' (PUGS_ONNX_ISA): not auto, avx512, avx2 or opencv");
+  }
+#if !(CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6)
+  kernel = KernelIsa::kOpenCv;  // the wrapper is registered for OpenCV 4.6 only
+#endif
+  g_kernel_isa.store(static_cast<int>(kernel));
+}
+
+std::string OnnxKernelIsa() {
+  switch (CurrentKernelIsa()) {
+    case KernelIsa::kAvx512:
+      return "avx512";
+    case KernelIsa::kAvx2:
+      return "avx2";
+    case KernelIsa::kOpenCv:
+      break;
+  }
+  return "opencv";
+}
+
 cv::dnn::Net ReadOnnxModel(const std::filesystem::path& path, const std::string& what) {
   if (path.empty()) throw OptionError("no " + what + " model given");
+  CurrentKernelIsa();  // a bad PUGS_ONNX_ISA is an option error before anything is read
   if (!std::filesystem::is_regular_file(path)) throw DataError(path, "no such " + what + " model file");
   RegisterOnnxOperators();
   try {

@@ -5,10 +5,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "pugs/core/error.h"
@@ -257,4 +259,282 @@ TEST(OnnxModel, BadFilesAreDataErrorsNamingTheFile) {
   }
   std::filesystem::remove(garbage);
   EXPECT_THROW(pugs::io::ReadOnnxModel("", "text encoder"), pugs::OptionError);
+}
+
+namespace {
+
+// A net of one InnerProduct layer as OpenCV 4.6's importer makes of MatMul / Gemm: constant
+// weights [n, k] (and a bias) with `x` the input, or, without `weights`, the product of two
+// computed inputs.
+cv::Mat InnerProduct(const cv::Mat& x, const cv::Mat& weights, const cv::Mat& bias, int axis,
+                     const cv::Mat& second = cv::Mat()) {
+  cv::dnn::LayerParams params;
+  params.name = "product";
+  params.type = "InnerProduct";
+  params.set("axis", axis);
+  params.set("bias_term", !bias.empty());
+  if (!weights.empty()) {
+    params.set("num_output", weights.rows);
+    params.blobs.push_back(weights.clone());
+    if (!bias.empty()) params.blobs.push_back(bias.clone());
+  }
+  cv::dnn::Net net;
+  net.setInputsNames({"a", "b"});
+  const int id = net.addLayer("product", "InnerProduct", params);
+  net.connect(0, 0, id, 0);
+  if (!second.empty()) net.connect(0, 1, id, 1);
+  net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+  net.setInput(x, "a");
+  if (!second.empty()) net.setInput(second, "b");
+  return net.forward("product").clone();
+}
+
+cv::Mat Filled(std::vector<int> shape, double phase) {
+  cv::Mat m(static_cast<int>(shape.size()), shape.data(), CV_32F);
+  for (std::size_t k = 0; k < m.total(); ++k)
+    m.ptr<float>()[k] = static_cast<float>(std::sin(0.37 * static_cast<double>(k) + phase) * 1.5);
+  return m;
+}
+
+// The kernels' contract: each output is the bias plus the products in k order, one fused
+// multiply-add each (std::fma in float gives the same bits).
+float FmaChain(const float* a, std::size_t a_step, const float* w, std::size_t w_step, int k, float start) {
+  float acc = start;
+  for (int q = 0; q < k; ++q) acc = std::fma(a[q * a_step], w[q * w_step], acc);
+  return acc;
+}
+
+std::vector<std::string> KernelsThisCpuRuns() {
+  std::vector<std::string> kernels;
+  for (const char* name : {"avx2", "avx512"}) {
+    try {
+      pugs::io::SetOnnxKernelIsa(name);
+      kernels.emplace_back(name);
+    } catch (const pugs::OptionError&) {
+    }
+  }
+  return kernels;
+}
+
+struct RestoreKernelIsa {
+  ~RestoreKernelIsa() { pugs::io::SetOnnxKernelIsa("auto"); }
+};
+
+}  // namespace
+
+TEST(OnnxModel, InnerProductKernelsGiveEachOutputAsOneFusedMultiplyAddChain) {
+  // Constant weights: row counts around the kernels' blocks (6 and 12 rows, 96 per task) and
+  // output widths around their panels (16 and 32 columns), with and without a bias, on 2-D
+  // and 3-D inputs (axis 2: the importer's MatMul of [B, L, K] by [K, N]).
+  pugs::io::RegisterOnnxOperators();
+  RestoreKernelIsa restore;
+  const auto kernels = KernelsThisCpuRuns();
+  if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layer runs";
+#if !(CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6)
+  GTEST_SKIP() << "pugs' InnerProduct is registered for OpenCV 4.6 only";
+#endif
+  for (const std::string& kernel : kernels) {
+    for (const auto& [rows, n, k] : std::vector<std::array<int, 3>>{
+             {1, 1, 1}, {5, 17, 3}, {13, 32, 64}, {97, 33, 40}, {200, 70, 9}, {12, 16, 768}}) {
+      for (const bool with_bias : {false, true}) {
+        for (const int batch : {0, 2}) {  // 0: a 2-D input; else [batch, rows, k] with axis 2
+          const cv::Mat weights = Filled({n, k}, 0.1);
+          const cv::Mat bias = with_bias ? Filled({1, n}, 0.7) : cv::Mat();
+          const cv::Mat x = batch ? Filled({batch, rows, k}, 0.4) : Filled({rows, k}, 0.4);
+          pugs::io::SetOnnxKernelIsa(kernel);
+          const cv::Mat got = InnerProduct(x, weights, bias, batch ? 2 : 1);
+          pugs::io::SetOnnxKernelIsa("opencv");
+          const cv::Mat opencv = InnerProduct(x, weights, bias, batch ? 2 : 1);
+          ASSERT_EQ(got.total(), x.total() / k * n) << kernel;
+          ASSERT_EQ(opencv.total(), got.total());
+          std::size_t exact = 0, opencv_exact = 0;
+          double worst_vs_opencv = 0;
+          for (std::size_t r = 0; r < x.total() / k; ++r)
+            for (int j = 0; j < n; ++j) {
+              const float want = FmaChain(x.ptr<float>() + r * k, 1, weights.ptr<float>() + j * k, 1, k,
+                                          with_bias ? bias.ptr<float>()[j] : 0.0f);
+              exact += got.ptr<float>()[r * n + j] == want;
+              opencv_exact += opencv.ptr<float>()[r * n + j] == want;
+              worst_vs_opencv =
+                  std::max(worst_vs_opencv,
+                           double(std::abs(got.ptr<float>()[r * n + j] - opencv.ptr<float>()[r * n + j])));
+            }
+          EXPECT_EQ(exact, got.total()) << kernel << " rows " << rows << " n " << n << " k " << k;
+          // OpenCV's layer sums in another order, so the two really are different code.
+          if (k >= 64) {
+            EXPECT_LT(opencv_exact, got.total()) << kernel << " k " << k;
+          }
+          EXPECT_LT(worst_vs_opencv, 1e-5 * std::sqrt(double(k)) * 4) << kernel;  // |terms| <= 2.25
+        }
+      }
+    }
+  }
+}
+
+TEST(OnnxModel, InnerProductKernelsMultiplyTwoComputedTensorsSliceBySlice) {
+  // [S..., m, n] x [S..., n, k] (attention's q k^T and its weights times v), against the
+  // same chain and against OpenCV's own layer.
+  pugs::io::RegisterOnnxOperators();
+  RestoreKernelIsa restore;
+  const auto kernels = KernelsThisCpuRuns();
+  if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layer runs";
+#if !(CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6)
+  GTEST_SKIP() << "pugs' InnerProduct is registered for OpenCV 4.6 only";
+#endif
+  for (const std::string& kernel : kernels) {
+    for (const auto& [m, n, k] :
+         std::vector<std::array<int, 3>>{{1, 1, 1}, {7, 5, 33}, {100, 64, 49}, {13, 40, 16}}) {
+      const cv::Mat a = Filled({2, 3, m, n}, 0.2), b = Filled({2, 3, n, k}, 0.9);
+      pugs::io::SetOnnxKernelIsa(kernel);
+      const cv::Mat got = InnerProduct(a, cv::Mat(), cv::Mat(), 1, b);
+      pugs::io::SetOnnxKernelIsa("opencv");
+      const cv::Mat opencv = InnerProduct(a, cv::Mat(), cv::Mat(), 1, b);
+      ASSERT_EQ(got.total(), std::size_t(6) * m * k) << kernel;
+      ASSERT_EQ(opencv.total(), got.total());
+      std::size_t exact = 0;
+      double worst_vs_opencv = 0;
+      for (int s = 0; s < 6; ++s)
+        for (int i = 0; i < m; ++i)
+          for (int j = 0; j < k; ++j) {
+            const std::size_t at = (std::size_t(s) * m + i) * k + j;
+            const float want = FmaChain(a.ptr<float>() + (std::size_t(s) * m + i) * n, 1,
+                                        b.ptr<float>() + std::size_t(s) * n * k + j, k, n, 0.0f);
+            exact += got.ptr<float>()[at] == want;
+            worst_vs_opencv =
+                std::max(worst_vs_opencv, double(std::abs(got.ptr<float>()[at] - opencv.ptr<float>()[at])));
+          }
+      EXPECT_EQ(exact, got.total()) << kernel << " m " << m << " n " << n << " k " << k;
+      EXPECT_LT(worst_vs_opencv, 1e-4) << kernel;
+    }
+  }
+}
+
+TEST(OnnxModel, KernelIsaNamesAreCheckedAndOpenCvStaysSelectable) {
+  RestoreKernelIsa restore;
+  EXPECT_THROW(pugs::io::SetOnnxKernelIsa("fast"), pugs::OptionError);
+  pugs::io::SetOnnxKernelIsa("opencv");
+  EXPECT_EQ(pugs::io::OnnxKernelIsa(), "opencv");
+  pugs::io::SetOnnxKernelIsa("auto");
+  const std::string chosen = pugs::io::OnnxKernelIsa();
+  EXPECT_TRUE(chosen == "avx512" || chosen == "avx2" || chosen == "opencv") << chosen;
+}
+
+namespace {
+
+// A net of one layer of `type` on `x`.
+cv::Mat OneLayer(const std::string& type, cv::dnn::LayerParams params, const cv::Mat& x) {
+  params.name = "layer";
+  params.type = type;
+  cv::dnn::Net net;
+  net.addLayerToPrev("layer", type, params);
+  net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+  net.setInput(x);
+  return net.forward("layer").clone();
+}
+
+}  // namespace
+
+TEST(OnnxModel, SoftmaxKernelsMatchTheDefinitionInDouble) {
+  // Over the last axis, row lengths around the 8- and 16-lane vectors and SAM's 4096; rows
+  // with the attention masks' float minimum (HF) and -inf, and one with a NaN, which must
+  // come out NaN as a whole.
+  pugs::io::RegisterOnnxOperators();
+  RestoreKernelIsa restore;
+  const auto kernels = KernelsThisCpuRuns();
+  if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layer runs";
+#if !(CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6)
+  GTEST_SKIP() << "pugs' Softmax is registered for OpenCV 4.6 only";
+#endif
+  for (const std::string& kernel : kernels) {
+    for (const int n : {1, 7, 8, 16, 17, 33, 197, 4096}) {
+      cv::Mat x = Filled({3, 4, n}, 0.3) * 20.0;  // values in [-30, 30]
+      float* p = x.ptr<float>();
+      for (int j = 0; j < n; j += 3) p[n + j] = -3.402823466e38f;  // row 1: masked entries
+      for (int j = 1; j < n; j += 2) p[2 * n + j] = -INFINITY;     // row 2
+      p[5 * n + n / 2] = NAN;                                      // row 5
+      cv::dnn::LayerParams params;
+      params.set("axis", 2);
+      pugs::io::SetOnnxKernelIsa(kernel);
+      const cv::Mat got = OneLayer("Softmax", params, x);
+      ASSERT_EQ(got.total(), x.total());
+      double worst = 0;
+      for (int row = 0; row < 12; ++row) {
+        const float* in = p + static_cast<std::size_t>(row) * n;
+        const float* out = got.ptr<float>() + static_cast<std::size_t>(row) * n;
+        if (row == 5) {
+          for (int j = 0; j < n; ++j) EXPECT_TRUE(std::isnan(out[j])) << kernel << " n " << n << " j " << j;
+          continue;
+        }
+        double top = -INFINITY, sum = 0;
+        for (int j = 0; j < n; ++j) top = std::max(top, double(in[j]));
+        // (double: the reference is exact where float's x - max is not)
+        for (int j = 0; j < n; ++j) sum += std::exp(double(in[j]) - top);
+        for (int j = 0; j < n; ++j) {
+          const double want = std::exp(double(in[j]) - top) / sum;
+          if (want < 1e-37) {
+            EXPECT_LT(out[j], 1e-30f) << kernel;  // masked: nothing
+            continue;
+          }
+          // In ulps (2^-23 relative): float's x - max is rounded to half an ulp of itself,
+          // which exp turns into that much relative error; the rest is exp's and the sum's.
+          const double allowed = 4.0 + std::abs(double(in[j]) - top);
+          worst = std::max(worst, std::abs(out[j] - want) / want / 0x1p-23 / allowed);
+        }
+      }
+      EXPECT_LT(worst, 1.0) << kernel << " n " << n;
+    }
+  }
+  // Another axis goes to OpenCV's layer: its values exactly.
+  const cv::Mat x = Filled({2, 5, 3}, 0.1);
+  cv::dnn::LayerParams params;
+  params.set("axis", 1);
+  pugs::io::SetOnnxKernelIsa(kernels.back());
+  const cv::Mat ours = OneLayer("Softmax", params, x);
+  pugs::io::SetOnnxKernelIsa("opencv");
+  EXPECT_EQ(cv::norm(ours, OneLayer("Softmax", params, x), cv::NORM_INF), 0.0);
+}
+
+TEST(OnnxModel, PermuteGivesEveryElementAtItsPermutedIndex) {
+  // SAM's 6-D window partition, the heads' 4-D split, k's transpose (the last axis moves) and
+  // a 3-D rotation, against the index definition and OpenCV's own layer, bit for bit.
+  pugs::io::RegisterOnnxOperators();
+  RestoreKernelIsa restore;
+  const auto kernels = KernelsThisCpuRuns();
+  if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layer runs";
+  const std::vector<std::pair<std::vector<int>, std::vector<int>>> cases = {
+      {{2, 3, 4, 5, 2, 3}, {0, 1, 3, 2, 4, 5}},
+      {{2, 7, 3, 5}, {0, 2, 1, 3}},
+      {{2, 3, 65, 17}, {0, 1, 3, 2}},
+      {{4, 6, 5}, {2, 0, 1}},
+      {{3, 1, 130}, {1, 0, 2}}};
+  for (const auto& [shape, order] : cases) {
+    const cv::Mat x = Filled(shape, 0.5);
+    cv::dnn::LayerParams params;
+    params.set("order", cv::dnn::DictValue::arrayInt(order.data(), static_cast<int>(order.size())));
+    pugs::io::SetOnnxKernelIsa(kernels.back());
+    const cv::Mat got = OneLayer("Permute", params, x);
+    pugs::io::SetOnnxKernelIsa("opencv");
+    const cv::Mat opencv = OneLayer("Permute", params, x);
+    ASSERT_EQ(got.total(), x.total());
+    const int dims = static_cast<int>(shape.size());
+    for (int i = 0; i < dims; ++i) ASSERT_EQ(got.size[i], shape[order[i]]);
+    std::vector<int> index(dims, 0);  // over the output, last axis fastest
+    std::size_t mismatches = 0;
+    for (std::size_t k = 0; k < got.total(); ++k) {
+      std::size_t source = 0;
+      for (int a = 0; a < dims; ++a) {  // the input index: axis order[i] is output index i
+        int at = 0;
+        for (int i = 0; i < dims; ++i)
+          if (order[i] == a) at = index[i];
+        source = source * shape[a] + at;
+      }
+      mismatches += got.ptr<float>()[k] != x.ptr<float>()[source];
+      for (int i = dims - 1; i >= 0; --i) {
+        if (++index[i] < shape[order[i]]) break;
+        index[i] = 0;
+      }
+    }
+    EXPECT_EQ(mismatches, 0u);
+    EXPECT_EQ(cv::norm(got, opencv, cv::NORM_INF), 0.0);
+  }
 }

@@ -1,0 +1,27 @@
+// Kernels of pugs' layers over OpenCV 4.6's InnerProduct and Softmax (onnx_model.cpp): one per
+// instruction set, each in its own file compiled with that set's flags and chosen at run time. Plain
+// declarations only: the wide-SIMD files include no standard header, so that no inline function compiled with
+// AVX-512 can become the copy other files link against.
+#pragma once
+
+namespace pugs::io::internal {
+
+/// Columns of one packed weight panel: two vector registers of floats.
+constexpr int kGemmPanelWidthAvx2 = 16;
+constexpr int kGemmPanelWidthAvx512 = 32;
+
+/// C[r, j] = bias[j] + sum_q A[r, q] P[q, j] for r < rows, j < cols (cols <= the panel width).
+/// A: row-major, row stride lda; P: one panel, k rows of the panel width, row-major; bias: the
+/// panel width of values; C: row stride ldc, only the first cols columns written.
+void GemmPanelAvx2(const float* a, long lda, int rows, int k, const float* panel, const float* bias, float* c,
+                   long ldc, int cols);
+void GemmPanelAvx512(const float* a, long lda, int rows, int k, const float* panel, const float* bias,
+                     float* c, long ldc, int cols);
+
+/// Softmax of each of `rows` contiguous rows of n values, from x to y (which may be x):
+/// y = exp(x - max) / sum exp(x - max), exp by Cephes' range reduction and degree-5 polynomial
+/// (about 2 ulp). A NaN in a row makes the whole row NaN.
+void SoftmaxRowsAvx2(const float* x, float* y, long rows, int n);
+void SoftmaxRowsAvx512(const float* x, float* y, long rows, int n);
+
+}  // namespace pugs::io::internal
