@@ -4,6 +4,7 @@
 #include <immintrin.h>
 
 #include "layer_kernels.h"
+#include "pugs/core/simd_exp.h"
 
 namespace pugs::io::internal {
 namespace {
@@ -39,28 +40,6 @@ void Block(const float* a, long lda, int k, const float* panel, const float* bia
       for (int j = 0; j < cols; ++j) c[r * ldc + j] = row[j];
     }
   }
-}
-
-// exp(x) for x <= 0 as softmax needs it (and any x up to 88): n = round(x log2 e), r = x - n ln 2
-// in two parts, e^r by Cephes' expf polynomial, times 2^n. Below -87.3 the result is e^-87.3
-// (1e-38, nothing next to the row's largest term, which is 1); NaN stays NaN.
-__m256 Exp(__m256 x) {
-  x = _mm256_min_ps(_mm256_set1_ps(88.3762626647949f), _mm256_max_ps(_mm256_set1_ps(-87.3365447505531f), x));
-  const __m256 n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
-                                   _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-  __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), x);
-  r = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.12194440e-4f), r);
-  __m256 p = _mm256_set1_ps(1.9875691500e-4f);
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.3981999507e-3f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(8.3334519073e-3f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(4.1665795894e-2f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.6666665459e-1f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(5.0000001201e-1f));
-  p = _mm256_fmadd_ps(p, _mm256_mul_ps(r, r), _mm256_add_ps(r, _mm256_set1_ps(1.0f)));
-  // 2^n through the exponent bits (n >= -126 after the clamp: a normal number); NaN: n's
-  // conversion gives garbage, but p is NaN already.
-  const __m256i bits = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
-  return _mm256_mul_ps(p, _mm256_castsi256_ps(bits));
 }
 
 float HorizontalMax(__m256 v) {
@@ -100,14 +79,14 @@ void SoftmaxRowsAvx2(const float* x, float* y, long rows, int n) {
     const __m256 shift = _mm256_set1_ps(largest);
     __m256 sum = _mm256_setzero_ps();
     for (int j = 0; j < full; j += 8) {
-      const __m256 e = Exp(_mm256_sub_ps(_mm256_loadu_ps(x + j), shift));
+      const __m256 e = simd::ExpAccurate(_mm256_sub_ps(_mm256_loadu_ps(x + j), shift));
       _mm256_storeu_ps(y + j, e);
       sum = _mm256_add_ps(sum, e);
     }
     if (full < n) {  // the tail through a buffer (no bytes past the row)
       alignas(32) float last[8] = {};
       for (int j = full; j < n; ++j) last[j - full] = x[j];
-      const __m256 e = Exp(_mm256_sub_ps(_mm256_load_ps(last), shift));
+      const __m256 e = simd::ExpAccurate(_mm256_sub_ps(_mm256_load_ps(last), shift));
       _mm256_store_ps(last, e);
       for (int j = full; j < n; ++j) y[j] = last[j - full];
       sum = _mm256_add_ps(

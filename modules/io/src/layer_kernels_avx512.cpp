@@ -8,6 +8,7 @@
 #include <immintrin.h>
 
 #include "layer_kernels.h"
+#include "pugs/core/simd_exp.h"
 
 namespace pugs::io::internal {
 namespace {
@@ -46,25 +47,6 @@ void Block(const float* a, long lda, int k, const float* panel, const float* bia
   }
 }
 
-// exp(x) for x <= 0 as softmax needs it (and any x up to 88): n = round(x log2 e), r = x - n ln 2
-// in two parts, e^r by Cephes' expf polynomial, times 2^n. Below -87.3 the result is e^-87.3
-// (1e-38, nothing next to the row's largest term, which is 1); NaN stays NaN.
-__m512 Exp(__m512 x) {
-  x = _mm512_min_ps(_mm512_set1_ps(88.3762626647949f), _mm512_max_ps(_mm512_set1_ps(-87.3365447505531f), x));
-  const __m512 n = _mm512_roundscale_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504088896341f)),
-                                        _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-  __m512 r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693359375f), x);
-  r = _mm512_fnmadd_ps(n, _mm512_set1_ps(-2.12194440e-4f), r);
-  __m512 p = _mm512_set1_ps(1.9875691500e-4f);
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.3981999507e-3f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(8.3334519073e-3f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(4.1665795894e-2f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.6666665459e-1f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(5.0000001201e-1f));
-  p = _mm512_fmadd_ps(p, _mm512_mul_ps(r, r), _mm512_add_ps(r, _mm512_set1_ps(1.0f)));
-  return _mm512_scalef_ps(p, n);
-}
-
 using BlockFn = void (*)(const float*, long, int, const float*, const float*, float*, long, int);
 constexpr BlockFn kTails[kRows] = {nullptr,   &Block<1>, &Block<2>, &Block<3>, &Block<4>,  &Block<5>,
                                    &Block<6>, &Block<7>, &Block<8>, &Block<9>, &Block<10>, &Block<11>};
@@ -83,27 +65,29 @@ void SoftmaxRowsAvx512(const float* x, float* y, long rows, int n) {
   const int full = n & ~15;
   const __mmask16 tail = static_cast<__mmask16>((1u << (n - full)) - 1);
   for (long row = 0; row < rows; ++row, x += n, y += n) {
-    // Masked loads read only the row's own values (no bytes past it).
+    // The tail through a buffer: no access past the row (which sanitizers would report).
+    alignas(64) float last[16] = {};
+    for (int j = full; j < n; ++j) last[j - full] = x[j];
     __m512 top = _mm512_set1_ps(-3.402823466e38f);
     for (int j = 0; j < full; j += 16) top = _mm512_max_ps(top, _mm512_loadu_ps(x + j));
-    if (tail) top = _mm512_mask_max_ps(top, tail, top, _mm512_maskz_loadu_ps(tail, x + full));
+    if (tail) top = _mm512_mask_max_ps(top, tail, top, _mm512_load_ps(last));
     const __m512 largest = _mm512_set1_ps(_mm512_reduce_max_ps(top));
     __m512 sum = _mm512_setzero_ps();
     for (int j = 0; j < full; j += 16) {
-      const __m512 e = Exp(_mm512_sub_ps(_mm512_loadu_ps(x + j), largest));
+      const __m512 e = simd::ExpAccurate(_mm512_sub_ps(_mm512_loadu_ps(x + j), largest));
       _mm512_storeu_ps(y + j, e);
       sum = _mm512_add_ps(sum, e);
     }
     if (tail) {
-      const __m512 e = Exp(_mm512_sub_ps(_mm512_maskz_loadu_ps(tail, x + full), largest));
+      const __m512 e = simd::ExpAccurate(_mm512_sub_ps(_mm512_load_ps(last), largest));
       sum = _mm512_mask_add_ps(sum, tail, sum, e);
-      alignas(64) float last[16];
       _mm512_store_ps(last, e);
       for (int j = full; j < n; ++j) y[j] = last[j - full];
     }
-    const __m512 scale = _mm512_set1_ps(1.0f / _mm512_reduce_add_ps(sum));
-    for (int j = 0; j < full; j += 16) _mm512_storeu_ps(y + j, _mm512_mul_ps(_mm512_loadu_ps(y + j), scale));
-    for (int j = full; j < n; ++j) y[j] *= _mm512_cvtss_f32(scale);
+    const float scale = 1.0f / _mm512_reduce_add_ps(sum);
+    const __m512 scales = _mm512_set1_ps(scale);
+    for (int j = 0; j < full; j += 16) _mm512_storeu_ps(y + j, _mm512_mul_ps(_mm512_loadu_ps(y + j), scales));
+    for (int j = full; j < n; ++j) y[j] *= scale;
   }
 }
 

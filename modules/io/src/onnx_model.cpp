@@ -414,17 +414,19 @@ class PugsInnerProduct : public cv::dnn::Layer {
     n_ = outputs;
     k_ = static_cast<int>(blobs[0].total() / static_cast<std::size_t>(outputs));
     axis_ = params.get<int>("axis", 1);
-    // Panel p holds columns [p W, p W + W) as k rows of W; the last one zero-padded.
+    // Packed once: panel p holds columns [p W, p W + W) as k rows of W, the last one
+    // zero-padded. (A copy of the weights: packing per forward cost 45 % at batch 1.)
     const int count = (n_ + width_ - 1) / width_;
     panels_.assign(static_cast<std::size_t>(count) * k_ * width_, 0.0f);
-    bias_.assign(static_cast<std::size_t>(count) * width_, 0.0f);
     const float* w = blobs[0].ptr<float>();
     for (int j = 0; j < n_; ++j) {
       float* column = panels_.data() + static_cast<std::size_t>(j / width_) * k_ * width_ + j % width_;
       for (int q = 0; q < k_; ++q)
         column[static_cast<std::size_t>(q) * width_] = w[static_cast<std::size_t>(j) * k_ + q];
-      if (bias) bias_[static_cast<std::size_t>(j)] = blobs[1].ptr<float>()[j];
     }
+    // Padded to whole panels (the kernels read a panel's width of bias).
+    bias_.assign(static_cast<std::size_t>(count) * width_, 0.0f);
+    if (bias) std::copy(blobs[1].ptr<float>(), blobs[1].ptr<float>() + n_, bias_.begin());
   }
 
   static cv::Ptr<cv::dnn::Layer> Create(cv::dnn::LayerParams& params) {
@@ -454,29 +456,30 @@ class PugsInnerProduct : public cv::dnn::Layer {
       outputs_arr.getMatVector(outputs);
     }
     const auto dense = [](const cv::Mat& m) { return m.type() == CV_32F && m.isContinuous(); };
-    if (inputs.size() == 2 && outputs.size() == 1 && panels_.empty() && dense(inputs[0]) &&
-        dense(inputs[1]) && dense(outputs[0]) && MultiplyComputed(inputs[0], inputs[1], outputs[0]))
-      return;
-    if (inputs.size() != 1 || outputs.size() != 1 || panels_.empty() || !dense(inputs[0]) ||
-        !dense(outputs[0])) {
-      opencv_->forward(inputs_arr, outputs_arr, internals_arr);
-      return;
+    if (outputs.size() == 1 && dense(outputs[0]) && !inputs.empty() && dense(inputs[0])) {
+      if (inputs.size() == 2 && n_ == 0 && dense(inputs[1]) &&
+          MultiplyComputed(inputs[0], inputs[1], outputs[0]))
+        return;
+      if (inputs.size() == 1 && n_ > 0) {
+        const cv::Mat& x = inputs[0];
+        const int axis = cv::dnn::normalize_axis(axis_, x.dims);
+        const std::size_t rows = x.total(0, axis);
+        if (x.total(axis) == static_cast<std::size_t>(k_) && outputs[0].total() == rows * n_) {
+          MultiplyPacked(x.ptr<float>(), rows, outputs[0].ptr<float>());
+          return;
+        }
+      }
     }
-    const cv::Mat& x = inputs[0];
-    const int axis = cv::dnn::normalize_axis(axis_, x.dims);
-    const std::size_t rows = x.total(0, axis);
-    if (x.total(axis) != static_cast<std::size_t>(k_) || outputs[0].total() != rows * n_) {
-      opencv_->forward(inputs_arr, outputs_arr, internals_arr);
-      return;
-    }
-    Multiply(x.ptr<float>(), rows, outputs[0].ptr<float>());
+    opencv_->forward(inputs_arr, outputs_arr, internals_arr);
   }
 
  private:
-  // Tasks of (block of rows, panel), panels fastest, so that one thread's consecutive tasks
-  // reuse the block of rows from its cache.
-  void Multiply(const float* a, std::size_t rows, float* c) const {
-    constexpr std::size_t kRowBlock = 96;  // a multiple of both kernels' 6 and 12 rows
+  static constexpr std::size_t kRowBlock = 96;  // a multiple of both kernels' 6 and 12 rows
+
+  // C[rows, n_] = A[rows, k_] W^T + bias by the packed panels. Tasks of (block of rows,
+  // panel), panels fastest, so that one thread's consecutive tasks reuse its block of rows
+  // from cache.
+  void MultiplyPacked(const float* a, std::size_t rows, float* c) const {
     const int count = (n_ + width_ - 1) / width_;
     const std::size_t blocks = (rows + kRowBlock - 1) / kRowBlock;
     cv::parallel_for_(cv::Range(0, static_cast<int>(blocks * count)), [&](const cv::Range& range) {
@@ -492,9 +495,10 @@ class PugsInnerProduct : public cv::dnn::Layer {
   }
 
   // A product of two computed tensors, as OpenCV 4.6's layer computes it: [S..., m, n] x
-  // [S..., n, k] -> [S..., m, k], slice by slice (no broadcasting). Each task packs the panel
-  // of B it needs (n x W: 1/m of its multiplications). False (nothing written) for shapes
-  // outside that form, which then go to OpenCV's layer.
+  // [S..., n, k] -> [S..., m, k], slice by slice (no broadcasting). Tasks of (slice, panel of
+  // W columns of B, block of rows), blocks fastest: a thread packs a panel (n x W) into its
+  // own buffer once for its run of blocks. False (nothing written) for shapes outside that
+  // form, which then go to OpenCV's layer.
   bool MultiplyComputed(const cv::Mat& a, const cv::Mat& b, cv::Mat& c) const {
     const int dims = a.dims;
     if (dims < 2 || b.dims != dims || c.dims != dims) return false;
@@ -502,27 +506,30 @@ class PugsInnerProduct : public cv::dnn::Layer {
     if (b.size[dims - 2] != n || c.size[dims - 2] != m || c.size[dims - 1] != k) return false;
     const std::size_t slices = a.total(0, dims - 2);
     if (b.total(0, dims - 2) != slices || c.total(0, dims - 2) != slices) return false;
-    constexpr std::size_t kRowBlock = 96;
-    const int count = (k + width_ - 1) / width_;
+    const std::size_t count = static_cast<std::size_t>((k + width_ - 1) / width_);
     const std::size_t blocks = (static_cast<std::size_t>(m) + kRowBlock - 1) / kRowBlock;
+    const std::vector<float> zeros(count * width_, 0.0f);
     const float* pa = a.ptr<float>();
     const float* pb = b.ptr<float>();
     float* pc = c.ptr<float>();
-    cv::parallel_for_(cv::Range(0, static_cast<int>(slices * blocks * count)), [&](const cv::Range& range) {
-      std::vector<float> panel(static_cast<std::size_t>(n) * width_),
-          zeros(static_cast<std::size_t>(width_), 0.0f);
+    cv::parallel_for_(cv::Range(0, static_cast<int>(slices * count * blocks)), [&](const cv::Range& range) {
+      std::vector<float> panel(static_cast<std::size_t>(n) * width_, 0.0f);
+      std::size_t packed = static_cast<std::size_t>(-1);
       for (int t = range.start; t < range.end; ++t) {
-        const std::size_t slice = static_cast<std::size_t>(t) / (blocks * count);
-        const std::size_t r0 = (static_cast<std::size_t>(t) / count % blocks) * kRowBlock;
-        const int p = t % count, cols = std::min(width_, k - p * width_);
-        const float* bs = pb + slice * n * k + static_cast<std::size_t>(p) * width_;
-        for (int q = 0; q < n; ++q) {
-          float* row = panel.data() + static_cast<std::size_t>(q) * width_;
-          std::copy(bs + static_cast<std::size_t>(q) * k, bs + static_cast<std::size_t>(q) * k + cols, row);
-          std::fill(row + cols, row + width_, 0.0f);
+        const std::size_t sp = static_cast<std::size_t>(t) / blocks;  // slice * count + panel
+        const std::size_t slice = sp / count, r0 = static_cast<std::size_t>(t) % blocks * kRowBlock;
+        const int first = static_cast<int>(sp % count) * width_, cols = std::min(width_, k - first);
+        if (sp != packed) {
+          for (int q = 0; q < n; ++q) {
+            const float* row = pb + (slice * n + q) * k + first;
+            float* dst = panel.data() + static_cast<std::size_t>(q) * width_;
+            std::copy(row, row + cols, dst);
+            std::fill(dst + cols, dst + width_, 0.0f);
+          }
+          packed = sp;
         }
         panel_(pa + (slice * m + r0) * n, n, static_cast<int>(std::min(kRowBlock, m - r0)), n, panel.data(),
-               zeros.data(), pc + (slice * m + r0) * k + static_cast<std::size_t>(p) * width_, k, cols);
+               zeros.data(), pc + (slice * m + r0) * k + first, k, cols);
       }
     });
     return true;
@@ -531,8 +538,7 @@ class PugsInnerProduct : public cv::dnn::Layer {
   cv::Ptr<cv::dnn::InnerProductLayer> opencv_;
   using PanelKernel = void (*)(const float*, long, int, int, const float*, const float*, float*, long, int);
   PanelKernel panel_ = nullptr;  // null: OpenCV's layer does everything
-  // panels_ and bias_ empty: no constant weights (a product of two computed tensors)
-  int n_ = 0, k_ = 0, axis_ = 1, width_ = 0;
+  int n_ = 0, k_ = 0, axis_ = 1, width_ = 0;  // n_ = 0: no constant weights
   std::vector<float> panels_, bias_;
 };
 

@@ -2,6 +2,7 @@
 // standard headers: see tile_kernel_args.h.
 #include <immintrin.h>
 
+#include "pugs/core/simd_exp.h"
 #include "tile_kernel_args.h"
 
 namespace pugs::raster::internal {
@@ -61,24 +62,9 @@ struct Isa {
     const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
     return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
   }
-  // Accurate exp (Cephes polynomial, ~1 ulp) for the activations. Clamped at -80 so that every result is a
-  // normal float: denormals cost microcode assists.
-  static V ExpAccurate(V x) {
-    x = _mm256_max_ps(x, _mm256_set1_ps(-80.f));
-    const V n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
-                                _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-    V r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), x);
-    r = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.12194440e-4f), r);
-    V y = _mm256_set1_ps(1.9875691500e-4f);
-    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.3981999507e-3f));
-    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(8.3334519073e-3f));
-    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(4.1665795894e-2f));
-    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.6666665459e-1f));
-    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(5.0000001201e-1f));
-    y = _mm256_fmadd_ps(y, _mm256_mul_ps(r, r), _mm256_add_ps(r, _mm256_set1_ps(1.f)));
-    const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
-    return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
-  }
+  // Accurate exp (Cephes polynomial, ~1 ulp; pugs/core/simd_exp.h) for the activations. Clamped at -80 so
+  // that every result is a normal float: denormals cost microcode assists.
+  static V ExpAccurate(V x) { return simd::ExpAccurate(x); }
   // exp over the whole float range: below -80 gives exp(-80), above 88 gives +inf.
   static V ExpFull(V x) {
     const V big = _mm256_set1_ps(88.f);

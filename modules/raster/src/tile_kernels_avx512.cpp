@@ -6,6 +6,7 @@
 #endif
 #include <immintrin.h>
 
+#include "pugs/core/simd_exp.h"
 #include "tile_kernel_args.h"
 
 namespace pugs::raster::internal {
@@ -52,23 +53,9 @@ struct Isa {
     y = _mm512_fmadd_ps(y, f, _mm512_set1_ps(1.f));
     return _mm512_scalef_ps(y, n);
   }
-  // Accurate exp (Cephes polynomial, ~1 ulp) for the activations. Clamped at -80 so that every result is a
-  // normal float: denormals cost microcode assists.
-  static V ExpAccurate(V x) {
-    x = _mm512_max_ps(x, _mm512_set1_ps(-80.f));
-    const V n = _mm512_roundscale_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504088896341f)),
-                                     _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-    V r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693359375f), x);
-    r = _mm512_fnmadd_ps(n, _mm512_set1_ps(-2.12194440e-4f), r);
-    V y = _mm512_set1_ps(1.9875691500e-4f);
-    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(1.3981999507e-3f));
-    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(8.3334519073e-3f));
-    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(4.1665795894e-2f));
-    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(1.6666665459e-1f));
-    y = _mm512_fmadd_ps(y, r, _mm512_set1_ps(5.0000001201e-1f));
-    y = _mm512_fmadd_ps(y, _mm512_mul_ps(r, r), _mm512_add_ps(r, _mm512_set1_ps(1.f)));
-    return _mm512_scalef_ps(y, n);
-  }
+  // Accurate exp (Cephes polynomial, ~1 ulp; pugs/core/simd_exp.h) for the activations. Clamped at -80 so
+  // that every result is a normal float: denormals cost microcode assists.
+  static V ExpAccurate(V x) { return simd::ExpAccurate(x); }
   // exp over the whole float range: below -80 gives exp(-80), above 88 gives +inf.
   static V ExpFull(V x) {
     const V big = _mm512_set1_ps(88.f);
