@@ -395,10 +395,46 @@ KernelIsa CurrentKernelIsa() {
   return static_cast<KernelIsa>(g_kernel_isa.load());
 }
 
-class PugsInnerProduct : public cv::dnn::Layer {
+// The base of pugs' layers over OpenCV's own (below): shapes, finalisation and FLOPs are those
+// of the OpenCV layer it wraps, which also runs whatever a subclass's forward() leaves to it.
+template <typename OpenCvLayer>
+class OverOpenCvLayer : public cv::dnn::Layer {
  public:
-  explicit PugsInnerProduct(const cv::dnn::LayerParams& params)
-      : cv::dnn::Layer(params), opencv_(cv::dnn::InnerProductLayer::create(params)) {
+  explicit OverOpenCvLayer(const cv::dnn::LayerParams& params)
+      : cv::dnn::Layer(params), opencv_(OpenCvLayer::create(params)) {}
+
+  bool getMemoryShapes(const std::vector<cv::dnn::MatShape>& inputs, const int required_outputs,
+                       std::vector<cv::dnn::MatShape>& outputs,
+                       std::vector<cv::dnn::MatShape>& internals) const override {
+    return opencv_->getMemoryShapes(inputs, required_outputs, outputs, internals);
+  }
+
+  void finalize(cv::InputArrayOfArrays inputs, cv::OutputArrayOfArrays outputs) override {
+    opencv_->finalize(inputs, outputs);
+  }
+
+  int64 getFLOPS(const std::vector<cv::dnn::MatShape>& inputs,
+                 const std::vector<cv::dnn::MatShape>& outputs) const override {
+    return opencv_->getFLOPS(inputs, outputs);
+  }
+
+ protected:
+  // The forward's tensors, when `fast` (the subclass has a kernel) and they come as Mats (not
+  // UMats); else none, which leaves them to opencv_.
+  static void Tensors(bool fast, cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
+                      std::vector<cv::Mat>& inputs, std::vector<cv::Mat>& outputs) {
+    if (!fast || inputs_arr.kind() != cv::_InputArray::STD_VECTOR_MAT) return;
+    inputs_arr.getMatVector(inputs);
+    outputs_arr.getMatVector(outputs);
+  }
+  static bool DenseFloat(const cv::Mat& m) { return m.type() == CV_32F && m.isContinuous(); }
+
+  cv::Ptr<OpenCvLayer> opencv_;
+};
+
+class PugsInnerProduct : public OverOpenCvLayer<cv::dnn::InnerProductLayer> {
+ public:
+  explicit PugsInnerProduct(const cv::dnn::LayerParams& params) : OverOpenCvLayer(params) {
     const KernelIsa kernel = CurrentKernelIsa();
     if (kernel == KernelIsa::kOpenCv) return;
     width_ = kernel == KernelIsa::kAvx512 ? internal::kGemmPanelWidthAvx512 : internal::kGemmPanelWidthAvx2;
@@ -433,31 +469,12 @@ class PugsInnerProduct : public cv::dnn::Layer {
     return cv::makePtr<PugsInnerProduct>(params);
   }
 
-  bool getMemoryShapes(const std::vector<cv::dnn::MatShape>& inputs, const int required_outputs,
-                       std::vector<cv::dnn::MatShape>& outputs,
-                       std::vector<cv::dnn::MatShape>& internals) const override {
-    return opencv_->getMemoryShapes(inputs, required_outputs, outputs, internals);
-  }
-
-  void finalize(cv::InputArrayOfArrays inputs, cv::OutputArrayOfArrays outputs) override {
-    opencv_->finalize(inputs, outputs);
-  }
-
-  int64 getFLOPS(const std::vector<cv::dnn::MatShape>& inputs,
-                 const std::vector<cv::dnn::MatShape>& outputs) const override {
-    return opencv_->getFLOPS(inputs, outputs);
-  }
-
   void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
                cv::OutputArrayOfArrays internals_arr) override {
     std::vector<cv::Mat> inputs, outputs;
-    if (panel_ != nullptr && inputs_arr.kind() == cv::_InputArray::STD_VECTOR_MAT) {
-      inputs_arr.getMatVector(inputs);
-      outputs_arr.getMatVector(outputs);
-    }
-    const auto dense = [](const cv::Mat& m) { return m.type() == CV_32F && m.isContinuous(); };
-    if (outputs.size() == 1 && dense(outputs[0]) && !inputs.empty() && dense(inputs[0])) {
-      if (inputs.size() == 2 && n_ == 0 && dense(inputs[1]) &&
+    Tensors(panel_ != nullptr, inputs_arr, outputs_arr, inputs, outputs);
+    if (outputs.size() == 1 && DenseFloat(outputs[0]) && !inputs.empty() && DenseFloat(inputs[0])) {
+      if (inputs.size() == 2 && n_ == 0 && DenseFloat(inputs[1]) &&
           MultiplyComputed(inputs[0], inputs[1], outputs[0]))
         return;
       if (inputs.size() == 1 && n_ > 0) {
@@ -535,7 +552,6 @@ class PugsInnerProduct : public cv::dnn::Layer {
     return true;
   }
 
-  cv::Ptr<cv::dnn::InnerProductLayer> opencv_;
   using PanelKernel = void (*)(const float*, long, int, int, const float*, const float*, float*, long, int);
   PanelKernel panel_ = nullptr;  // null: OpenCV's layer does everything
   int n_ = 0, k_ = 0, axis_ = 1, width_ = 0;  // n_ = 0: no constant weights
@@ -546,10 +562,9 @@ class PugsInnerProduct : public cv::dnn::Layer {
 // of SAM ViT-B's 15 s forward, its global attention's 4096-wide rows): over the last axis of a
 // float tensor, rows in parallel, each by a vector kernel (layer_kernels.h). Other axes, log
 // softmax and kernel "opencv" go to OpenCV's layer, which this one wraps.
-class PugsSoftmax : public cv::dnn::Layer {
+class PugsSoftmax : public OverOpenCvLayer<cv::dnn::SoftmaxLayer> {
  public:
-  explicit PugsSoftmax(const cv::dnn::LayerParams& params)
-      : cv::dnn::Layer(params), opencv_(cv::dnn::SoftmaxLayer::create(params)) {
+  explicit PugsSoftmax(const cv::dnn::LayerParams& params) : OverOpenCvLayer(params) {
     const KernelIsa kernel = CurrentKernelIsa();
     axis_ = params.get<int>("axis", 1);
     if (kernel == KernelIsa::kOpenCv || params.get<bool>("log_softmax", false)) return;
@@ -560,30 +575,11 @@ class PugsSoftmax : public cv::dnn::Layer {
     return cv::makePtr<PugsSoftmax>(params);
   }
 
-  bool getMemoryShapes(const std::vector<cv::dnn::MatShape>& inputs, const int required_outputs,
-                       std::vector<cv::dnn::MatShape>& outputs,
-                       std::vector<cv::dnn::MatShape>& internals) const override {
-    return opencv_->getMemoryShapes(inputs, required_outputs, outputs, internals);
-  }
-
-  void finalize(cv::InputArrayOfArrays inputs, cv::OutputArrayOfArrays outputs) override {
-    opencv_->finalize(inputs, outputs);
-  }
-
-  int64 getFLOPS(const std::vector<cv::dnn::MatShape>& inputs,
-                 const std::vector<cv::dnn::MatShape>& outputs) const override {
-    return opencv_->getFLOPS(inputs, outputs);
-  }
-
   void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
                cv::OutputArrayOfArrays internals_arr) override {
     std::vector<cv::Mat> inputs, outputs;
-    if (rows_ != nullptr && inputs_arr.kind() == cv::_InputArray::STD_VECTOR_MAT) {
-      inputs_arr.getMatVector(inputs);
-      outputs_arr.getMatVector(outputs);
-    }
-    const auto dense = [](const cv::Mat& m) { return m.type() == CV_32F && m.isContinuous(); };
-    if (inputs.size() != 1 || outputs.size() != 1 || !dense(inputs[0]) || !dense(outputs[0]) ||
+    Tensors(rows_ != nullptr, inputs_arr, outputs_arr, inputs, outputs);
+    if (inputs.size() != 1 || outputs.size() != 1 || !DenseFloat(inputs[0]) || !DenseFloat(outputs[0]) ||
         inputs[0].dims < 1 || outputs[0].total() != inputs[0].total()) {
       opencv_->forward(inputs_arr, outputs_arr, internals_arr);
       return;
@@ -608,7 +604,6 @@ class PugsSoftmax : public cv::dnn::Layer {
   }
 
  private:
-  cv::Ptr<cv::dnn::SoftmaxLayer> opencv_;
   using RowsKernel = void (*)(const float*, float*, long, int);
   RowsKernel rows_ = nullptr;  // null: OpenCV's layer does everything
   int axis_ = 1;
@@ -620,10 +615,9 @@ class PugsSoftmax : public cv::dnn::Layer {
 // the other axes: a row is one copy where the last axis stays last, else a strided gather. No
 // arithmetic, so the result is OpenCV's exactly. Other types and orders that are not a
 // permutation of every axis go to OpenCV's layer, which this one wraps.
-class PugsPermute : public cv::dnn::Layer {
+class PugsPermute : public OverOpenCvLayer<cv::dnn::PermuteLayer> {
  public:
-  explicit PugsPermute(const cv::dnn::LayerParams& params)
-      : cv::dnn::Layer(params), opencv_(cv::dnn::PermuteLayer::create(params)) {
+  explicit PugsPermute(const cv::dnn::LayerParams& params) : OverOpenCvLayer(params) {
     if (CurrentKernelIsa() == KernelIsa::kOpenCv || !params.has("order")) return;
     const cv::dnn::DictValue order = params.get("order");
     for (int i = 0; i < order.size(); ++i) order_.push_back(order.get<int>(i));
@@ -633,23 +627,10 @@ class PugsPermute : public cv::dnn::Layer {
     return cv::makePtr<PugsPermute>(params);
   }
 
-  bool getMemoryShapes(const std::vector<cv::dnn::MatShape>& inputs, const int required_outputs,
-                       std::vector<cv::dnn::MatShape>& outputs,
-                       std::vector<cv::dnn::MatShape>& internals) const override {
-    return opencv_->getMemoryShapes(inputs, required_outputs, outputs, internals);
-  }
-
-  void finalize(cv::InputArrayOfArrays inputs, cv::OutputArrayOfArrays outputs) override {
-    opencv_->finalize(inputs, outputs);
-  }
-
   void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
                cv::OutputArrayOfArrays internals_arr) override {
     std::vector<cv::Mat> inputs, outputs;
-    if (!order_.empty() && inputs_arr.kind() == cv::_InputArray::STD_VECTOR_MAT) {
-      inputs_arr.getMatVector(inputs);
-      outputs_arr.getMatVector(outputs);
-    }
+    Tensors(!order_.empty(), inputs_arr, outputs_arr, inputs, outputs);
     if (inputs.size() != 1 || outputs.size() != 1 || !Permutes(inputs[0], outputs[0])) {
       opencv_->forward(inputs_arr, outputs_arr, internals_arr);
       return;
@@ -703,8 +684,8 @@ class PugsPermute : public cv::dnn::Layer {
  private:
   // True if `x` and `y` are dense float tensors and y's shape is x's in the order given.
   bool Permutes(const cv::Mat& x, const cv::Mat& y) const {
-    if (x.type() != CV_32F || y.type() != CV_32F || !x.isContinuous() || !y.isContinuous() ||
-        x.dims != static_cast<int>(order_.size()) || y.dims != x.dims || x.total() != y.total())
+    if (!DenseFloat(x) || !DenseFloat(y) || x.dims != static_cast<int>(order_.size()) || y.dims != x.dims ||
+        x.total() != y.total())
       return false;
     std::vector<bool> seen(order_.size(), false);
     for (std::size_t i = 0; i < order_.size(); ++i) {
@@ -715,7 +696,6 @@ class PugsPermute : public cv::dnn::Layer {
     return true;
   }
 
-  cv::Ptr<cv::dnn::PermuteLayer> opencv_;
   std::vector<int> order_;  // empty: OpenCV's layer does everything
 };
 

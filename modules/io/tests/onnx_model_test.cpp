@@ -320,19 +320,29 @@ struct RestoreKernelIsa {
   ~RestoreKernelIsa() { pugs::io::SetOnnxKernelIsa("auto"); }
 };
 
+// pugs' InnerProduct, Softmax and Permute over OpenCV's: each test runs every instruction set
+// this CPU has (`kernels`) and leaves "auto" behind.
+class PugsLayers : public ::testing::Test {
+ protected:
+  void SetUp() override {
+#if !(CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6)
+    GTEST_SKIP() << "pugs' layers are registered over OpenCV 4.6's only";
+#endif
+    pugs::io::RegisterOnnxOperators();
+    kernels = KernelsThisCpuRuns();
+    if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layers run";
+  }
+  void TearDown() override { pugs::io::SetOnnxKernelIsa("auto"); }
+
+  std::vector<std::string> kernels;
+};
+
 }  // namespace
 
-TEST(OnnxModel, InnerProductKernelsGiveEachOutputAsOneFusedMultiplyAddChain) {
+TEST_F(PugsLayers, InnerProductKernelsGiveEachOutputAsOneFusedMultiplyAddChain) {
   // Constant weights: row counts around the kernels' blocks (6 and 12 rows, 96 per task) and
   // output widths around their panels (16 and 32 columns), with and without a bias, on 2-D
   // and 3-D inputs (axis 2: the importer's MatMul of [B, L, K] by [K, N]).
-  pugs::io::RegisterOnnxOperators();
-  RestoreKernelIsa restore;
-  const auto kernels = KernelsThisCpuRuns();
-  if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layer runs";
-#if !(CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6)
-  GTEST_SKIP() << "pugs' InnerProduct is registered for OpenCV 4.6 only";
-#endif
   for (const std::string& kernel : kernels) {
     for (const auto& [rows, n, k] : std::vector<std::array<int, 3>>{
              {1, 1, 1}, {5, 17, 3}, {13, 32, 64}, {97, 33, 40}, {200, 70, 9}, {12, 16, 768}}) {
@@ -371,16 +381,9 @@ TEST(OnnxModel, InnerProductKernelsGiveEachOutputAsOneFusedMultiplyAddChain) {
   }
 }
 
-TEST(OnnxModel, InnerProductKernelsMultiplyTwoComputedTensorsSliceBySlice) {
+TEST_F(PugsLayers, InnerProductKernelsMultiplyTwoComputedTensorsSliceBySlice) {
   // [S..., m, n] x [S..., n, k] (attention's q k^T and its weights times v), against the
   // same chain and against OpenCV's own layer.
-  pugs::io::RegisterOnnxOperators();
-  RestoreKernelIsa restore;
-  const auto kernels = KernelsThisCpuRuns();
-  if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layer runs";
-#if !(CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6)
-  GTEST_SKIP() << "pugs' InnerProduct is registered for OpenCV 4.6 only";
-#endif
   for (const std::string& kernel : kernels) {
     for (const auto& [m, n, k] :
          std::vector<std::array<int, 3>>{{1, 1, 1}, {7, 5, 33}, {100, 64, 49}, {13, 40, 16}}) {
@@ -434,17 +437,10 @@ cv::Mat OneLayer(const std::string& type, cv::dnn::LayerParams params, const cv:
 
 }  // namespace
 
-TEST(OnnxModel, SoftmaxKernelsMatchTheDefinitionInDouble) {
+TEST_F(PugsLayers, SoftmaxKernelsMatchTheDefinitionInDouble) {
   // Over the last axis, row lengths around the 8- and 16-lane vectors and SAM's 4096; rows
   // with the attention masks' float minimum (HF) and -inf, and one with a NaN, which must
   // come out NaN as a whole.
-  pugs::io::RegisterOnnxOperators();
-  RestoreKernelIsa restore;
-  const auto kernels = KernelsThisCpuRuns();
-  if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layer runs";
-#if !(CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6)
-  GTEST_SKIP() << "pugs' Softmax is registered for OpenCV 4.6 only";
-#endif
   for (const std::string& kernel : kernels) {
     for (const int n : {1, 7, 8, 16, 17, 33, 197, 4096}) {
       cv::Mat x = Filled({3, 4, n}, 0.3) * 20.0;  // values in [-30, 30]
@@ -494,13 +490,9 @@ TEST(OnnxModel, SoftmaxKernelsMatchTheDefinitionInDouble) {
   EXPECT_EQ(cv::norm(ours, OneLayer("Softmax", params, x), cv::NORM_INF), 0.0);
 }
 
-TEST(OnnxModel, PermuteGivesEveryElementAtItsPermutedIndex) {
+TEST_F(PugsLayers, PermuteGivesEveryElementAtItsPermutedIndex) {
   // SAM's 6-D window partition, the heads' 4-D split, k's transpose (the last axis moves) and
   // a 3-D rotation, against the index definition and OpenCV's own layer, bit for bit.
-  pugs::io::RegisterOnnxOperators();
-  RestoreKernelIsa restore;
-  const auto kernels = KernelsThisCpuRuns();
-  if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layer runs";
   const std::vector<std::pair<std::vector<int>, std::vector<int>>> cases = {
       {{2, 3, 4, 5, 2, 3}, {0, 1, 3, 2, 4, 5}},
       {{2, 7, 3, 5}, {0, 2, 1, 3}},

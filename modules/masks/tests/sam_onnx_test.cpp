@@ -193,6 +193,24 @@ TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
   ExpectTinyDecoderMatches(decoder, expected, "iou_predictions", "low_res_masks");
 }
 
+// A torch-exported SAM image encoder `file` (after the script) on the tests' formula image,
+// against torch's embeddings `want`: checks the size and that there is a signal, returns the
+// largest difference.
+double WorstEmbeddingError(const std::string& file, const std::vector<double>& want) {
+  cv::dnn::Net encoder = pugs::io::ReadOnnxModel(kData / file, "SAM encoder");
+  encoder.setInput(FormulaImage(), "image");
+  const cv::Mat embedding = encoder.forward("image_embeddings").clone();
+  EXPECT_EQ(embedding.total(), want.size()) << file;
+  if (embedding.total() != want.size()) return INFINITY;
+  double worst = 0, largest = 0;
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    worst = std::max(worst, std::abs(embedding.ptr<float>()[i] - want[i]));
+    largest = std::max(largest, std::abs(want[i]));
+  }
+  EXPECT_GT(largest, 0.5) << file;  // a real signal, not zeros
+  return worst;
+}
+
 // segment-anything's ImageEncoderViT and SamOnnxModel (its export wrapper of the prompt encoder
 // and mask decoder), tiny, exported by torch.onnx itself (make_torch_sam.py): OpenCV 4.6 cannot
 // import them (the window padding's Mod, the relative positions' Einsum; the decoder's run-time
@@ -201,24 +219,13 @@ TEST(SamOnnx, TinyModelsMatchTheNumpyReference) {
 // iou_predictions,low_res_masks) they give torch's numbers, and the generator runs on them.
 TEST(SamOnnx, TorchExportedEncoderAndDecoderRunOncePrepared) {
   const auto reference = nlohmann::json::parse(ReadTextFile(kData / "torch_export_sam_reference.json"));
-  const auto want = reference["image_embeddings"].get<std::vector<double>>();
-  const cv::Mat image = FormulaImage();
   if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
     EXPECT_THROW(pugs::io::ReadOnnxModel(kData / "torch_export_sam_encoder.onnx", "SAM encoder"),
                  pugs::DataError);
   }
-  cv::dnn::Net encoder =
-      pugs::io::ReadOnnxModel(kData / "torch_export_sam_encoder_prepared.onnx", "SAM encoder");
-  encoder.setInput(image, "image");
-  const cv::Mat embedding = encoder.forward("image_embeddings").clone();
-  ASSERT_EQ(embedding.total(), want.size());
-  double worst = 0, largest = 0;
-  for (std::size_t i = 0; i < want.size(); ++i) {
-    worst = std::max(worst, std::abs(embedding.ptr<float>()[i] - want[i]));
-    largest = std::max(largest, std::abs(want[i]));
-  }
-  EXPECT_GT(largest, 0.5);  // a real signal, not zeros
-  EXPECT_LT(worst, 1e-4);
+  EXPECT_LT(WorstEmbeddingError("torch_export_sam_encoder_prepared.onnx",
+                                reference["image_embeddings"].get<std::vector<double>>()),
+            1e-4);
 
   SamOnnxOptions options = TinyOptions();
   options.encoder = (kData / "torch_export_sam_encoder_prepared.onnx").string();
@@ -254,23 +261,13 @@ TEST(SamOnnx, TorchExportedMobileSamEncoderRunsOncePrepared) {
   // as exported; after the script, torch's embeddings, and the generator runs on it with
   // SAM's decoder (MobileSAM keeps SAM's prompt encoder and mask decoder).
   const auto reference = nlohmann::json::parse(ReadTextFile(kData / "torch_export_sam_reference.json"));
-  const auto want = reference["mobile_sam_image_embeddings"].get<std::vector<double>>();
   if (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6) {
     EXPECT_THROW(pugs::io::ReadOnnxModel(kData / "torch_export_mobile_sam_encoder.onnx", "SAM encoder"),
                  pugs::DataError);
   }
-  cv::dnn::Net encoder =
-      pugs::io::ReadOnnxModel(kData / "torch_export_mobile_sam_encoder_prepared.onnx", "SAM encoder");
-  encoder.setInput(FormulaImage(), "image");
-  const cv::Mat embedding = encoder.forward("image_embeddings").clone();
-  ASSERT_EQ(embedding.total(), want.size());
-  double worst = 0, largest = 0;
-  for (std::size_t i = 0; i < want.size(); ++i) {
-    worst = std::max(worst, std::abs(embedding.ptr<float>()[i] - want[i]));
-    largest = std::max(largest, std::abs(want[i]));
-  }
-  EXPECT_GT(largest, 0.5);
-  EXPECT_LT(worst, 1e-4);
+  EXPECT_LT(WorstEmbeddingError("torch_export_mobile_sam_encoder_prepared.onnx",
+                                reference["mobile_sam_image_embeddings"].get<std::vector<double>>()),
+            1e-4);
 
   SamOnnxOptions options = TinyOptions();
   options.encoder = (kData / "torch_export_mobile_sam_encoder_prepared.onnx").string();
