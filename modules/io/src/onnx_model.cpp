@@ -374,15 +374,7 @@ class OnnxEinsum : public cv::dnn::Layer {
   std::string output_;
 };
 
-// pugs' matrix multiply for OpenCV's InnerProduct layer, which the importer makes of MatMul
-// and Gemm. With constant weights [N, K] (every projection and MLP of a transformer), the
-// weights are packed once into panels of 16 or 32 columns and each block of rows is multiplied
-// by a register-blocked AVX2 or AVX-512 kernel (layer_kernels.h); a product of two computed
-// tensors (attention's q k^T, weights times v) is multiplied slice by slice the same way. Each
-// output element is the bias plus the products in K order, one fused multiply-add each.
-// OpenCV 4.6 computes every row as a matrix-vector product, re-reading the weights per row.
-// Everything else (several inputs, other types or shapes, instruction set "opencv") goes to
-// OpenCV's own layer, which this one wraps, so shapes and those results stay OpenCV's.
+// The instruction set of pugs' layers over OpenCV 4.6's (SetOnnxKernelIsa).
 enum class KernelIsa : int { kOpenCv = 0, kAvx2 = 1, kAvx512 = 2 };
 std::atomic<int> g_kernel_isa{-1};  // -1: not chosen yet (PUGS_ONNX_ISA or auto on first use)
 
@@ -432,11 +424,28 @@ class OverOpenCvLayer : public cv::dnn::Layer {
   cv::Ptr<OpenCvLayer> opencv_;
 };
 
+// pugs' matrix multiply for OpenCV's InnerProduct layer, which the importer makes of MatMul
+// and Gemm. With constant weights [N, K] (every projection and MLP of a transformer), the
+// weights are packed once into panels of 16 or 32 columns and each block of rows is multiplied
+// by a register-blocked AVX2 or AVX-512 kernel (layer_kernels.h); a product of two computed
+// tensors (attention's q k^T, weights times v) is multiplied slice by slice the same way. Each
+// output element is the bias plus the products in K order, one fused multiply-add each.
+// OpenCV 4.6 computes every row as a matrix-vector product, re-reading the weights per row.
+// Everything else (several inputs, other types or shapes, instruction set "opencv") goes to
+// OpenCV's own layer, which this one wraps, so shapes and those results stay OpenCV's.
 class PugsInnerProduct : public OverOpenCvLayer<cv::dnn::InnerProductLayer> {
  public:
   explicit PugsInnerProduct(const cv::dnn::LayerParams& params) : OverOpenCvLayer(params) {
     const KernelIsa kernel = CurrentKernelIsa();
-    if (kernel == KernelIsa::kOpenCv) return;
+    // The kernels take the forms torch exports give the importer: MatMul (no Gemm attributes),
+    // or Gemm with alpha = beta = 1, A as it is and constant B given as [N, K] (transB = 1).
+    // Any other Gemm stays with OpenCV's layer.
+    const bool gemm =
+        params.has("alpha") || params.has("beta") || params.has("transA") || params.has("transB");
+    if (kernel == KernelIsa::kOpenCv ||
+        (gemm && (params.get<float>("alpha", 1.0f) != 1.0f || params.get<float>("beta", 1.0f) != 1.0f ||
+                  params.get<bool>("transA", false) || !params.get<bool>("transB", false) || blobs.empty())))
+      return;
     width_ = kernel == KernelIsa::kAvx512 ? internal::kGemmPanelWidthAvx512 : internal::kGemmPanelWidthAvx2;
     panel_ = kernel == KernelIsa::kAvx512 ? &internal::GemmPanelAvx512 : &internal::GemmPanelAvx2;
     const int outputs = params.get<int>("num_output", 0);
@@ -474,7 +483,7 @@ class PugsInnerProduct : public OverOpenCvLayer<cv::dnn::InnerProductLayer> {
     std::vector<cv::Mat> inputs, outputs;
     Tensors(panel_ != nullptr, inputs_arr, outputs_arr, inputs, outputs);
     if (outputs.size() == 1 && DenseFloat(outputs[0]) && !inputs.empty() && DenseFloat(inputs[0])) {
-      if (inputs.size() == 2 && n_ == 0 && DenseFloat(inputs[1]) &&
+      if (inputs.size() == 2 && blobs.empty() && DenseFloat(inputs[1]) &&
           MultiplyComputed(inputs[0], inputs[1], outputs[0]))
         return;
       if (inputs.size() == 1 && n_ > 0) {

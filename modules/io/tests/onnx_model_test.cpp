@@ -267,8 +267,7 @@ namespace {
 // weights [n, k] (and a bias) with `x` the input, or, without `weights`, the product of two
 // computed inputs.
 cv::Mat InnerProduct(const cv::Mat& x, const cv::Mat& weights, const cv::Mat& bias, int axis,
-                     const cv::Mat& second = cv::Mat()) {
-  cv::dnn::LayerParams params;
+                     const cv::Mat& second = cv::Mat(), cv::dnn::LayerParams params = {}) {
   params.name = "product";
   params.type = "InnerProduct";
   params.set("axis", axis);
@@ -376,6 +375,33 @@ TEST_F(PugsLayers, InnerProductKernelsGiveEachOutputAsOneFusedMultiplyAddChain) 
           }
           EXPECT_LT(worst_vs_opencv, 1e-5 * std::sqrt(double(k)) * 4) << kernel;  // |terms| <= 2.25
         }
+      }
+    }
+  }
+}
+
+TEST_F(PugsLayers, GemmFormsOtherThanTorchsStayWithOpenCvsLayer) {
+  // torch exports Linear on 2-D inputs as Gemm(alpha = beta = 1, transB = 1): the kernels take
+  // it; another alpha or transB = 0 is OpenCV's layer's to interpret, bit for bit.
+  const cv::Mat weights = Filled({20, 12}, 0.1), bias = Filled({1, 20}, 0.7), x = Filled({9, 12}, 0.4);
+  for (const std::string& kernel : kernels) {
+    for (const auto& [alpha, trans_b] : std::vector<std::pair<float, int>>{{1.0f, 1}, {0.5f, 1}, {1.0f, 0}}) {
+      cv::dnn::LayerParams gemm;
+      gemm.set("alpha", alpha);
+      gemm.set("beta", 1.0f);
+      gemm.set("transB", trans_b);
+      pugs::io::SetOnnxKernelIsa(kernel);
+      const cv::Mat got = InnerProduct(x, weights, bias, 1, cv::Mat(), gemm);
+      pugs::io::SetOnnxKernelIsa("opencv");
+      const cv::Mat opencv = InnerProduct(x, weights, bias, 1, cv::Mat(), gemm);
+      ASSERT_EQ(got.total(), opencv.total());
+      if (alpha == 1.0f && trans_b == 1) {
+        EXPECT_EQ(got.at<float>(3, 5), FmaChain(x.ptr<float>(3), 1, weights.ptr<float>(5), 1, 12,
+                                                bias.at<float>(5)));  // the kernel's sum
+        EXPECT_LT(cv::norm(got, opencv, cv::NORM_INF), 1e-5);
+      } else {
+        EXPECT_EQ(cv::norm(got, opencv, cv::NORM_INF), 0.0)
+            << kernel << " alpha " << alpha << " transB " << trans_b;
       }
     }
   }
