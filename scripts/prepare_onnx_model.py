@@ -1381,7 +1381,7 @@ def fix_inputs_and_outputs(model, fixed, keep, broadcast=None):
                 raise ValueError(f"--set-input {name}: its shape {dims} is not fixed "
                                  "(--broadcast-input gives its free axes size 1)")
             g.initializer.append(numpy_helper.from_array(
-                np.full([d or 1 for d in dims], value, dtype=onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[t.elem_type]),
+                np.full([1 if d is None else d for d in dims], value, dtype=onnx.mapping.TENSOR_TYPE_TO_NP_TYPE[t.elem_type]),
                 name))
             g.input.remove(declared[0])
             notes.append(f"input {name} fixed to {value:g}" +
