@@ -19,7 +19,7 @@ void GemmPanelAvx512(const float* a, long lda, int rows, int k, const float* pan
                      float* c, long ldc, int cols);
 
 /// Softmax of each of `rows` contiguous rows of n values, from x to y (which may be x):
-/// y = exp(x - max) / sum exp(x - max), exp by pugs/core/simd_exp.h (Cephes' expf, about
+/// y = exp(x - max) / sum exp(x - max), exp by pugs/core/simd_math.h (Cephes' expf, about
 /// 1 ulp; exp(-80) for anything below, so a masked entry gives 1e-35). A NaN in a row makes the
 /// whole row NaN.
 void SoftmaxRowsAvx2(const float* x, float* y, long rows, int n);

@@ -4,7 +4,7 @@
 #include <immintrin.h>
 
 #include "layer_kernels.h"
-#include "pugs/core/simd_exp.h"
+#include "pugs/core/simd_math.h"
 
 namespace pugs::io::internal {
 namespace {
@@ -17,19 +17,22 @@ void Block(const float* a, long lda, int k, const float* panel, const float* bia
            int cols) {
   __m256 lo[R], hi[R];
   const __m256 bias_lo = _mm256_loadu_ps(bias), bias_hi = _mm256_loadu_ps(bias + 8);
-  _Pragma("GCC unroll 16") for (int r = 0; r < R; ++r) {
+#pragma GCC unroll 16
+  for (int r = 0; r < R; ++r) {
     lo[r] = bias_lo;
     hi[r] = bias_hi;
   }
   for (int q = 0; q < k; ++q) {
     const __m256 w_lo = _mm256_loadu_ps(panel + q * kWidth), w_hi = _mm256_loadu_ps(panel + q * kWidth + 8);
-    _Pragma("GCC unroll 16") for (int r = 0; r < R; ++r) {
+#pragma GCC unroll 16
+    for (int r = 0; r < R; ++r) {
       const __m256 x = _mm256_broadcast_ss(a + r * lda + q);
       lo[r] = _mm256_fmadd_ps(x, w_lo, lo[r]);
       hi[r] = _mm256_fmadd_ps(x, w_hi, hi[r]);
     }
   }
-  _Pragma("GCC unroll 16") for (int r = 0; r < R; ++r) {
+#pragma GCC unroll 16
+  for (int r = 0; r < R; ++r) {
     if (cols >= kWidth) {
       _mm256_storeu_ps(c + r * ldc, lo[r]);
       _mm256_storeu_ps(c + r * ldc + 8, hi[r]);
@@ -40,20 +43,6 @@ void Block(const float* a, long lda, int k, const float* panel, const float* bia
       for (int j = 0; j < cols; ++j) c[r * ldc + j] = row[j];
     }
   }
-}
-
-float HorizontalMax(__m256 v) {
-  __m128 m = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
-  m = _mm_max_ps(m, _mm_movehl_ps(m, m));
-  m = _mm_max_ss(m, _mm_movehdup_ps(m));
-  return _mm_cvtss_f32(m);
-}
-
-float HorizontalSum(__m256 v) {
-  __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
-  s = _mm_add_ps(s, _mm_movehl_ps(s, s));
-  s = _mm_add_ss(s, _mm_movehdup_ps(s));
-  return _mm_cvtss_f32(s);
 }
 
 using BlockFn = void (*)(const float*, long, int, const float*, const float*, float*, long, int);
@@ -74,7 +63,7 @@ void SoftmaxRowsAvx2(const float* x, float* y, long rows, int n) {
   for (long row = 0; row < rows; ++row, x += n, y += n) {
     __m256 top = _mm256_set1_ps(-3.402823466e38f);
     for (int j = 0; j < full; j += 8) top = _mm256_max_ps(top, _mm256_loadu_ps(x + j));
-    float largest = HorizontalMax(top);
+    float largest = simd::HorizontalMax(top);
     for (int j = full; j < n; ++j) largest = x[j] > largest ? x[j] : largest;
     const __m256 shift = _mm256_set1_ps(largest);
     __m256 sum = _mm256_setzero_ps();
@@ -94,10 +83,10 @@ void SoftmaxRowsAvx2(const float* x, float* y, long rows, int n) {
           _mm256_and_ps(e, _mm256_castsi256_ps(_mm256_cmpgt_epi32(
                                _mm256_set1_epi32(n - full), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)))));
     }
-    const float total = HorizontalSum(sum);
-    const __m256 scale = _mm256_set1_ps(1.0f / total);
-    for (int j = 0; j < full; j += 8) _mm256_storeu_ps(y + j, _mm256_mul_ps(_mm256_loadu_ps(y + j), scale));
-    for (int j = full; j < n; ++j) y[j] *= 1.0f / total;
+    const float scale = 1.0f / simd::HorizontalSum(sum);
+    const __m256 scales = _mm256_set1_ps(scale);
+    for (int j = 0; j < full; j += 8) _mm256_storeu_ps(y + j, _mm256_mul_ps(_mm256_loadu_ps(y + j), scales));
+    for (int j = full; j < n; ++j) y[j] *= scale;
   }
 }
 

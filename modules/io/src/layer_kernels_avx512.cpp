@@ -8,7 +8,7 @@
 #include <immintrin.h>
 
 #include "layer_kernels.h"
-#include "pugs/core/simd_exp.h"
+#include "pugs/core/simd_math.h"
 
 namespace pugs::io::internal {
 namespace {
@@ -21,19 +21,22 @@ void Block(const float* a, long lda, int k, const float* panel, const float* bia
            int cols) {
   __m512 lo[R], hi[R];
   const __m512 bias_lo = _mm512_loadu_ps(bias), bias_hi = _mm512_loadu_ps(bias + 16);
-  _Pragma("GCC unroll 16") for (int r = 0; r < R; ++r) {
+#pragma GCC unroll 16
+  for (int r = 0; r < R; ++r) {
     lo[r] = bias_lo;
     hi[r] = bias_hi;
   }
   for (int q = 0; q < k; ++q) {
     const __m512 w_lo = _mm512_loadu_ps(panel + q * kWidth), w_hi = _mm512_loadu_ps(panel + q * kWidth + 16);
-    _Pragma("GCC unroll 16") for (int r = 0; r < R; ++r) {
+#pragma GCC unroll 16
+    for (int r = 0; r < R; ++r) {
       const __m512 x = _mm512_set1_ps(a[r * lda + q]);
       lo[r] = _mm512_fmadd_ps(x, w_lo, lo[r]);
       hi[r] = _mm512_fmadd_ps(x, w_hi, hi[r]);
     }
   }
-  _Pragma("GCC unroll 16") for (int r = 0; r < R; ++r) {
+#pragma GCC unroll 16
+  for (int r = 0; r < R; ++r) {
     if (cols >= kWidth) {
       _mm512_storeu_ps(c + r * ldc, lo[r]);
       _mm512_storeu_ps(c + r * ldc + 16, hi[r]);

@@ -2,7 +2,7 @@
 // standard headers: see tile_kernel_args.h.
 #include <immintrin.h>
 
-#include "pugs/core/simd_exp.h"
+#include "pugs/core/simd_math.h"
 #include "tile_kernel_args.h"
 
 namespace pugs::raster::internal {
@@ -39,12 +39,7 @@ struct Isa {
     _mm256_storeu_ps(p, _mm256_blendv_ps(_mm256_loadu_ps(p), v, m));
   }
   static V Zero(M m, V a) { return _mm256_and_ps(m, a); }
-  static float Sum(V v) {
-    __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
-    s = _mm_add_ps(s, _mm_movehl_ps(s, s));
-    s = _mm_add_ss(s, _mm_movehdup_ps(s));
-    return _mm_cvtss_f32(s);
-  }
+  static float Sum(V v) { return simd::HorizontalSum(v); }
   // Fast 2^x for the blending kernels (x <= 0; the callers fold log2 e into the exponent):
   // a degree-5 polynomial for the fractional part (relative error < 3.3e-6, far below the
   // 1/255 alpha resolution). Clamped at -115 so that every result is a normal float: denormals
@@ -62,7 +57,7 @@ struct Isa {
     const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
     return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
   }
-  // Accurate exp (Cephes polynomial, ~1 ulp; pugs/core/simd_exp.h) for the activations. Clamped at -80 so
+  // Accurate exp (Cephes polynomial, ~1 ulp; pugs/core/simd_math.h) for the activations. Clamped at -80 so
   // that every result is a normal float: denormals cost microcode assists.
   static V ExpAccurate(V x) { return simd::ExpAccurate(x); }
   // exp over the whole float range: below -80 gives exp(-80), above 88 gives +inf.

@@ -6,7 +6,7 @@
 #endif
 #include <immintrin.h>
 
-#include "pugs/core/simd_exp.h"
+#include "pugs/core/simd_math.h"
 #include "tile_kernel_args.h"
 
 namespace pugs::raster::internal {
@@ -53,7 +53,7 @@ struct Isa {
     y = _mm512_fmadd_ps(y, f, _mm512_set1_ps(1.f));
     return _mm512_scalef_ps(y, n);
   }
-  // Accurate exp (Cephes polynomial, ~1 ulp; pugs/core/simd_exp.h) for the activations. Clamped at -80 so
+  // Accurate exp (Cephes polynomial, ~1 ulp; pugs/core/simd_math.h) for the activations. Clamped at -80 so
   // that every result is a normal float: denormals cost microcode assists.
   static V ExpAccurate(V x) { return simd::ExpAccurate(x); }
   // exp over the whole float range: below -80 gives exp(-80), above 88 gives +inf.

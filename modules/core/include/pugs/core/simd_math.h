@@ -1,9 +1,10 @@
-/// \file simd_exp.h
-/// \brief exp of a vector of floats, for the kernels compiled per instruction set (the
-/// rasterizer's tile kernels, io's ONNX layer kernels): Cephes' expf, range reduction by ln 2
-/// in two parts and a degree-5 polynomial, about 1 ulp. Below -80 it gives exp(-80), so that
-/// every result is a normal float (denormals cost microcode assists); NaN stays NaN; no upper
-/// clamp (the callers bound x above). Internal linkage on purpose: each file compiled with its
+/// \file simd_math.h
+/// \brief Vector maths shared by the kernels compiled per instruction set (the rasterizer's
+/// tile kernels, io's ONNX layer kernels): ExpAccurate, Cephes' expf (range reduction by ln 2
+/// in two parts and a degree-5 polynomial, about 1 ulp; below -80 it gives exp(-80), so that
+/// every result is a normal float, as denormals cost microcode assists; NaN stays NaN; no upper
+/// clamp, the callers bound x above), and the AVX2 horizontal sum and maximum (AVX-512 has
+/// _mm512_reduce_add_ps / _max_ps). Internal linkage on purpose: each file compiled with its
 /// own -m flags gets its own copy, so no AVX-512 code can become the copy an AVX2 file links
 /// against. Intrinsics only, no standard headers (see raster's tile_kernel_args.h).
 #pragma once
@@ -30,6 +31,20 @@ inline __m256 ExpAccurate(__m256 x) {
   // 2^n through the exponent bits (n >= -116: a normal number); for a NaN x, y is NaN already.
   const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
   return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
+}
+
+inline float HorizontalSum(__m256 v) {
+  __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+  s = _mm_add_ss(s, _mm_movehdup_ps(s));
+  return _mm_cvtss_f32(s);
+}
+
+inline float HorizontalMax(__m256 v) {
+  __m128 m = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  m = _mm_max_ps(m, _mm_movehl_ps(m, m));
+  m = _mm_max_ss(m, _mm_movehdup_ps(m));
+  return _mm_cvtss_f32(m);
 }
 #endif
 
