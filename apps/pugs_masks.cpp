@@ -8,6 +8,7 @@
 #include "pugs/core/log.h"
 #include "pugs/core/options.h"
 #include "pugs/io/image.h"
+#include "pugs/io/onnx_model.h"
 #include "pugs/io/scene.h"
 #include "pugs/masks/classic.h"
 #include "pugs/masks/mask_set.h"
@@ -38,18 +39,23 @@ struct MasksAppOptions {
 
 nlohmann::json ProviderOptions(const MasksAppOptions& o) {
   if (o.provider == "import") return {{"import", o.import_path}};
-  if (o.provider == "onnx")
-    return {{"encoder", o.onnx.encoder},
-            {"decoder", o.onnx.decoder},
-            {"points_per_side", o.onnx.points_per_side},
-            {"pred_iou_thresh", o.onnx.pred_iou_thresh},
-            {"stability_score_thresh", o.onnx.stability_score_thresh},
-            {"stability_score_offset", o.onnx.stability_score_offset},
-            {"box_nms_thresh", o.onnx.box_nms_thresh},
-            {"min_mask_region_area", o.onnx.min_mask_region_area},
-            {"mask_threshold", o.onnx.mask_threshold},
-            {"image_size", o.onnx.image_size},
-            {"bgr", o.onnx.bgr}};
+  if (o.provider == "onnx") {
+    nlohmann::json options = {{"encoder", o.onnx.encoder},
+                              {"decoder", o.onnx.decoder},
+                              {"points_per_side", o.onnx.points_per_side},
+                              {"pred_iou_thresh", o.onnx.pred_iou_thresh},
+                              {"stability_score_thresh", o.onnx.stability_score_thresh},
+                              {"stability_score_offset", o.onnx.stability_score_offset},
+                              {"box_nms_thresh", o.onnx.box_nms_thresh},
+                              {"min_mask_region_area", o.onnx.min_mask_region_area},
+                              {"mask_threshold", o.onnx.mask_threshold},
+                              {"image_size", o.onnx.image_size},
+                              {"bgr", o.onnx.bgr}};
+    // The layers SAM ran through: bf16 products move its embeddings by about 5e-3.
+    options["onnx_layers"] = {{"kernels", pugs::io::OnnxKernelIsa()},
+                              {"matmul_precision", pugs::io::OnnxMatmulPrecision()}};
+    return options;
+  }
   return {{"alpha_threshold", o.classic.alpha_threshold},
           {"superpixel_size", o.classic.superpixel_size},
           {"blur_sigma", o.classic.blur_sigma},

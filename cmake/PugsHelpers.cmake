@@ -39,7 +39,7 @@ function(pugs_add_module)
   target_link_libraries(pugs_${M_NAME} PUBLIC ${M_PUBLIC_LINK} PRIVATE ${M_PRIVATE_LINK})
 endfunction()
 
-# pugs_add_simd_sources(TARGET t LEVEL avx2|avx512 SRCS ...)
+# pugs_add_simd_sources(TARGET t LEVEL avx2|avx512|avx512bf16 SRCS ...)
 # Adds kernel sources compiled for a wider ISA. Such files must not include Eigen or PCL
 # headers (Eigen's alignment would change and break the ABI with Debian's PCL); callers
 # select them at run time by CPU features.
@@ -52,6 +52,8 @@ function(pugs_add_simd_sources)
     set(flags -mavx2 -mfma -mf16c)
   elseif(S_LEVEL STREQUAL "avx512")
     set(flags -mavx2 -mfma -mf16c -mavx512f -mavx512dq -mavx512bw -mavx512vl)
+  elseif(S_LEVEL STREQUAL "avx512bf16")
+    set(flags -mavx2 -mfma -mf16c -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx512bf16)
   else()
     message(FATAL_ERROR "pugs_add_simd_sources: unknown LEVEL ${S_LEVEL}")
   endif()
@@ -82,8 +84,10 @@ function(pugs_add_test)
   if(NOT labels)
     set(labels unit)
   endif()
+  # Model tests compare with float references at float's tolerances: a user's
+  # PUGS_ONNX_PRECISION=bf16 must not leak in (the bf16 layers have tests of their own).
   gtest_discover_tests(${T_NAME} DISCOVERY_TIMEOUT 120 TEST_PREFIX "${T_NAME}."
-    PROPERTIES LABELS "${labels}" TIMEOUT ${T_TIMEOUT}
+    PROPERTIES LABELS "${labels}" TIMEOUT ${T_TIMEOUT} ENVIRONMENT "PUGS_ONNX_PRECISION=fp32"
     WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
 endfunction()
 

@@ -3,7 +3,8 @@
 # --onnx-model, an ONNX image encoder's forward), writing Google Benchmark JSON.
 #
 #   scripts/bench.sh [--data DIR] [--out FILE.json] [--threads N] [--masks] [--onnx-model M.onnx
-#                    [--onnx-input-size S] [--onnx-batches 1,16] [--onnx-isa opencv,auto]]
+#                    [--onnx-input-size S] [--onnx-batches 1,16] [--onnx-isa opencv,auto]
+#                    [--onnx-precision fp32,bf16]]
 #                    [-- extra benchmark flags]
 #
 # --data DIR: a NeRF-synthetic scene (transforms_train.json + train/*.png), e.g.
@@ -20,7 +21,9 @@
 #   --onnx-input-size S and --onnx-batches LIST change the input side and the batches (a SAM
 #   image encoder: --onnx-input-size 1024 --onnx-batches 1). --onnx-isa LIST runs it once per
 #   instruction set of pugs' layers named (auto, avx512, avx2, opencv: pugs/io/onnx_model.h),
-#   as BM_OnnxForward_<isa>, to compare them with OpenCV's own layers.
+#   as BM_OnnxForward_<isa>, to compare them with OpenCV's own layers. --onnx-precision LIST
+#   runs each of those once per precision of the products by constant weights (fp32, bf16:
+#   pugs/io/onnx_model.h), as BM_OnnxForward[_<isa>]_<precision>.
 # The build goes to build-bench/ (Release, only the core, io, raster and masks modules).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -32,6 +35,7 @@ onnx_model=""
 onnx_size=224
 onnx_batches="1,16"
 onnx_isa=()
+onnx_precision=()
 extra=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -43,8 +47,9 @@ while [[ $# -gt 0 ]]; do
     --onnx-input-size) onnx_size="$2"; shift 2 ;;
     --onnx-batches) onnx_batches="$2"; shift 2 ;;
     --onnx-isa) onnx_isa=(--isa "$2"); shift 2 ;;
+    --onnx-precision) onnx_precision=(--precision "$2"); shift 2 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
     *) echo "bench.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -89,7 +94,7 @@ if [[ "${masks}" == 1 ]]; then
 fi
 if [[ -n "${onnx_model}" ]]; then
   "${build}/bench/bench_onnx" --model "${onnx_model}" --input-size "${onnx_size}" --batches "${onnx_batches}" \
-    "${onnx_isa[@]}" \
+    "${onnx_isa[@]}" "${onnx_precision[@]}" \
     --benchmark_out="${tmp}/onnx.json" \
     --benchmark_out_format=json "${extra[@]}"
 fi

@@ -8,6 +8,7 @@ pugs_add_module(NAME io
   PRIVATE_LINK nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc opencv_calib3d)
 pugs_add_simd_sources(TARGET pugs_io LEVEL avx2 SRCS src/layer_kernels_avx2.cpp)
 pugs_add_simd_sources(TARGET pugs_io LEVEL avx512 SRCS src/layer_kernels_avx512.cpp)
+pugs_add_simd_sources(TARGET pugs_io LEVEL avx512bf16 SRCS src/layer_kernels_avx512bf16.cpp)
 
 pugs_add_test(NAME io_test
   SRCS tests/gaussian_io_test.cpp tests/colmap_test.cpp tests/scene_test.cpp tests/image_test.cpp

@@ -17,6 +17,7 @@
 #include "pugs/core/options.h"
 #include "pugs/filters/material_fields.h"
 #include "pugs/io/image.h"
+#include "pugs/io/onnx_model.h"
 #include "pugs/vlm/encoding.h"
 
 namespace pugs::clip {
@@ -420,6 +421,9 @@ std::string ClipReportJson(const ClipStageResult& r, const ClipStageOptions& opt
     models["image_encoder"]["input_size"] = options.image.input_size;
     models["image_encoder"]["batch_used"] = r.batch_used;
     models["feature_dim"] = r.feature_dim;
+    // The layers the encoders ran through: bf16 products move the features by about 3e-3.
+    models["onnx_layers"] = {{"kernels", io::OnnxKernelIsa()},
+                             {"matmul_precision", io::OnnxMatmulPrecision()}};
     if (!files.text_features.empty()) {
       models["text_features"] = file(files.text_features);
     } else {

@@ -93,6 +93,10 @@ TEST_F(ClipApp, TinyOnnxModelsRun) {
   EXPECT_EQ(doc["models"]["feature_dim"], 8);
   EXPECT_EQ(doc["models"]["image_encoder"]["sha256"].get<std::string>().size(), 64u);
   EXPECT_EQ(doc["models"]["vocab"]["sha256"].get<std::string>().size(), 64u);
+  const nlohmann::json& layers = doc["models"]["onnx_layers"];  // what the encoders ran through
+  EXPECT_TRUE(layers["kernels"] == "avx512" || layers["kernels"] == "avx2" || layers["kernels"] == "opencv")
+      << layers;
+  EXPECT_TRUE(layers["matmul_precision"] == "fp32" || layers["matmul_precision"] == "bf16") << layers;
   EXPECT_EQ(doc["options"]["patch"], 48);
   EXPECT_GT(doc["timing"]["batches"].get<int>(), 0);
   // The text encoder's features as it gave them, in the --text-features form: one row per

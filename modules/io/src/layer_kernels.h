@@ -18,6 +18,17 @@ void GemmPanelAvx2(const float* a, long lda, int rows, int k, const float* panel
 void GemmPanelAvx512(const float* a, long lda, int rows, int k, const float* panel, const float* bias,
                      float* c, long ldc, int cols);
 
+/// bfloat16 operands (AVX512-BF16; SetOnnxMatmulPrecision("bf16")), held as their 16 bits:
+/// C[r, j] = bias[j] + sum_q A[r, q] P[q, j] over k = 2 pairs, the products of bfloat16 values
+/// summed in float two at a time (vdpbf16ps). A: row-major, row stride lda (even), each row
+/// zero-padded to 2 pairs values; P: one panel of kGemmPanelWidthAvx512 columns, per pair q the
+/// columns' values at k = 2q and 2q + 1 side by side (64 values a pair); bias and C as above.
+void GemmPanelAvx512Bf16(const unsigned short* a, long lda, int rows, int pairs, const unsigned short* panel,
+                         const float* bias, float* c, long ldc, int cols);
+
+/// y[i] = x[i] rounded to bfloat16, nearest even (vcvtneps2bf16: subnormals become zero).
+void RoundToBf16Avx512Bf16(const float* x, long n, unsigned short* y);
+
 /// Softmax of each of `rows` contiguous rows of n values, from x to y (which may be x):
 /// y = exp(x - max) / sum exp(x - max), exp by pugs/core/simd_math.h (Cephes' expf, about
 /// 1 ulp; exp(-80) for anything below, so a masked entry gives 1e-35). A NaN in a row makes the

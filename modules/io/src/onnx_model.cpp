@@ -10,7 +10,9 @@
 #include <atomic>
 #include <cctype>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <map>
 #include <mutex>
 #include <string>
@@ -387,6 +389,28 @@ KernelIsa CurrentKernelIsa() {
   return static_cast<KernelIsa>(g_kernel_isa.load());
 }
 
+// The operands of products by constant weights (SetOnnxMatmulPrecision).
+std::atomic<int> g_matmul_bf16{-1};  // -1: not chosen yet (PUGS_ONNX_PRECISION or fp32 on first use)
+
+bool CpuHasAvx512Bf16() { return CpuHasAvx512() && __builtin_cpu_supports("avx512bf16"); }
+
+// x in bfloat16 (its upper 16 bits), rounded to nearest even as vcvtneps2bf16 rounds the rows
+// (layer_kernels_avx512bf16.cpp): a subnormal becomes zero of its sign, a NaN stays a NaN.
+unsigned short RoundToBf16(float x) {
+  std::uint32_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  if ((bits & 0x7f800000u) == 0) return static_cast<unsigned short>((bits >> 16) & 0x8000u);
+  if ((bits & 0x7fffffffu) > 0x7f800000u) return static_cast<unsigned short>((bits >> 16) | 0x0040u);
+  bits += 0x7fffu + ((bits >> 16) & 1u);
+  return static_cast<unsigned short>(bits >> 16);
+}
+
+bool MatmulInBf16() {
+  if (g_matmul_bf16.load() < 0)
+    SetOnnxMatmulPrecision(std::getenv("PUGS_ONNX_PRECISION") ? std::getenv("PUGS_ONNX_PRECISION") : "fp32");
+  return g_matmul_bf16.load() == 1;
+}
+
 // The base of pugs' layers over OpenCV's own (below): shapes, finalisation and FLOPs are those
 // of the OpenCV layer it wraps, which also runs whatever a subclass's forward() leaves to it.
 template <typename OpenCvLayer>
@@ -448,6 +472,7 @@ class PugsInnerProduct : public OverOpenCvLayer<cv::dnn::InnerProductLayer> {
       return;
     width_ = kernel == KernelIsa::kAvx512 ? internal::kGemmPanelWidthAvx512 : internal::kGemmPanelWidthAvx2;
     panel_ = kernel == KernelIsa::kAvx512 ? &internal::GemmPanelAvx512 : &internal::GemmPanelAvx2;
+    const bool bf16 = kernel == KernelIsa::kAvx512 && MatmulInBf16();
     const int outputs = params.get<int>("num_output", 0);
     if (blobs.empty() || outputs <= 0 || blobs[0].type() != CV_32F || !blobs[0].isContinuous() ||
         blobs[0].total() % static_cast<std::size_t>(outputs) != 0)
@@ -460,14 +485,28 @@ class PugsInnerProduct : public OverOpenCvLayer<cv::dnn::InnerProductLayer> {
     k_ = static_cast<int>(blobs[0].total() / static_cast<std::size_t>(outputs));
     axis_ = params.get<int>("axis", 1);
     // Packed once: panel p holds columns [p W, p W + W) as k rows of W, the last one
-    // zero-padded. (A copy of the weights: packing per forward cost 45 % at batch 1.)
+    // zero-padded. (A copy of the weights: packing per forward cost 45 % at batch 1.) In
+    // bfloat16, rows 2q and 2q + 1 side by side per column, k padded to even.
     const int count = (n_ + width_ - 1) / width_;
-    panels_.assign(static_cast<std::size_t>(count) * k_ * width_, 0.0f);
     const float* w = blobs[0].ptr<float>();
-    for (int j = 0; j < n_; ++j) {
-      float* column = panels_.data() + static_cast<std::size_t>(j / width_) * k_ * width_ + j % width_;
-      for (int q = 0; q < k_; ++q)
-        column[static_cast<std::size_t>(q) * width_] = w[static_cast<std::size_t>(j) * k_ + q];
+    if (bf16) {
+      pairs_ = (k_ + 1) / 2;
+      panels_bf16_.assign(static_cast<std::size_t>(count) * pairs_ * 2 * width_, 0);
+      for (int j = 0; j < n_; ++j) {
+        unsigned short* column = panels_bf16_.data() +
+                                 static_cast<std::size_t>(j / width_) * pairs_ * 2 * width_ +
+                                 2 * (j % width_);
+        for (int q = 0; q < k_; ++q)
+          column[static_cast<std::size_t>(q / 2) * 2 * width_ + q % 2] =
+              RoundToBf16(w[static_cast<std::size_t>(j) * k_ + q]);
+      }
+    } else {
+      panels_.assign(static_cast<std::size_t>(count) * k_ * width_, 0.0f);
+      for (int j = 0; j < n_; ++j) {
+        float* column = panels_.data() + static_cast<std::size_t>(j / width_) * k_ * width_ + j % width_;
+        for (int q = 0; q < k_; ++q)
+          column[static_cast<std::size_t>(q) * width_] = w[static_cast<std::size_t>(j) * k_ + q];
+      }
     }
     // Padded to whole panels (the kernels read a panel's width of bias).
     bias_.assign(static_cast<std::size_t>(count) * width_, 0.0f);
@@ -508,6 +547,30 @@ class PugsInnerProduct : public OverOpenCvLayer<cv::dnn::InnerProductLayer> {
   void MultiplyPacked(const float* a, std::size_t rows, float* c) const {
     const int count = (n_ + width_ - 1) / width_;
     const std::size_t blocks = (rows + kRowBlock - 1) / kRowBlock;
+    if (pairs_ > 0) {
+      // The rows in bfloat16 first (rows x k of work against the product's rows x k x n), each
+      // padded with a zero to whole pairs.
+      const std::size_t stride = static_cast<std::size_t>(pairs_) * 2;
+      std::vector<unsigned short> rounded(rows * stride, 0);
+      cv::parallel_for_(cv::Range(0, static_cast<int>(blocks)), [&](const cv::Range& range) {
+        for (std::size_t r = static_cast<std::size_t>(range.start) * kRowBlock;
+             r < std::min(rows, static_cast<std::size_t>(range.end) * kRowBlock); ++r)
+          internal::RoundToBf16Avx512Bf16(a + r * k_, k_, rounded.data() + r * stride);
+      });
+      cv::parallel_for_(cv::Range(0, static_cast<int>(blocks * count)), [&](const cv::Range& range) {
+        for (int t = range.start; t < range.end; ++t) {
+          const std::size_t r0 = static_cast<std::size_t>(t / count) * kRowBlock;
+          const int p = t % count;
+          internal::GemmPanelAvx512Bf16(rounded.data() + r0 * stride, static_cast<long>(stride),
+                                        static_cast<int>(std::min(kRowBlock, rows - r0)), pairs_,
+                                        panels_bf16_.data() + static_cast<std::size_t>(p) * stride * width_,
+                                        bias_.data() + static_cast<std::size_t>(p) * width_,
+                                        c + r0 * n_ + static_cast<std::size_t>(p) * width_, n_,
+                                        std::min(width_, n_ - p * width_));
+        }
+      });
+      return;
+    }
     cv::parallel_for_(cv::Range(0, static_cast<int>(blocks * count)), [&](const cv::Range& range) {
       for (int t = range.start; t < range.end; ++t) {
         const std::size_t r0 = static_cast<std::size_t>(t / count) * kRowBlock;
@@ -564,7 +627,9 @@ class PugsInnerProduct : public OverOpenCvLayer<cv::dnn::InnerProductLayer> {
   using PanelKernel = void (*)(const float*, long, int, int, const float*, const float*, float*, long, int);
   PanelKernel panel_ = nullptr;  // null: OpenCV's layer does everything
   int n_ = 0, k_ = 0, axis_ = 1, width_ = 0;  // n_ = 0: no constant weights
+  int pairs_ = 0;                             // > 0: the constant weights in bfloat16 (k / 2 rounded up)
   std::vector<float> panels_, bias_;
+  std::vector<unsigned short> panels_bf16_;
 };
 
 // pugs' Softmax over OpenCV 4.6's, which computes a scalar exp per value (9 ns each here: 7 s
@@ -777,6 +842,18 @@ void SetOnnxKernelIsa(const std::string& name) {
   g_kernel_isa.store(static_cast<int>(kernel));
 }
 
+void SetOnnxMatmulPrecision(const std::string& name) {
+  if (name != "fp32" && name != "bf16")
+    throw OptionError("ONNX matrix product precision '" + name + "' (PUGS_ONNX_PRECISION): not fp32 or bf16");
+  if (name == "bf16" && !CpuHasAvx512Bf16())
+    throw OptionError("ONNX matrix product precision bf16: this CPU lacks AVX512-BF16");
+  g_matmul_bf16.store(name == "bf16" ? 1 : 0);
+}
+
+std::string OnnxMatmulPrecision() {
+  return MatmulInBf16() && CurrentKernelIsa() == KernelIsa::kAvx512 ? "bf16" : "fp32";
+}
+
 std::string OnnxKernelIsa() {
   switch (CurrentKernelIsa()) {
     case KernelIsa::kAvx512:
@@ -791,7 +868,10 @@ std::string OnnxKernelIsa() {
 
 cv::dnn::Net ReadOnnxModel(const std::filesystem::path& path, const std::string& what) {
   if (path.empty()) throw OptionError("no " + what + " model given");
-  CurrentKernelIsa();  // a bad PUGS_ONNX_ISA is an option error before anything is read
+  // A bad PUGS_ONNX_ISA or PUGS_ONNX_PRECISION is an option error before anything is read.
+  if (MatmulInBf16() && CurrentKernelIsa() != KernelIsa::kAvx512)
+    throw OptionError("ONNX matrix product precision bf16 needs pugs' AVX-512 layers (PUGS_ONNX_ISA=" +
+                      OnnxKernelIsa() + ")");
   if (!std::filesystem::is_regular_file(path)) throw DataError(path, "no such " + what + " model file");
   RegisterOnnxOperators();
   try {

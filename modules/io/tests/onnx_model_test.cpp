@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <string>
@@ -435,6 +437,125 @@ TEST_F(PugsLayers, InnerProductKernelsMultiplyTwoComputedTensorsSliceBySlice) {
       EXPECT_EQ(exact, got.total()) << kernel << " m " << m << " n " << n << " k " << k;
       EXPECT_LT(worst_vs_opencv, 1e-4) << kernel;
     }
+  }
+}
+
+namespace {
+
+// float -> bfloat16 -> float, nearest even: the operands the bf16 products must use.
+float Bf16(float x) {
+  std::uint32_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  bits = (bits + 0x7fffu + ((bits >> 16) & 1u)) & 0xffff0000u;
+  std::memcpy(&x, &bits, sizeof bits);
+  return x;
+}
+
+// Leaves the default precision (fp32) and instruction set behind.
+struct RestoreMatmulPrecision {
+  ~RestoreMatmulPrecision() {
+    pugs::io::SetOnnxMatmulPrecision("fp32");
+    pugs::io::SetOnnxKernelIsa("auto");
+  }
+};
+
+}  // namespace
+
+TEST_F(PugsLayers, Bf16InnerProductSumsBf16ProductsInFloat) {
+  RestoreMatmulPrecision restore;
+  try {
+    pugs::io::SetOnnxMatmulPrecision("bf16");
+  } catch (const pugs::OptionError& e) {
+    GTEST_SKIP() << e.what();
+  }
+  pugs::io::SetOnnxKernelIsa("avx512");
+  // Operands that bfloat16 holds exactly (eighths in [-4, 4]) and sums that float holds exactly:
+  // the result must be the exact sum, bit for bit, whatever the order. Odd k (a zero-padded
+  // pair), widths around the 32-column panels, rows around the 12-row blocks.
+  const auto eighths = [](std::vector<int> shape, int phase) {
+    cv::Mat m(static_cast<int>(shape.size()), shape.data(), CV_32F);
+    for (std::size_t k = 0; k < m.total(); ++k)
+      m.ptr<float>()[k] = static_cast<float>(static_cast<int>((k * 37 + phase) % 65) - 32) / 8.0f;
+    return m;
+  };
+  for (const auto& [rows, n, k] :
+       std::vector<std::array<int, 3>>{{1, 1, 1}, {5, 17, 3}, {13, 32, 64}, {97, 33, 41}, {25, 70, 768}}) {
+    for (const bool with_bias : {false, true}) {
+      const cv::Mat weights = eighths({n, k}, 3), x = eighths({2, rows, k}, 11);
+      const cv::Mat bias = with_bias ? eighths({1, n}, 5) : cv::Mat();
+      const cv::Mat got = InnerProduct(x, weights, bias, 2);
+      ASSERT_EQ(got.total(), std::size_t(2) * rows * n);
+      std::size_t exact = 0;
+      for (int r = 0; r < 2 * rows; ++r)
+        for (int j = 0; j < n; ++j) {
+          double want = with_bias ? bias.ptr<float>()[j] : 0.0;
+          for (int q = 0; q < k; ++q)
+            want +=
+                double(x.ptr<float>()[std::size_t(r) * k + q]) * weights.ptr<float>()[std::size_t(j) * k + q];
+          exact += got.ptr<float>()[std::size_t(r) * n + j] == static_cast<float>(want);
+        }
+      EXPECT_EQ(exact, got.total()) << "rows " << rows << " n " << n << " k " << k;
+    }
+  }
+  // Rounding, of the rows (the vector instruction) and of the weights (when packed): to
+  // nearest, ties to even; subnormals to zero; a NaN stays NaN, the largest float rounds to inf.
+  const std::vector<std::pair<float, float>> rounding = {{1.0f + 0x1p-8f, 1.0f},
+                                                         {1.0f + 3 * 0x1p-8f, 1.0f + 0x1p-6f},
+                                                         {1.0f + 0x1.8p-8f, 1.0f + 0x1p-7f},
+                                                         {-2.0f - 0x1p-7f, -2.0f},
+                                                         {1e-39f, 0.0f},
+                                                         {3.4028235e38f, INFINITY}};
+  for (const auto& [value, rounded] : rounding) {
+    const cv::Mat one = (cv::Mat_<float>(1, 1) << 1.0f), v = (cv::Mat_<float>(1, 1) << value);
+    EXPECT_EQ(InnerProduct(v, one, cv::Mat(), 1).at<float>(0), rounded) << "row value " << value;
+    EXPECT_EQ(InnerProduct(one, v, cv::Mat(), 1).at<float>(0), rounded) << "weight " << value;
+  }
+  const cv::Mat one = (cv::Mat_<float>(1, 1) << 1.0f), nan = (cv::Mat_<float>(1, 1) << NAN);
+  EXPECT_TRUE(std::isnan(InnerProduct(nan, one, cv::Mat(), 1).at<float>(0)));
+  EXPECT_TRUE(std::isnan(InnerProduct(one, nan, cv::Mat(), 1).at<float>(0)));
+  // Other values: the sum of the rounded operands' products within float's accumulation error,
+  // and really not the float kernel's result.
+  const cv::Mat weights = Filled({70, 768}, 0.1), x = Filled({30, 768}, 0.4), bias = Filled({1, 70}, 0.7);
+  const cv::Mat got = InnerProduct(x, weights, bias, 1);
+  pugs::io::SetOnnxMatmulPrecision("fp32");
+  const cv::Mat fp32 = InnerProduct(x, weights, bias, 1);
+  double worst = 0, largest_change = 0;
+  for (int r = 0; r < 30; ++r)
+    for (int j = 0; j < 70; ++j) {
+      double want = bias.ptr<float>()[j], magnitude = std::abs(want);
+      for (int q = 0; q < 768; ++q) {
+        const double term =
+            double(Bf16(x.ptr<float>()[r * 768 + q])) * Bf16(weights.ptr<float>()[j * 768 + q]);
+        want += term;
+        magnitude += std::abs(term);
+      }
+      worst = std::max(worst, std::abs(got.at<float>(r, j) - want) / (magnitude * 768 * 0x1p-24));
+      largest_change = std::max(largest_change, double(std::abs(got.at<float>(r, j) - fp32.at<float>(r, j))));
+    }
+  EXPECT_LT(worst, 1.0);
+  EXPECT_GT(largest_change, 1e-3);  // bfloat16's rounding: the float kernel's results differ
+}
+
+TEST(OnnxModel, MatmulPrecisionNamesAreCheckedAndBf16NeedsTheAvx512Layers) {
+  RestoreMatmulPrecision restore;
+  EXPECT_THROW(pugs::io::SetOnnxMatmulPrecision("fp16"), pugs::OptionError);
+  pugs::io::SetOnnxMatmulPrecision("fp32");
+  EXPECT_EQ(pugs::io::OnnxMatmulPrecision(), "fp32");
+  try {
+    pugs::io::SetOnnxMatmulPrecision("bf16");
+  } catch (const pugs::OptionError& e) {
+    EXPECT_NE(std::string(e.what()).find("AVX512-BF16"), std::string::npos) << e.what();
+    return;  // this CPU has none
+  }
+  pugs::io::SetOnnxKernelIsa("avx512");
+  EXPECT_EQ(pugs::io::OnnxMatmulPrecision(), "bf16");
+  pugs::io::SetOnnxKernelIsa("avx2");
+  EXPECT_EQ(pugs::io::OnnxMatmulPrecision(), "fp32");
+  try {
+    pugs::io::ReadOnnxModel("any.onnx", "image encoder");
+    ADD_FAILURE() << "bf16 with the AVX2 layers was accepted";
+  } catch (const pugs::OptionError& e) {
+    EXPECT_NE(std::string(e.what()).find("AVX-512"), std::string::npos) << e.what();
   }
 }
 

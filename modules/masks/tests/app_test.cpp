@@ -132,7 +132,12 @@ TEST_F(MasksApp, OnnxRunsOnTheTinyModels) {
   const auto sets = ReadMaskSets(dir_ / "onnx");
   ASSERT_EQ(sets.size(), 2u);
   EXPECT_FALSE(sets[0].masks.empty());
-  EXPECT_EQ(nlohmann::json::parse(ReadTextFile(dir_ / "onnx/masks.json"))["options"]["points_per_side"], 4);
+  const auto options = nlohmann::json::parse(ReadTextFile(dir_ / "onnx/masks.json"))["options"];
+  EXPECT_EQ(options["points_per_side"], 4);
+  const nlohmann::json& layers = options["onnx_layers"];  // what SAM ran through
+  EXPECT_TRUE(layers["kernels"] == "avx512" || layers["kernels"] == "avx2" || layers["kernels"] == "opencv")
+      << layers;
+  EXPECT_TRUE(layers["matmul_precision"] == "fp32" || layers["matmul_precision"] == "bf16") << layers;
 }
 
 TEST_F(MasksApp, BadInputsExitNonZeroWithoutOutputs) {
