@@ -1,4 +1,4 @@
-// Kernels of pugs' layers over OpenCV 4.6's InnerProduct and Softmax (onnx_model.cpp): one per
+// Kernels of pugs' layers over OpenCV 4.6's InnerProduct, Softmax and Sigmoid (onnx_model.cpp): one per
 // instruction set, each in its own file compiled with that set's flags and chosen at run time. Plain
 // declarations only: the wide-SIMD files include no standard header, so that no inline function compiled with
 // AVX-512 can become the copy other files link against.
@@ -35,5 +35,11 @@ void RoundToBf16Avx512Bf16(const float* x, long n, unsigned short* y);
 /// whole row NaN.
 void SoftmaxRowsAvx2(const float* x, float* y, long rows, int n);
 void SoftmaxRowsAvx512(const float* x, float* y, long rows, int n);
+
+/// y[i] = 1 / (1 + exp(-x[i])) for n values (y may be x), from e = exp(-|x|) as 1 / (1 + e) or
+/// e / (1 + e), so that exp never overflows: within 4 ulps; below x = -80 it gives about 1.8e-35
+/// (exp's floor), a NaN stays NaN.
+void SigmoidAvx2(const float* x, float* y, long n);
+void SigmoidAvx512(const float* x, float* y, long n);
 
 }  // namespace pugs::io::internal

@@ -90,4 +90,21 @@ void SoftmaxRowsAvx2(const float* x, float* y, long rows, int n) {
   }
 }
 
+void SigmoidAvx2(const float* x, float* y, long n) {
+  const __m256 one = _mm256_set1_ps(1.0f), negative = _mm256_set1_ps(-0.0f), zero = _mm256_setzero_ps();
+  const auto sigmoid = [&](__m256 v) {
+    const __m256 e = simd::ExpAccurate(_mm256_or_ps(v, negative));  // exp(-|x|) <= 1
+    const __m256 r = _mm256_div_ps(one, _mm256_add_ps(one, e));
+    return _mm256_blendv_ps(r, _mm256_mul_ps(e, r), _mm256_cmp_ps(v, zero, _CMP_LT_OQ));
+  };
+  long j = 0;
+  for (; j + 8 <= n; j += 8) _mm256_storeu_ps(y + j, sigmoid(_mm256_loadu_ps(x + j)));
+  if (j < n) {  // the tail through a buffer (no bytes past the arrays)
+    alignas(32) float last[8] = {};
+    for (long i = j; i < n; ++i) last[i - j] = x[i];
+    _mm256_store_ps(last, sigmoid(_mm256_load_ps(last)));
+    for (long i = j; i < n; ++i) y[i] = last[i - j];
+  }
+}
+
 }  // namespace pugs::io::internal

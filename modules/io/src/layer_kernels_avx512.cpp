@@ -94,4 +94,23 @@ void SoftmaxRowsAvx512(const float* x, float* y, long rows, int n) {
   }
 }
 
+void SigmoidAvx512(const float* x, float* y, long n) {
+  const __m512 one = _mm512_set1_ps(1.0f), zero = _mm512_setzero_ps();
+  const auto sigmoid = [&](__m512 v) {
+    const __m512 e = simd::ExpAccurate(  // exp(-|x|) <= 1
+        _mm512_castsi512_ps(
+            _mm512_or_si512(_mm512_castps_si512(v), _mm512_set1_epi32(static_cast<int>(0x80000000u)))));
+    const __m512 r = _mm512_div_ps(one, _mm512_add_ps(one, e));
+    return _mm512_mask_mul_ps(r, _mm512_cmp_ps_mask(v, zero, _CMP_LT_OQ), e, r);
+  };
+  long j = 0;
+  for (; j + 16 <= n; j += 16) _mm512_storeu_ps(y + j, sigmoid(_mm512_loadu_ps(x + j)));
+  if (j < n) {  // the tail through a buffer (no bytes past the arrays)
+    alignas(64) float last[16] = {};
+    for (long i = j; i < n; ++i) last[i - j] = x[i];
+    _mm512_store_ps(last, sigmoid(_mm512_load_ps(last)));
+    for (long i = j; i < n; ++i) y[i] = last[i - j];
+  }
+}
+
 }  // namespace pugs::io::internal

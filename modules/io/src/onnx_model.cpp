@@ -88,23 +88,39 @@ class OnnxLayerNormalization : public cv::dnn::Layer {
     float* out = outputs[0].ptr<float>();
     float* mean_out = outputs.size() > 1 ? outputs[1].ptr<float>() : nullptr;
     float* inv_std_out = outputs.size() > 2 ? outputs[2].ptr<float>() : nullptr;
-    for (std::size_t o = 0; o < outer; ++o) {
-      const float* row = in + o * inner;
-      float* y = out + o * inner;
-      double sum = 0.0;
-      for (std::size_t i = 0; i < inner; ++i) sum += row[i];
-      const double mean = sum / static_cast<double>(inner);
-      double squares = 0.0;
-      for (std::size_t i = 0; i < inner; ++i) squares += (row[i] - mean) * (row[i] - mean);
-      const double inv_std = 1.0 / std::sqrt(squares / static_cast<double>(inner) + epsilon_);
-      for (std::size_t i = 0; i < inner; ++i) {
-        const double g = gamma[one_gamma ? 0 : i];
-        const double b = beta ? beta[one_beta ? 0 : i] : 0.0;
-        y[i] = static_cast<float>((row[i] - mean) * inv_std * g + b);
-      }
-      if (mean_out) mean_out[o] = static_cast<float>(mean);
-      if (inv_std_out) inv_std_out[o] = static_cast<float>(inv_std);
-    }
+    // Rows in parallel; each sum in four independent parts, which the compiler can vectorise
+    // (one chain of dependent double adds cost 2 ns per value: 0.13 s of a ViT-B/16's forward).
+    const auto sum_of = [inner](const float* row, double centre, bool squared) {
+      double part[4] = {0.0, 0.0, 0.0, 0.0};
+      std::size_t i = 0;
+      for (; i + 4 <= inner; i += 4)
+        for (int k = 0; k < 4; ++k) {
+          const double d = row[i + k] - centre;
+          part[k] += squared ? d * d : d;
+        }
+      double total = (part[0] + part[1]) + (part[2] + part[3]);
+      for (; i < inner; ++i) total += squared ? (row[i] - centre) * (row[i] - centre) : row[i] - centre;
+      return total;
+    };
+    constexpr std::size_t kRowsPerTask = 16;
+    cv::parallel_for_(
+        cv::Range(0, static_cast<int>((outer + kRowsPerTask - 1) / kRowsPerTask)), [&](const cv::Range& r) {
+          for (std::size_t o = static_cast<std::size_t>(r.start) * kRowsPerTask;
+               o < std::min(outer, static_cast<std::size_t>(r.end) * kRowsPerTask); ++o) {
+            const float* row = in + o * inner;
+            float* y = out + o * inner;
+            const double mean = sum_of(row, 0.0, false) / static_cast<double>(inner);
+            const double squares = sum_of(row, mean, true);
+            const double inv_std = 1.0 / std::sqrt(squares / static_cast<double>(inner) + epsilon_);
+            for (std::size_t i = 0; i < inner; ++i) {
+              const double g = gamma[one_gamma ? 0 : i];
+              const double b = beta ? beta[one_beta ? 0 : i] : 0.0;
+              y[i] = static_cast<float>((row[i] - mean) * inv_std * g + b);
+            }
+            if (mean_out) mean_out[o] = static_cast<float>(mean);
+            if (inv_std_out) inv_std_out[o] = static_cast<float>(inv_std);
+          }
+        });
   }
 
  private:
@@ -683,6 +699,96 @@ class PugsSoftmax : public OverOpenCvLayer<cv::dnn::SoftmaxLayer> {
   int axis_ = 1;
 };
 
+// pugs' Sigmoid over OpenCV 4.6's, which computes a scalar exp per value (CLIP's QuickGELU,
+// x sigmoid(1.702 x), after every MLP's first product: 0.14 s of a ViT-B/16's 1.3 s forward at
+// batch 16): chunks of values in parallel, each by a vector kernel (layer_kernels.h). Kernel
+// "opencv" and anything but one dense float tensor go to OpenCV's layer, which this one wraps.
+class PugsSigmoid : public OverOpenCvLayer<cv::dnn::SigmoidLayer> {
+ public:
+  explicit PugsSigmoid(const cv::dnn::LayerParams& params) : OverOpenCvLayer(params) {
+    const KernelIsa kernel = CurrentKernelIsa();
+    if (kernel == KernelIsa::kOpenCv) return;
+    values_ = kernel == KernelIsa::kAvx512 ? &internal::SigmoidAvx512 : &internal::SigmoidAvx2;
+  }
+
+  static cv::Ptr<cv::dnn::Layer> Create(cv::dnn::LayerParams& params) {
+    return cv::makePtr<PugsSigmoid>(params);
+  }
+
+  void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
+               cv::OutputArrayOfArrays internals_arr) override {
+    std::vector<cv::Mat> inputs, outputs;
+    Tensors(values_ != nullptr, inputs_arr, outputs_arr, inputs, outputs);
+    if (inputs.size() != 1 || outputs.size() != 1 || !DenseFloat(inputs[0]) || !DenseFloat(outputs[0]) ||
+        outputs[0].total() != inputs[0].total()) {
+      opencv_->forward(inputs_arr, outputs_arr, internals_arr);
+      return;
+    }
+    const std::size_t n = inputs[0].total();
+    const float* in = inputs[0].ptr<float>();
+    float* out = outputs[0].ptr<float>();  // may be `in`: OpenCV runs activations in place
+    constexpr std::size_t kValuesPerTask = 1 << 14;
+    cv::parallel_for_(
+        cv::Range(0, static_cast<int>((n + kValuesPerTask - 1) / kValuesPerTask)), [&](const cv::Range& r) {
+          const std::size_t first = static_cast<std::size_t>(r.start) * kValuesPerTask;
+          const std::size_t last = std::min(n, static_cast<std::size_t>(r.end) * kValuesPerTask);
+          values_(in + first, out + first, static_cast<long>(last - first));
+        });
+  }
+
+ private:
+  using ValuesKernel = void (*)(const float*, float*, long);
+  ValuesKernel values_ = nullptr;  // null: OpenCV's layer does everything
+};
+
+// pugs' Power over OpenCV 4.6's for its linear form (power 1: y = scale x + shift, what the
+// importer makes of a Mul, Div or Add by a scalar constant, as CLIP's QuickGELU 1.702 x): chunks
+// of values in parallel, y = scale x + shift rounded as OpenCV's layer rounds it (a product,
+// then a sum), which took 0.08 s of a ViT-B/16's 1.1 s forward at batch 16 on its
+// [16, 197, 3072] tensors. Other powers, kernel "opencv" and anything but one dense float
+// tensor go to OpenCV's layer, which this one wraps.
+class PugsPower : public OverOpenCvLayer<cv::dnn::PowerLayer> {
+ public:
+  explicit PugsPower(const cv::dnn::LayerParams& params) : OverOpenCvLayer(params) {
+    scale_ = params.get<float>("scale", 1.0f);
+    shift_ = params.get<float>("shift", 0.0f);
+    linear_ = CurrentKernelIsa() != KernelIsa::kOpenCv && params.get<float>("power", 1.0f) == 1.0f;
+  }
+
+  static cv::Ptr<cv::dnn::Layer> Create(cv::dnn::LayerParams& params) {
+    return cv::makePtr<PugsPower>(params);
+  }
+
+  void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
+               cv::OutputArrayOfArrays internals_arr) override {
+    std::vector<cv::Mat> inputs, outputs;
+    Tensors(linear_, inputs_arr, outputs_arr, inputs, outputs);
+    if (inputs.size() != 1 || outputs.size() != 1 || !DenseFloat(inputs[0]) || !DenseFloat(outputs[0]) ||
+        outputs[0].total() != inputs[0].total()) {
+      opencv_->forward(inputs_arr, outputs_arr, internals_arr);
+      return;
+    }
+    const std::size_t n = inputs[0].total();
+    const float* in = inputs[0].ptr<float>();
+    float* out = outputs[0].ptr<float>();  // may be `in`: OpenCV runs activations in place
+    const float scale = scale_, shift = shift_;
+    constexpr std::size_t kValuesPerTask = 1 << 14;
+    cv::parallel_for_(
+        cv::Range(0, static_cast<int>((n + kValuesPerTask - 1) / kValuesPerTask)), [&](const cv::Range& r) {
+          const std::size_t first = static_cast<std::size_t>(r.start) * kValuesPerTask;
+          const std::size_t last = std::min(n, static_cast<std::size_t>(r.end) * kValuesPerTask);
+          for (std::size_t i = first; i < last; ++i) {
+            const float product = scale * in[i];  // rounded apart, as OpenCV's
+            out[i] = product + shift;
+          }
+        });
+  }
+
+ private:
+  float scale_ = 1.0f, shift_ = 0.0f;
+  bool linear_ = false;  // false: OpenCV's layer does everything
+};
+
 // pugs' Permute over OpenCV 4.6's, which, past four axes (SAM's window partitions are 6-D),
 // finds each element's source by divisions per element (2.7 s of SAM ViT-B's forward). Here
 // the output is walked row by row (its last axis), the source offset kept by an odometer over
@@ -808,10 +914,12 @@ void RegisterOnnxOperators() {
     }
 #if CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6
     // OpenCV keeps every constructor registered for a type and creates with the last one; the
-    // InnerProduct, Softmax and Permute parameters the wrappers read are checked against
+    // InnerProduct, Softmax, Sigmoid, Power and Permute parameters the wrappers read are checked against
     // OpenCV 4.6's.
     cv::dnn::LayerFactory::registerLayer("InnerProduct", &PugsInnerProduct::Create);
     cv::dnn::LayerFactory::registerLayer("Softmax", &PugsSoftmax::Create);
+    cv::dnn::LayerFactory::registerLayer("Sigmoid", &PugsSigmoid::Create);
+    cv::dnn::LayerFactory::registerLayer("Power", &PugsPower::Create);
     cv::dnn::LayerFactory::registerLayer("Permute", &PugsPermute::Create);
 #endif
     std::lock_guard<std::mutex> lock(registered_mutex);

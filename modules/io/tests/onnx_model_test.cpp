@@ -637,6 +637,63 @@ TEST_F(PugsLayers, SoftmaxKernelsMatchTheDefinitionInDouble) {
   EXPECT_EQ(cv::norm(ours, OneLayer("Softmax", params, x), cv::NORM_INF), 0.0);
 }
 
+TEST_F(PugsLayers, SigmoidKernelsMatchTheDefinitionInDouble) {
+  // Lengths around the 8- and 16-lane vectors and past one task's 16,384 values; x over
+  // [-120, 120] (exp(-|x|) never overflows), a NaN, and OpenCV's layer within rounding.
+  for (const std::string& kernel : kernels) {
+    for (const int n : {1, 7, 17, 33, (1 << 14) + 9}) {
+      cv::Mat x = Filled({1, n}, 0.3) * 80.0;  // values in [-120, 120]
+      x.ptr<float>()[n / 2] = NAN;
+      cv::dnn::LayerParams params;
+      pugs::io::SetOnnxKernelIsa(kernel);
+      const cv::Mat got = OneLayer("Sigmoid", params, x);
+      pugs::io::SetOnnxKernelIsa("opencv");
+      const cv::Mat opencv = OneLayer("Sigmoid", params, x);
+      ASSERT_EQ(got.total(), x.total());
+      double worst = 0, worst_vs_opencv = 0;
+      for (int j = 0; j < n; ++j) {
+        const float in = x.ptr<float>()[j], out = got.ptr<float>()[j];
+        if (std::isnan(in)) {
+          EXPECT_TRUE(std::isnan(out)) << kernel;
+          continue;
+        }
+        worst_vs_opencv = std::max(worst_vs_opencv, double(std::abs(out - opencv.ptr<float>()[j])));
+        if (in < -80.0f) {  // exp's floor: about 1.8e-35 where the truth is smaller still
+          EXPECT_LT(out, 2e-35f) << kernel << " x " << in;
+          continue;
+        }
+        const double want = 1.0 / (1.0 + std::exp(-double(in)));
+        worst = std::max(worst, std::abs(out - want) / want / 0x1p-23);
+      }
+      EXPECT_LT(worst, 4.0) << kernel << " n " << n;  // ulps
+      EXPECT_LT(worst_vs_opencv, 1e-6) << kernel;
+    }
+  }
+}
+
+TEST_F(PugsLayers, PowerOfOneIsOpenCvsScaleAndShiftBitForBit) {
+  // The importer's Mul / Div / Add by a scalar (power 1): scale x + shift, rounded as OpenCV's
+  // layer rounds it; another power stays with OpenCV's layer. Past one task's 16,384 values.
+  const cv::Mat x = Filled({3, (1 << 14) + 5}, 0.2) * 7.0;
+  for (const auto& [power, scale, shift] :
+       std::vector<std::array<float, 3>>{{1.0f, 1.702f, 0.0f}, {1.0f, 0.125f, -0.3f}, {2.0f, 0.5f, 1.0f}}) {
+    cv::dnn::LayerParams params;
+    params.set("power", power);
+    params.set("scale", scale);
+    params.set("shift", shift);
+    pugs::io::SetOnnxKernelIsa(kernels.back());
+    const cv::Mat got = OneLayer("Power", params, x);
+    pugs::io::SetOnnxKernelIsa("opencv");
+    const cv::Mat opencv = OneLayer("Power", params, x);
+    ASSERT_EQ(got.total(), x.total());
+    EXPECT_EQ(cv::norm(got, opencv, cv::NORM_INF), 0.0) << "power " << power << " scale " << scale;
+    if (power == 1.0f) {
+      const float product = scale * x.ptr<float>()[1234];
+      EXPECT_EQ(got.ptr<float>()[1234], product + shift);
+    }
+  }
+}
+
 TEST_F(PugsLayers, PermuteGivesEveryElementAtItsPermutedIndex) {
   // SAM's 6-D window partition, the heads' 4-D split, k's transpose (the last axis moves) and
   // a 3-D rotation, against the index definition and OpenCV's own layer, bit for bit.

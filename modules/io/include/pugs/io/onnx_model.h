@@ -12,11 +12,11 @@
 /// operands apart from the computed ones, the computed operands first
 /// (scripts/prepare_onnx_model.py moves a constant first operand last).
 ///
-/// With OpenCV 4.6 it also registers pugs' own InnerProduct (MatMul, Gemm), Softmax and
-/// Permute layers over OpenCV's, which create them by the last constructor registered: vector
-/// kernels chosen at run time (SetOnnxKernelIsa) that make a ViT-B forward 4-5 times as fast
-/// on this project's 2-core machine; whatever they do not cover goes to OpenCV's layer,
-/// which each wraps.
+/// With OpenCV 4.6 it also registers pugs' own InnerProduct (MatMul, Gemm), Softmax, Sigmoid,
+/// Power (its linear form) and Permute layers over OpenCV's, which create them by the last
+/// constructor registered: vector kernels chosen at run time (SetOnnxKernelIsa) that make a
+/// ViT-B forward 5-6 times as fast on this project's 2-core machine; whatever they do not
+/// cover goes to OpenCV's layer, which each wraps.
 #pragma once
 
 #include <opencv2/core/utils/logger.hpp>
@@ -37,9 +37,9 @@ void RegisterOnnxOperators();
 /// empty before it has run.
 std::vector<std::string> OnnxOperatorsAddedByPugs();
 
-/// \brief The instruction set of pugs' own InnerProduct and Softmax layers, which
-/// RegisterOnnxOperators() registers over OpenCV 4.6's (its InnerProduct computes each row as
-/// a matrix-vector product, its Softmax a scalar exp per value; see onnx_model.cpp), for layers
+/// \brief The instruction set of pugs' own layers, which RegisterOnnxOperators() registers
+/// over OpenCV 4.6's (its InnerProduct computes each row as a matrix-vector product, its
+/// Softmax and Sigmoid a scalar exp per value; see onnx_model.cpp), for layers
 /// created from now on: "auto" (the widest of AVX-512 and AVX2 + FMA this CPU has, else
 /// OpenCV's layers), "avx512", "avx2", or "opencv" (OpenCV's layers throughout). The default
 /// comes from the environment variable PUGS_ONNX_ISA, else "auto". Throws OptionError for
