@@ -460,6 +460,21 @@ class OverOpenCvLayer : public cv::dnn::Layer {
     outputs_arr.getMatVector(outputs);
   }
   static bool DenseFloat(const cv::Mat& m) { return m.type() == CV_32F && m.isContinuous(); }
+  // One dense float tensor in and one of as many values out (element-wise layers, softmax).
+  static bool OneDenseFloatEach(const std::vector<cv::Mat>& inputs, const std::vector<cv::Mat>& outputs) {
+    return inputs.size() == 1 && outputs.size() == 1 && DenseFloat(inputs[0]) && DenseFloat(outputs[0]) &&
+           outputs[0].total() == inputs[0].total();
+  }
+  // run(first, last) over [0, n) in parallel, in tasks of 16,384 values.
+  template <typename Run>
+  static void InChunksOfValues(std::size_t n, const Run& run) {
+    constexpr std::size_t kValuesPerTask = 1 << 14;
+    cv::parallel_for_(cv::Range(0, static_cast<int>((n + kValuesPerTask - 1) / kValuesPerTask)),
+                      [&](const cv::Range& r) {
+                        run(static_cast<std::size_t>(r.start) * kValuesPerTask,
+                            std::min(n, static_cast<std::size_t>(r.end) * kValuesPerTask));
+                      });
+  }
 
   cv::Ptr<OpenCvLayer> opencv_;
 };
@@ -669,8 +684,7 @@ class PugsSoftmax : public OverOpenCvLayer<cv::dnn::SoftmaxLayer> {
                cv::OutputArrayOfArrays internals_arr) override {
     std::vector<cv::Mat> inputs, outputs;
     Tensors(rows_ != nullptr, inputs_arr, outputs_arr, inputs, outputs);
-    if (inputs.size() != 1 || outputs.size() != 1 || !DenseFloat(inputs[0]) || !DenseFloat(outputs[0]) ||
-        inputs[0].dims < 1 || outputs[0].total() != inputs[0].total()) {
+    if (!OneDenseFloatEach(inputs, outputs) || inputs[0].dims < 1) {
       opencv_->forward(inputs_arr, outputs_arr, internals_arr);
       return;
     }
@@ -719,21 +733,15 @@ class PugsSigmoid : public OverOpenCvLayer<cv::dnn::SigmoidLayer> {
                cv::OutputArrayOfArrays internals_arr) override {
     std::vector<cv::Mat> inputs, outputs;
     Tensors(values_ != nullptr, inputs_arr, outputs_arr, inputs, outputs);
-    if (inputs.size() != 1 || outputs.size() != 1 || !DenseFloat(inputs[0]) || !DenseFloat(outputs[0]) ||
-        outputs[0].total() != inputs[0].total()) {
+    if (!OneDenseFloatEach(inputs, outputs)) {
       opencv_->forward(inputs_arr, outputs_arr, internals_arr);
       return;
     }
-    const std::size_t n = inputs[0].total();
     const float* in = inputs[0].ptr<float>();
     float* out = outputs[0].ptr<float>();  // may be `in`: OpenCV runs activations in place
-    constexpr std::size_t kValuesPerTask = 1 << 14;
-    cv::parallel_for_(
-        cv::Range(0, static_cast<int>((n + kValuesPerTask - 1) / kValuesPerTask)), [&](const cv::Range& r) {
-          const std::size_t first = static_cast<std::size_t>(r.start) * kValuesPerTask;
-          const std::size_t last = std::min(n, static_cast<std::size_t>(r.end) * kValuesPerTask);
-          values_(in + first, out + first, static_cast<long>(last - first));
-        });
+    InChunksOfValues(inputs[0].total(), [&](std::size_t first, std::size_t last) {
+      values_(in + first, out + first, static_cast<long>(last - first));
+    });
   }
 
  private:
@@ -763,25 +771,19 @@ class PugsPower : public OverOpenCvLayer<cv::dnn::PowerLayer> {
                cv::OutputArrayOfArrays internals_arr) override {
     std::vector<cv::Mat> inputs, outputs;
     Tensors(linear_, inputs_arr, outputs_arr, inputs, outputs);
-    if (inputs.size() != 1 || outputs.size() != 1 || !DenseFloat(inputs[0]) || !DenseFloat(outputs[0]) ||
-        outputs[0].total() != inputs[0].total()) {
+    if (!OneDenseFloatEach(inputs, outputs)) {
       opencv_->forward(inputs_arr, outputs_arr, internals_arr);
       return;
     }
-    const std::size_t n = inputs[0].total();
     const float* in = inputs[0].ptr<float>();
     float* out = outputs[0].ptr<float>();  // may be `in`: OpenCV runs activations in place
     const float scale = scale_, shift = shift_;
-    constexpr std::size_t kValuesPerTask = 1 << 14;
-    cv::parallel_for_(
-        cv::Range(0, static_cast<int>((n + kValuesPerTask - 1) / kValuesPerTask)), [&](const cv::Range& r) {
-          const std::size_t first = static_cast<std::size_t>(r.start) * kValuesPerTask;
-          const std::size_t last = std::min(n, static_cast<std::size_t>(r.end) * kValuesPerTask);
-          for (std::size_t i = first; i < last; ++i) {
-            const float product = scale * in[i];  // rounded apart, as OpenCV's
-            out[i] = product + shift;
-          }
-        });
+    InChunksOfValues(inputs[0].total(), [&](std::size_t first, std::size_t last) {
+      for (std::size_t i = first; i < last; ++i) {
+        const float product = scale * in[i];  // rounded apart, as OpenCV's
+        out[i] = product + shift;
+      }
+    });
   }
 
  private:
