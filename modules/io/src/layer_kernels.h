@@ -1,5 +1,5 @@
-// Kernels of pugs' layers over OpenCV 4.6's InnerProduct, Softmax and Sigmoid (onnx_model.cpp): one per
-// instruction set, each in its own file compiled with that set's flags and chosen at run time. Plain
+// Kernels of pugs' layers over OpenCV 4.6's InnerProduct, Softmax and Sigmoid (onnx_model.cpp): one
+// per instruction set, each in its own file compiled with that set's flags and chosen at run time. Plain
 // declarations only: the wide-SIMD files include no standard header, so that no inline function compiled with
 // AVX-512 can become the copy other files link against.
 #pragma once
@@ -19,9 +19,9 @@ void GemmPanelAvx512(const float* a, long lda, int rows, int k, const float* pan
                      float* c, long ldc, int cols);
 
 /// bfloat16 operands (AVX512-BF16; SetOnnxMatmulPrecision("bf16")), held as their 16 bits:
-/// C[r, j] = bias[j] + sum_q A[r, q] P[q, j] over k = 2 pairs, the products of bfloat16 values
+/// C[r, j] = bias[j] + sum_q A[r, q] P[q, j] over q < 2 x pairs, the products of bfloat16 values
 /// summed in float two at a time (vdpbf16ps). A: row-major, row stride lda (even), each row
-/// zero-padded to 2 pairs values; P: one panel of kGemmPanelWidthAvx512 columns, per pair q the
+/// zero-padded to 2 x pairs values; P: one panel of kGemmPanelWidthAvx512 columns, per pair q the
 /// columns' values at k = 2q and 2q + 1 side by side (64 values a pair); bias and C as above.
 void GemmPanelAvx512Bf16(const unsigned short* a, long lda, int rows, int pairs, const unsigned short* panel,
                          const float* bias, float* c, long ldc, int cols);

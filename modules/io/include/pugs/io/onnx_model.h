@@ -53,8 +53,8 @@ std::string OnnxKernelIsa();
 /// \brief The operands of pugs' InnerProduct layers' products by constant weights (every
 /// projection and MLP of a transformer), for layers created from now on: "fp32" (the
 /// default), or "bf16": weights and inputs rounded to bfloat16 (nearest even), their products
-/// summed in float by AVX512-BF16's vdpbf16ps, about 1.6 times as fast, the packed weights
-/// half the size; a ViT-B's features move by about 3e-3 relative (the reference runs CLIP under
+/// summed in float by AVX512-BF16's vdpbf16ps (a ViT-B/16 1.6 times as fast here), the packed
+/// weights half the size; a ViT-B's features move by about 3e-3 relative (the reference runs CLIP under
 /// fp16 autocast: 4e-4). Products of two computed tensors (attention) stay in float. The
 /// default comes from the environment variable PUGS_ONNX_PRECISION, else "fp32". Throws
 /// OptionError for another name or for a CPU without AVX512-BF16; ReadOnnxModel throws it when
