@@ -52,8 +52,7 @@ nlohmann::json ProviderOptions(const MasksAppOptions& o) {
                               {"image_size", o.onnx.image_size},
                               {"bgr", o.onnx.bgr}};
     // The layers SAM ran through: bf16 products move its embeddings by about 5e-3.
-    options["onnx_layers"] = {{"kernels", pugs::io::OnnxKernelIsa()},
-                              {"matmul_precision", pugs::io::OnnxMatmulPrecision()}};
+    options["onnx_layers"] = pugs::io::OnnxLayersInUse();
     return options;
   }
   return {{"alpha_threshold", o.classic.alpha_threshold},

@@ -422,8 +422,7 @@ std::string ClipReportJson(const ClipStageResult& r, const ClipStageOptions& opt
     models["image_encoder"]["batch_used"] = r.batch_used;
     models["feature_dim"] = r.feature_dim;
     // The layers the encoders ran through: bf16 products move the features by about 3e-3.
-    models["onnx_layers"] = {{"kernels", io::OnnxKernelIsa()},
-                             {"matmul_precision", io::OnnxMatmulPrecision()}};
+    models["onnx_layers"] = io::OnnxLayersInUse();
     if (!files.text_features.empty()) {
       models["text_features"] = file(files.text_features);
     } else {

@@ -578,38 +578,30 @@ class PugsInnerProduct : public OverOpenCvLayer<cv::dnn::InnerProductLayer> {
   void MultiplyPacked(const float* a, std::size_t rows, float* c) const {
     const int count = (n_ + width_ - 1) / width_;
     const std::size_t blocks = (rows + kRowBlock - 1) / kRowBlock;
-    if (pairs_ > 0) {
-      // The rows in bfloat16 first (rows x k of work against the product's rows x k x n), each
-      // padded with a zero to whole pairs.
-      const std::size_t stride = static_cast<std::size_t>(pairs_) * 2;
-      std::vector<unsigned short> rounded(rows * stride, 0);
+    // bfloat16: the rows rounded first (rows x k of work against the product's rows x k x n),
+    // each padded with a zero to whole pairs.
+    const std::size_t stride = static_cast<std::size_t>(pairs_) * 2;
+    std::vector<unsigned short> rounded(pairs_ > 0 ? rows * stride : 0, 0);
+    if (pairs_ > 0)
       cv::parallel_for_(cv::Range(0, static_cast<int>(blocks)), [&](const cv::Range& range) {
         for (std::size_t r = static_cast<std::size_t>(range.start) * kRowBlock;
              r < std::min(rows, static_cast<std::size_t>(range.end) * kRowBlock); ++r)
           internal::RoundToBf16Avx512Bf16(a + r * k_, k_, rounded.data() + r * stride);
       });
-      cv::parallel_for_(cv::Range(0, static_cast<int>(blocks * count)), [&](const cv::Range& range) {
-        for (int t = range.start; t < range.end; ++t) {
-          const std::size_t r0 = static_cast<std::size_t>(t / count) * kRowBlock;
-          const int p = t % count;
-          internal::GemmPanelAvx512Bf16(rounded.data() + r0 * stride, static_cast<long>(stride),
-                                        static_cast<int>(std::min(kRowBlock, rows - r0)), pairs_,
-                                        panels_bf16_.data() + static_cast<std::size_t>(p) * stride * width_,
-                                        bias_.data() + static_cast<std::size_t>(p) * width_,
-                                        c + r0 * n_ + static_cast<std::size_t>(p) * width_, n_,
-                                        std::min(width_, n_ - p * width_));
-        }
-      });
-      return;
-    }
     cv::parallel_for_(cv::Range(0, static_cast<int>(blocks * count)), [&](const cv::Range& range) {
       for (int t = range.start; t < range.end; ++t) {
         const std::size_t r0 = static_cast<std::size_t>(t / count) * kRowBlock;
-        const int p = t % count;
-        panel_(a + r0 * k_, k_, static_cast<int>(std::min(kRowBlock, rows - r0)), k_,
-               panels_.data() + static_cast<std::size_t>(p) * k_ * width_,
-               bias_.data() + static_cast<std::size_t>(p) * width_,
-               c + r0 * n_ + static_cast<std::size_t>(p) * width_, n_, std::min(width_, n_ - p * width_));
+        const int p = t % count, block_rows = static_cast<int>(std::min(kRowBlock, rows - r0));
+        const float* bias = bias_.data() + static_cast<std::size_t>(p) * width_;
+        float* out = c + r0 * n_ + static_cast<std::size_t>(p) * width_;
+        const int cols = std::min(width_, n_ - p * width_);
+        if (pairs_ > 0)
+          internal::GemmPanelAvx512Bf16(
+              rounded.data() + r0 * stride, static_cast<long>(stride), block_rows, pairs_,
+              panels_bf16_.data() + static_cast<std::size_t>(p) * stride * width_, bias, out, n_, cols);
+        else
+          panel_(a + r0 * k_, k_, block_rows, k_, panels_.data() + static_cast<std::size_t>(p) * k_ * width_,
+                 bias, out, n_, cols);
       }
     });
   }
@@ -962,6 +954,10 @@ void SetOnnxMatmulPrecision(const std::string& name) {
 
 std::string OnnxMatmulPrecision() {
   return MatmulInBf16() && CurrentKernelIsa() == KernelIsa::kAvx512 ? "bf16" : "fp32";
+}
+
+std::map<std::string, std::string> OnnxLayersInUse() {
+  return {{"kernels", OnnxKernelIsa()}, {"matmul_precision", OnnxMatmulPrecision()}};
 }
 
 std::string OnnxKernelIsa() {

@@ -330,6 +330,7 @@ class PugsLayers : public ::testing::Test {
     GTEST_SKIP() << "pugs' layers are registered over OpenCV 4.6's only";
 #endif
     pugs::io::RegisterOnnxOperators();
+    pugs::io::SetOnnxMatmulPrecision("fp32");  // float kernels, whatever PUGS_ONNX_PRECISION says
     kernels = KernelsThisCpuRuns();
     if (kernels.empty()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: OpenCV's own layers run";
   }

@@ -23,6 +23,7 @@
 #include <opencv2/dnn.hpp>
 
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -63,6 +64,10 @@ void SetOnnxMatmulPrecision(const std::string& name);
 
 /// \brief "bf16" where new InnerProduct layers compute in bfloat16, else "fp32".
 std::string OnnxMatmulPrecision();
+
+/// \brief What new layers run with, as the stages record it (clip.json, masks.json):
+/// {"kernels": OnnxKernelIsa(), "matmul_precision": OnnxMatmulPrecision()}.
+std::map<std::string, std::string> OnnxLayersInUse();
 
 /// \brief Imports the ONNX model `path` for OpenCV's CPU backend, after RegisterOnnxOperators().
 /// `what` names the model in messages ("image encoder"). Throws DataError naming the file when
