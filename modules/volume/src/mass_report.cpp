@@ -160,8 +160,8 @@ void FinishMassReport(MassReport& report) {
   }
   if (!report.metric_scale)
     warnings.push_back("the scene has no known metric scale (" + report.scale +
-                       "): the geometric and thickness estimates assume the cloud is in metres; the paper estimate "
-                       "does not depend on it");
+                       "): the geometric and thickness estimates assume the cloud is in metres, so they are not "
+                       "compared with the others; the paper estimates do not depend on it");
   if (report.scale_source.source == "language_model")
     warnings.push_back("the scale to metres comes from the language model's size estimate" +
                        (report.scale_source.relative_uncertainty
@@ -169,9 +169,13 @@ void FinishMassReport(MassReport& report) {
                             : std::string()) +
                        ": volumes scale with its cube; a marker or a measured dimension is better");
   if (report.grasp) ApplyGraspRule(report);
-  // Disagreement between estimates.
+  // Disagreement between estimates. Without a metric scale the geometric and thickness masses
+  // scale with the unknown unit (as its cube and square), so a factor between them says nothing.
+  const auto depends_on_scale = [](const ReportEstimate& e) { return e.name == "geometric" || e.name == "thickness"; };
   for (std::size_t i = 0; i < report.estimates.size(); ++i)
     for (std::size_t j = i + 1; j < report.estimates.size(); ++j) {
+      if (!report.metric_scale && (depends_on_scale(report.estimates[i]) || depends_on_scale(report.estimates[j])))
+        continue;
       const double a = report.estimates[i].mass_kg.Mid(), b = report.estimates[j].mass_kg.Mid();
       if (!(a > 0.0) || !(b > 0.0)) continue;
       const double ratio = std::max(a / b, b / a);

@@ -182,6 +182,18 @@ TEST(MassReport, WarnsOnDisagreementAndMissingScale) {
   report.warnings.clear();
   FinishMassReport(report);
   EXPECT_TRUE(contains("no known metric scale"));
+  // ... and then the geometric mass (in unknown units cubed) is not compared with the paper's.
+  report.options.disagreement_factor = 2.0;
+  report.warnings.clear();
+  FinishMassReport(report);
+  EXPECT_FALSE(contains("differ by a factor"));
+  report.metric_scale = true;
+  report.warnings.clear();
+  FinishMassReport(report);
+  EXPECT_TRUE(contains("differ by a factor"));
+  report.metric_scale = false;
+  report.warnings.clear();
+  FinishMassReport(report);
   const auto doc = nlohmann::json::parse(MassReportToJson(report));
   EXPECT_EQ(doc["warnings"].size(), report.warnings.size());
 }
