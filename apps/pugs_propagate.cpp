@@ -130,15 +130,30 @@ int main(int argc, char** argv) {
       pugs::LogWarn(gaussians_path + ": " + std::to_string(stats.knn_fallback_targets) +
                     " targets without a region feature took their nearest source's probabilities");
 
+    // Per material, the targets it won; a tie (uniform sources: no CLIP model) is no win.
     const auto& candidates = materials.materials;
     std::vector<std::size_t> per_material(candidates.size(), 0);
-    for (const auto& p : result)
-      if (p.material != pugs::kNoMaterial) ++per_material[p.material];
+    std::size_t tied = 0;
+    for (const auto& p : result) {
+      if (p.material == pugs::kNoMaterial) continue;
+      if (pf::MaterialIsTied(p))
+        ++tied;
+      else
+        ++per_material[p.material];
+    }
+    const auto share = [&](std::size_t count) { return stats.targets ? double(count) / stats.targets : 0.0; };
     std::vector<pf::LegendEntry> legend;
     for (std::size_t i = 0; i < candidates.size(); ++i) {
-      legend.push_back({candidates[i].name, stats.targets ? double(per_material[i]) / stats.targets : 0.0});
+      legend.push_back({candidates[i].name, share(per_material[i])});
       pugs::LogInfo("  " + std::to_string(i) + " " + candidates[i].name + ": " + std::to_string(per_material[i]) +
                     " Gaussians");
+    }
+    if (tied > 0) {
+      legend.push_back({"tied", share(tied), true});
+      pugs::LogWarn(
+          sources_path + ": " + std::to_string(tied) + " of " + std::to_string(stats.targets) +
+          " targets have no most probable material (tied probabilities, as from uniform sources when "
+          "no CLIP model ran): their material id is the lowest tied index; counted and drawn as tied");
     }
 
     // Cameras of the pictures: evenly spaced scene views, or orbit cameras.
@@ -181,6 +196,7 @@ int main(int argc, char** argv) {
     report["sources_unlabelled"] = stats.sources_unlabelled;
     report["sources_bad_feature"] = stats.sources_bad_feature;
     report["knn_fallback_targets"] = stats.knn_fallback_targets;
+    report["tied_targets"] = tied;
     nlohmann::ordered_json per = nlohmann::ordered_json::array();
     for (std::size_t i = 0; i < candidates.size(); ++i) {
       per.push_back({{"index", i}, {"name", candidates[i].name}, {"targets", per_material[i]},

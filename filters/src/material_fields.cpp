@@ -59,6 +59,15 @@ bool HasMaterialProbabilities(const GaussianPoint& point, int k) {
   return sum > 0;
 }
 
+bool MaterialIsTied(const GaussianPoint& point) {
+  if (point.material >= static_cast<std::uint32_t>(kMaxMaterials)) return false;
+  const float best = point.mat_prob[point.material];
+  for (int i = 0; i < kMaxMaterials; ++i)
+    if (i != static_cast<int>(point.material) && point.mat_prob[i] > 0.f && point.mat_prob[i] >= best - 1e-6f)
+      return true;
+  return false;
+}
+
 bool SetMaterialProbabilities(GaussianPoint& point, const std::vector<double>& probabilities,
                               const std::vector<vlm::Material>& materials) {
   const std::size_t k = materials.size();

@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "pugs/core/error.h"
+#include "pugs/filters/material_fields.h"
 #include "pugs/filters/robust_bounds.h"
 #include "pugs/raster/gaussian_cloud.h"
 #include "pugs/raster/rasterizer.h"
@@ -29,7 +30,7 @@ io::Image RenderMaterialMap(const GaussianCloud& cloud, const io::Camera& camera
   for (const auto& p : cloud) {
     if (p.material == kNoMaterial) continue;
     GaussianPoint q = p;
-    SetDcColour(q, MaterialColour(p.material));
+    SetDcColour(q, MaterialColour(MaterialIsTied(p) ? kNoMaterial : p.material));
     for (float& c : q.f_rest) c = 0.f;
     coloured.push_back(q);
   }
@@ -62,12 +63,15 @@ io::Image RenderMaterialMap(const GaussianCloud& cloud, const io::Camera& camera
     }
   cv::line(rgb, {w, 0}, {w, height - 1}, cv::Scalar(0.7, 0.7, 0.7));
   for (int r = 0; r < rows; ++r) {
-    const Eigen::Vector3f c = MaterialColour(static_cast<std::uint32_t>(r));
+    const Eigen::Vector3f c = MaterialColour(legend[r].tied ? kNoMaterial : static_cast<std::uint32_t>(r));
     const int y0 = 10 + 22 * r;
     cv::rectangle(rgb, {w + 10, y0}, {w + 26, y0 + 16}, cv::Scalar(c[0], c[1], c[2]), cv::FILLED);
     cv::rectangle(rgb, {w + 10, y0}, {w + 26, y0 + 16}, cv::Scalar(0, 0, 0));
     char text[128];
-    std::snprintf(text, sizeof text, "%d %s %.1f%%", r, legend[r].name.c_str(), 100.0 * legend[r].share);
+    if (legend[r].tied)
+      std::snprintf(text, sizeof text, "%s %.1f%%", legend[r].name.c_str(), 100.0 * legend[r].share);
+    else
+      std::snprintf(text, sizeof text, "%d %s %.1f%%", r, legend[r].name.c_str(), 100.0 * legend[r].share);
     cv::putText(rgb, text, {w + 32, y0 + 13}, cv::FONT_HERSHEY_SIMPLEX, 0.42, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   }
   io::Image image;

@@ -192,6 +192,44 @@ TEST_F(FiltersApps, PropagateLabelsEveryOpaqueGaussian) {
   EXPECT_TRUE(fs::exists(dir_ / "orbit/propagate.json"));
 }
 
+TEST_F(FiltersApps, PropagateCountsUniformSourcesAsTiedNotAsTheFirstMaterial) {
+  // As after pugs_clip's uniform fallback: every source 1/2, 1/2.
+  ASSERT_EQ(RunApp("pugs_sources", P("gaussians.pcd") + " " + P("scene") + " " + P("src") + " --voxel 0.15"),
+            0);
+  GaussianCloud sources = io::LoadGaussianPcd(dir_ / "src/sources.pcd");
+  for (auto& s : sources) s.mat_prob[0] = s.mat_prob[1] = 0.5f;
+  io::SaveGaussianPcd(dir_ / "clip/sources.pcd", sources);
+  ASSERT_EQ(RunApp("pugs_propagate", P("gaussians.pcd") + " " + P("clip/sources.pcd") + " " +
+                                         P("materials_2.json") + " " + P("tied") + " --scene " + P("scene") +
+                                         " --render-views 1"),
+            0);
+  const auto report = nlohmann::json::parse(ReadTextFile(dir_ / "tied/propagate.json"));
+  EXPECT_EQ(report["tied_targets"], 1200);
+  for (const auto& m : report["materials"]) EXPECT_EQ(m["targets"], 0) << m["name"];
+  // The map draws them grey (the tied colour), not in material 0's colour.
+  const io::Image map = io::LoadImage(dir_ / "tied" / report["material_maps"][0].get<std::string>());
+  const Eigen::Vector3f grey = MaterialColour(kNoMaterial), first = MaterialColour(0);
+  std::size_t grey_pixels = 0, first_pixels = 0;
+  for (int y = 0; y < map.rgb.rows; ++y)
+    for (int x = 0; x < map.rgb.cols - 190; ++x) {  // the image, not the legend panel
+      const cv::Vec3f c = map.rgb.at<cv::Vec3f>(y, x);
+      const auto near = [&](const Eigen::Vector3f& want) {
+        return std::abs(c[0] - want[0]) < 0.02f && std::abs(c[1] - want[1]) < 0.02f &&
+               std::abs(c[2] - want[2]) < 0.02f;
+      };
+      grey_pixels += near(grey);
+      first_pixels += near(first);
+    }
+  EXPECT_GT(grey_pixels, 100u);
+  EXPECT_EQ(first_pixels, 0u);
+  // Labelled sources give no tie.
+  MakeLabelledSources();
+  ASSERT_EQ(RunApp("pugs_propagate", P("gaussians.pcd") + " " + P("clip/sources.pcd") + " " +
+                                         P("materials_2.json") + " " + P("won") + " --render-views 0"),
+            0);
+  EXPECT_EQ(nlohmann::json::parse(ReadTextFile(dir_ / "won/propagate.json"))["tied_targets"], 0);
+}
+
 TEST_F(FiltersApps, PropagateRefusesBadInputs) {
   MakeLabelledSources();
   const std::string g = P("gaussians.pcd"), s = P("clip/sources.pcd");

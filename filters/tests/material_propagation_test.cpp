@@ -94,13 +94,20 @@ TEST(MaterialFields, RangesFromProbabilities) {
   EXPECT_EQ(p.material, 1u);
   EXPECT_FLOAT_EQ(p.young[0], 190.f);
   EXPECT_FLOAT_EQ(p.friction[0], 0.f);
-  // Ties: the lowest index.
+  EXPECT_FALSE(MaterialIsTied(p));
+  // Ties: the lowest index, and said to be tied.
   ASSERT_TRUE(SetMaterialProbabilities(p, {0.5, 0.5}, materials));
   EXPECT_EQ(p.material, 0u);
+  EXPECT_TRUE(MaterialIsTied(p));
+  ASSERT_TRUE(SetMaterialProbabilities(p, {0.5 + 1e-4, 0.5 - 1e-4}, materials));
+  EXPECT_FALSE(MaterialIsTied(p));
+  ASSERT_TRUE(SetMaterialProbabilities(p, {1.0}, {materials[0]}));
+  EXPECT_FALSE(MaterialIsTied(p)) << "one candidate is never tied";
   // Zero, negative, NaN or wrong-length probabilities clear the point.
   for (const auto& bad : std::vector<std::vector<double>>{{0, 0}, {-1, 2}, {kNaN, 1}, {1}}) {
     EXPECT_FALSE(SetMaterialProbabilities(p, bad, materials));
     EXPECT_EQ(p.material, kNoMaterial);
+    EXPECT_FALSE(MaterialIsTied(p));
     EXPECT_FLOAT_EQ(p.mat_prob[0], 0.f);
     EXPECT_FLOAT_EQ(p.density[1], 0.f);
   }

@@ -31,4 +31,9 @@ void ClearMaterialFields(GaussianPoint& point);
 /// \brief True when mat_prob[0..k) are finite, >= 0 and sum to > 0.
 bool HasMaterialProbabilities(const GaussianPoint& point, int k);
 
+/// \brief True when the point has a material but another candidate is as probable (within
+/// 1e-6): `material` is then only the lowest tied index, not a decision. Uniform source
+/// probabilities (no CLIP model) make every target tied.
+bool MaterialIsTied(const GaussianPoint& point);
+
 }  // namespace pugs::filters

@@ -24,11 +24,14 @@ Eigen::Vector3f MaterialColour(std::uint32_t index);
 struct LegendEntry {
   std::string name;
   double share = 0.0;  ///< Fraction of the assigned Gaussians, shown as a percentage.
+  bool tied = false;   ///< The row of the tied Gaussians (grey), not material r.
 };
 
 /// \brief Renders the Gaussians that have a material (material != kNoMaterial), each in its
 /// material's colour (SH degree 0, real opacity and shape), over a white background, and
-/// appends a legend panel on the right. Throws DataError for a non-pinhole camera.
+/// appends a legend panel on the right: row r in material r's colour, a `tied` row in grey.
+/// Gaussians whose material is tied (MaterialIsTied) are drawn grey: no material won there.
+/// Throws DataError for a non-pinhole camera.
 io::Image RenderMaterialMap(const GaussianCloud& cloud, const io::Camera& camera, const Rigid3d& cam_from_world,
                             const std::vector<LegendEntry>& legend, int threads = 0);
 
