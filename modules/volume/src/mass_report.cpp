@@ -106,6 +106,8 @@ void FinishMassReport(MassReport& report) {
   const VolumeReport& v = report.volume;
   const GaussianIntegral& g = v.integral;
   report.estimates.clear();
+  report.fill_factor.reset();
+  report.fill_factor_basis.clear();
   std::vector<std::string>& warnings = report.warnings;
   const OccupancyLevel* finest =
       v.occupancy && !v.occupancy->levels.empty() ? &v.occupancy->levels.back() : nullptr;
@@ -146,7 +148,10 @@ void FinishMassReport(MassReport& report) {
     if (!v.materials->HasAllThicknesses())
       warnings.push_back("no thickness estimate: the materials do not give thickness_m for every material");
   }
-  if (finest && v.materials && v.materials->pure_volume_m3) {
+  if (finest && v.materials && v.materials->pure_volume_m3 && !report.metric_scale) {
+    report.fill_factor_basis =
+        "not computed: the pure volume is in m^3, the enclosed volume in the scene's unknown unit";
+  } else if (finest && v.materials && v.materials->pure_volume_m3) {
     const bool capped = v.occupancy->capped;
     const double enclosed = capped ? finest->capped_volume_m3 : finest->enclosed_volume_m3;
     if (enclosed > 0.0) {
@@ -560,6 +565,8 @@ std::string MassReportToHtml(const MassReport& report) {
   if (report.fill_factor)
     h << "<p>Fill factor (" << Escape(report.fill_factor_basis) << "): " << Num("/fill_factor", *report.fill_factor)
       << "</p>\n";
+  else if (!report.fill_factor_basis.empty())
+    h << "<p>Fill factor: " << Escape(report.fill_factor_basis) << "</p>\n";
   if (v.thickness) {
     const ThicknessEstimate& t = *v.thickness;
     h << "<p>Thickness baseline: cell " << Num("/estimates/thickness/cell_m", t.cell_m) << " m, "

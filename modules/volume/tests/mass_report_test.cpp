@@ -182,6 +182,10 @@ TEST(MassReport, WarnsOnDisagreementAndMissingScale) {
   report.warnings.clear();
   FinishMassReport(report);
   EXPECT_TRUE(contains("no known metric scale"));
+  // Neither is the pure volume (m^3) divided by the enclosed one (unknown unit cubed).
+  EXPECT_FALSE(report.fill_factor);
+  EXPECT_FALSE(contains("more solid than fits"));
+  EXPECT_NE(report.fill_factor_basis.find("not computed"), std::string::npos);
   // ... and then the geometric mass (in unknown units cubed) is not compared with the paper's.
   report.options.disagreement_factor = 2.0;
   report.warnings.clear();
