@@ -115,7 +115,7 @@ int main(int argc, char** argv) {
     for (const auto& v : views) num_masks += v.masks.size();
     timer.LogDone(num_masks, "masks in " + std::to_string(views.size()) + " views");
 
-    pugs::LogHighlight("Training region features (" + options.loss + ")\n");
+    pugs::LogHighlight("Training region features (" + options.loss + ")");
     pugs::region::RegionFeatureReport report;
     pugs::GaussianCloud trained;
     try {
