@@ -18,4 +18,4 @@ endif()
 # Classic masks against the samples' ground-truth part images (prints the agreement numbers).
 pugs_add_test(NAME masks_samples_test SRCS tests/samples_test.cpp LINK pugs::masks opencv_imgcodecs)
 # Mask-set reading benchmark (scripts/bench.sh --masks).
-pugs_add_benchmark(NAME bench_masks SRCS bench/bench_masks.cpp LINK pugs::masks opencv_imgproc)
+pugs_add_benchmark(NAME bench_masks SRCS bench/bench_masks.cpp LINK pugs::masks opencv_imgcodecs opencv_imgproc)

@@ -5,6 +5,8 @@
 //   BM_ReadMaskSets/<side>: 2 images x 100 masks of side x side pixels, each a filled ellipse
 //   covering about 1 % of the image (the classic provider's typical mask on the lego). Items =
 //   masks read; real time is the target (the reader may run on several threads).
+//   BM_ReadMaskSets8Bit/<side>: the same masks as 8-bit PNGs (pugs before 2026-12-25, SAM
+//   scripts' cv2.imwrite) instead of the 1-bit ones WriteMaskSets writes.
 //   BM_WriteMaskSets/<side>: the same sets written by masks::WriteMaskSets (PNG encoding).
 // PUGS_BENCH_THREADS=n limits the threads (default: all cores).
 #include <benchmark/benchmark.h>
@@ -17,6 +19,7 @@
 
 #include <unistd.h>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "pugs/core/parallel.h"
@@ -35,13 +38,13 @@ struct MaskFolder {
   }
 };
 
-const fs::path& MaskSetsOfSide(int side) {
-  static std::map<int, std::unique_ptr<MaskFolder>> folders;
-  auto& folder = folders[side];
+const fs::path& MaskSetsOfSide(int side, bool eight_bit = false) {
+  static std::map<std::pair<int, bool>, std::unique_ptr<MaskFolder>> folders;
+  auto& folder = folders[{side, eight_bit}];
   if (!folder) {
     folder = std::make_unique<MaskFolder>();
-    folder->dir = fs::temp_directory_path() / ("pugs_bench_masks_" + std::to_string(side) + "_" +
-                                               std::to_string(::getpid()));
+    folder->dir = fs::temp_directory_path() / ("pugs_bench_masks_" + std::to_string(side) +
+                                               (eight_bit ? "_8bit_" : "_") + std::to_string(::getpid()));
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> where(0.1, 0.9);
     std::vector<pugs::masks::MaskSet> sets(2);
@@ -57,6 +60,10 @@ const fs::path& MaskSetsOfSide(int side) {
       }
     }
     pugs::masks::WriteMaskSets(folder->dir, sets, {{"provider", "bench"}, {"options", nlohmann::json::object()}});
+    if (eight_bit)
+      for (const auto& entry : fs::recursive_directory_iterator(folder->dir))
+        if (entry.path().extension() == ".png")
+          cv::imwrite(entry.path().string(), cv::imread(entry.path().string(), cv::IMREAD_UNCHANGED));
   }
   return folder->dir;
 }
@@ -81,6 +88,16 @@ void BM_ReadMaskSets(benchmark::State& state) {
   });
 }
 BENCHMARK(BM_ReadMaskSets)->Arg(256)->Arg(800)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_ReadMaskSets8Bit(benchmark::State& state) {
+  const fs::path& dir = MaskSetsOfSide(int(state.range(0)), true);
+  TimeMasks(state, [&] {
+    std::size_t masks = 0;
+    pugs::masks::ReadMaskSets(dir, [&](pugs::masks::MaskSet&& set) { masks += set.masks.size(); });
+    return masks;
+  });
+}
+BENCHMARK(BM_ReadMaskSets8Bit)->Arg(256)->Arg(800)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The same sets written (WriteMaskSets: PNG encoding into a staging folder, then the swap).
 void BM_WriteMaskSets(benchmark::State& state) {

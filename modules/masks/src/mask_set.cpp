@@ -293,11 +293,13 @@ void WriteMaskSets(const std::filesystem::path& dir_in, std::size_t count,
                                      {"height", set.height},
                                      {"masks", nlohmann::json::array()}};
           // PNG encoding is most of the writing time: in parallel, the first failure reported.
+          // One bit per pixel: an eighth of the rows to filter and inflate, which makes reading
+          // faster; libpng expands it back to 8-bit 0 / 255 (docs/formats.md).
           std::vector<char> written(set.masks.size(), 0);
           ParallelFor(std::size_t(0), set.masks.size(), [&](std::size_t m) {
             try {
-              written[m] =
-                  cv::imwrite((set_dir / MaskFileName(m)).string(), cv::Mat(set.masks[m].pixels != 0));
+              written[m] = cv::imwrite((set_dir / MaskFileName(m)).string(),
+                                       cv::Mat(set.masks[m].pixels != 0), {cv::IMWRITE_PNG_BILEVEL, 1});
             } catch (const cv::Exception&) {
               written[m] = 0;
             }

@@ -109,6 +109,19 @@ TEST_F(MaskSetTest, RoundTripIsExact) {
   const cv::Mat png = cv::imread((dir_ / "m/view_00/001.png").string(), cv::IMREAD_UNCHANGED);
   EXPECT_EQ(png.type(), CV_8UC1);
   EXPECT_EQ(cv::countNonZero(png == 255), 15 * 22 + 1);
+  EXPECT_EQ(cv::countNonZero(png), 15 * 22 + 1);
+  // Written with one bit per pixel (IHDR bit depth, byte 24; colour type 0 = grey, byte 25).
+  const std::string bytes = ReadTextFile(dir_ / "m/view_00/001.png");
+  ASSERT_GT(bytes.size(), 26u);
+  EXPECT_EQ(bytes.substr(12, 4), "IHDR");
+  EXPECT_EQ(int(bytes[24]), 1);
+  EXPECT_EQ(int(bytes[25]), 0);
+  // An 8-bit 0 / 255 PNG (earlier pugs, or a SAM script's cv2.imwrite) reads the same.
+  cv::imwrite((dir_ / "m/view_00/001.png").string(), png);
+  EXPECT_EQ(int(ReadTextFile(dir_ / "m/view_00/001.png")[24]), 8);
+  const auto again = ReadMaskSets(dir_ / "m");
+  EXPECT_EQ(cv::countNonZero(again[0].masks[1].pixels != sets[0].masks[1].pixels), 0);
+  EXPECT_EQ(again[0].masks[1].area, sets[0].masks[1].area);
 }
 
 TEST_F(MaskSetTest, RewriteReplacesAndLeavesNothingElse) {
