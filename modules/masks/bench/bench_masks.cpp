@@ -79,23 +79,22 @@ void TimeMasks(benchmark::State& state, const F& once) {
   state.SetItemsProcessed(int64_t(masks));
 }
 
+// Reads every set of `dir` (one at a time, as the region stage does); returns the masks read.
+std::size_t ReadAll(const fs::path& dir) {
+  std::size_t masks = 0;
+  pugs::masks::ReadMaskSets(dir, [&](pugs::masks::MaskSet&& set) { masks += set.masks.size(); });
+  return masks;
+}
+
 void BM_ReadMaskSets(benchmark::State& state) {
   const fs::path& dir = MaskSetsOfSide(int(state.range(0)));
-  TimeMasks(state, [&] {
-    std::size_t masks = 0;
-    pugs::masks::ReadMaskSets(dir, [&](pugs::masks::MaskSet&& set) { masks += set.masks.size(); });
-    return masks;
-  });
+  TimeMasks(state, [&] { return ReadAll(dir); });
 }
 BENCHMARK(BM_ReadMaskSets)->Arg(256)->Arg(800)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_ReadMaskSets8Bit(benchmark::State& state) {
   const fs::path& dir = MaskSetsOfSide(int(state.range(0)), true);
-  TimeMasks(state, [&] {
-    std::size_t masks = 0;
-    pugs::masks::ReadMaskSets(dir, [&](pugs::masks::MaskSet&& set) { masks += set.masks.size(); });
-    return masks;
-  });
+  TimeMasks(state, [&] { return ReadAll(dir); });
 }
 BENCHMARK(BM_ReadMaskSets8Bit)->Arg(256)->Arg(800)->Unit(benchmark::kMillisecond)->UseRealTime();
 
