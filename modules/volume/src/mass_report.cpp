@@ -150,7 +150,7 @@ void FinishMassReport(MassReport& report) {
   }
   if (finest && v.materials && v.materials->pure_volume_m3 && !report.metric_scale) {
     report.fill_factor_basis =
-        "not computed: the pure volume is in m^3, the enclosed volume in the scene's unknown unit";
+        "not computed: the pure volume is in m^3, the enclosed volume in the scene's unknown unit cubed";
   } else if (finest && v.materials && v.materials->pure_volume_m3) {
     const bool capped = v.occupancy->capped;
     const double enclosed = capped ? finest->capped_volume_m3 : finest->enclosed_volume_m3;
@@ -164,9 +164,11 @@ void FinishMassReport(MassReport& report) {
     }
   }
   if (!report.metric_scale)
-    warnings.push_back("the scene has no known metric scale (" + report.scale +
-                       "): the geometric and thickness estimates assume the cloud is in metres, so they are not "
-                       "compared with the others; the paper estimates do not depend on it");
+    warnings.push_back(
+        "the scene has no known metric scale (" + report.scale +
+        "): the geometric and thickness estimates assume the cloud is in metres, so they are not "
+        "compared with the others; the paper estimate does not depend on it, the plate-weighted one "
+        "only where the labelled solid bounds a material's plates");
   if (report.scale_source.source == "language_model")
     warnings.push_back("the scale to metres comes from the language model's size estimate" +
                        (report.scale_source.relative_uncertainty
@@ -175,8 +177,16 @@ void FinishMassReport(MassReport& report) {
                        ": volumes scale with its cube; a marker or a measured dimension is better");
   if (report.grasp) ApplyGraspRule(report);
   // Disagreement between estimates. Without a metric scale the geometric and thickness masses
-  // scale with the unknown unit (as its cube and square), so a factor between them says nothing.
-  const auto depends_on_scale = [](const ReportEstimate& e) { return e.name == "geometric" || e.name == "thickness"; };
+  // scale with the unknown unit (as its cube and square), so a factor between them says nothing;
+  // so does the plate-weighted one where a bound compares plates (unit^2 x m) with a solid (unit^3).
+  const bool plates_bounded =
+      v.surface_thickness &&
+      std::any_of(v.surface_thickness->bounded_by_solid.begin(), v.surface_thickness->bounded_by_solid.end(),
+                  [](bool b) { return b; });
+  const auto depends_on_scale = [&](const ReportEstimate& e) {
+    return e.name == "geometric" || e.name == "thickness" ||
+           (e.name == "paper_surface_thickness" && plates_bounded);
+  };
   for (std::size_t i = 0; i < report.estimates.size(); ++i)
     for (std::size_t j = i + 1; j < report.estimates.size(); ++j) {
       if (!report.metric_scale && (depends_on_scale(report.estimates[i]) || depends_on_scale(report.estimates[j])))

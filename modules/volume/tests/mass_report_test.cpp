@@ -198,6 +198,17 @@ TEST(MassReport, WarnsOnDisagreementAndMissingScale) {
   report.metric_scale = false;
   report.warnings.clear();
   FinishMassReport(report);
+  // The plate-weighted mean density is scale-free (compared) unless the labelled solid bounds
+  // some plates: that bound compares unit^2 x m with unit^3 (not compared).
+  report.volume.surface_thickness->mean_density_kg_m3 = {6000, 8000};  // 10 x the paper's wood
+  report.volume.surface_thickness->bounded_by_solid.assign(1, false);
+  report.warnings.clear();
+  FinishMassReport(report);
+  EXPECT_TRUE(contains("paper_surface_thickness ("));
+  report.volume.surface_thickness->bounded_by_solid.assign(1, true);
+  report.warnings.clear();
+  FinishMassReport(report);
+  EXPECT_FALSE(contains("differ by a factor"));
   const auto doc = nlohmann::json::parse(MassReportToJson(report));
   EXPECT_EQ(doc["warnings"].size(), report.warnings.size());
 }
