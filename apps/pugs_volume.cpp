@@ -64,6 +64,22 @@ constexpr std::size_t kMaxMaterialMaps = 12;
 
 std::string Fmt(double v) { return pugs::FormatNumber(v, 6); }
 
+// Whether the cloud is in metres, and why we think so: only when the user says so or the scene
+// is a transforms.json one (synthetic and ABO scenes are metric; COLMAP's scale is arbitrary).
+struct SceneScale {
+  bool metric = false;
+  std::string basis;
+};
+
+SceneScale JudgeScale(const std::string& metric_option, const pugs::io::Scene* scene) {
+  if (metric_option == "yes") return {true, "metres, as given by --metric yes"};
+  if (metric_option == "no") return {false, "not metric, as given by --metric no"};
+  if (!scene) return {false, "unknown: no --scene (give --metric yes if the cloud is in metres)"};
+  if (scene->source_format.rfind("transforms", 0) == 0)
+    return {true, "metres, assumed for a transforms.json scene (" + scene->source_format + ")"};
+  return {false, "arbitrary: a " + scene->source_format + " reconstruction has no metric scale"};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -230,6 +246,9 @@ int main(int argc, char** argv) {
       report.scene_path = options.scene;
       timer.LogDone(scene->views.size(), "views");
     }
+    const SceneScale scale = JudgeScale(options.metric, scene ? &*scene : nullptr);
+    // The cloud's lengths are printed in its unit: metres only with a metric scale.
+    const std::string length = scale.metric ? " m" : " units", cubed = scale.metric ? " m^3" : " units^3";
 
     // Everything is computed before anything is written: a refusal leaves no partial output.
     timer.Tic();
@@ -237,7 +256,7 @@ int main(int argc, char** argv) {
     report.integral = pugs::volume::IntegrateGaussians(cloud, options.integration,
                                                        report.materials ? &*report.materials : nullptr, input);
     timer.LogDone(report.integral.opaque_count, "opaque Gaussians");
-    pugs::LogInfo("  Gaussian sum volume " + Fmt(report.integral.volume_sum_m3) + " m^3");
+    pugs::LogInfo("  Gaussian sum volume " + Fmt(report.integral.volume_sum_m3) + cubed);
     const pugs::GaussianCloud opaque = pugs::volume::OpaqueGaussians(cloud, options.integration.opacity_threshold);
     // The geometry (occupancy, hulls, carving box) takes its own, lower threshold: the
     // Gaussians above 0.95 are a few percent of a reconstruction and leave the surface open.
@@ -280,7 +299,7 @@ int main(int argc, char** argv) {
           free_space.emplace(cloud, *scene, free_options);
           seen_free = [&free_space](const Eigen::Vector3d& x) { return free_space->SeenFree(x); };
           pugs::LogInfo("  free space seen by " + std::to_string(free_space->views()) + " views (tolerance " +
-                        Fmt(free_space->tolerance()) + " m)");
+                        Fmt(free_space->tolerance()) + length + ")");
         }
         report.occupancy =
             pugs::volume::ComputeOccupancy(rasterised, options.occupancy, vdb_staged, seen_free);
@@ -294,18 +313,19 @@ int main(int argc, char** argv) {
       }
       const auto& fine = report.occupancy->levels.back();
       timer.LogDone(report.occupancy->levels.size(), "levels");
-      pugs::LogInfo("  voxel " + Fmt(fine.voxel_size) + " m: occupied " + Fmt(fine.occupied_volume_m3) +
-                    " m^3, closed " + Fmt(fine.closed_volume_m3) + " m^3, enclosed " + Fmt(fine.enclosed_volume_m3) +
-                    " m^3; " + std::to_string(fine.too_small_count) + " Gaussians too small for the grid");
+      pugs::LogInfo("  voxel " + Fmt(fine.voxel_size) + length + ": occupied " +
+                    Fmt(fine.occupied_volume_m3) + cubed + ", closed " + Fmt(fine.closed_volume_m3) + cubed +
+                    ", enclosed " + Fmt(fine.enclosed_volume_m3) + cubed + "; " +
+                    std::to_string(fine.too_small_count) + " Gaussians too small for the grid");
       const auto& occ = *report.occupancy;
       if (occ.voxel_size_automatic && options.occupancy.refine_tolerance > 0.0) {
         const std::string change = Fmt(100.0 * occ.refine_change) + "% between the two finest sizes";
         if (occ.refine_stop == "converged")
-          pugs::LogInfo("  automatic voxel size: " + Fmt(occ.initial_voxel_size) + " m halved " +
+          pugs::LogInfo("  automatic voxel size: " + Fmt(occ.initial_voxel_size) + length + " halved " +
                         std::to_string(occ.refinements) + " times, converged (" + change + ")");
         else
           pugs::LogWarn("occupancy not converged: the volume still changes by " + change + " at voxel size " +
-                        Fmt(occ.voxel_size) + " m (stopped by " +
+                        Fmt(occ.voxel_size) + length + " (stopped by " +
                         (occ.refine_stop == "memory" ? std::string("the memory limit")
                                                      : std::string("the halving limit")) +
                         "); give --voxel-size or raise the memory limit");
@@ -318,14 +338,14 @@ int main(int argc, char** argv) {
         pugs::LogHighlight("CGAL convex hull ");
         report.convex_hull = pugs::volume::ConvexHullVolume(solid);
         timer.LogDone(report.convex_hull->points, "centres");
-        pugs::LogInfo("  convex hull " + Fmt(report.convex_hull->volume_m3) + " m^3");
+        pugs::LogInfo("  convex hull " + Fmt(report.convex_hull->volume_m3) + cubed);
       }
       if (options.alpha_radius > 0.0) {
         timer.Tic();
         pugs::LogHighlight("CGAL alpha shape ");
         report.alpha_shape = pugs::volume::AlphaShapeVolume(solid, options.alpha_radius);
         timer.LogDone(report.alpha_shape->points, "centres");
-        pugs::LogInfo("  alpha shape " + Fmt(report.alpha_shape->volume_m3) + " m^3");
+        pugs::LogInfo("  alpha shape " + Fmt(report.alpha_shape->volume_m3) + cubed);
       }
     } catch (const pugs::DataError& e) {
       clean_up();
@@ -337,8 +357,8 @@ int main(int argc, char** argv) {
         pugs::LogHighlight("Space carving ");
         report.carving = pugs::volume::CarveVisualHull(solid, *scene, options.carving);
         timer.LogDone(report.carving->views, "views");
-        pugs::LogInfo("  carved visual hull " + Fmt(report.carving->volume_m3) + " m^3 (voxel " +
-                      Fmt(report.carving->voxel_size) + " m)");
+        pugs::LogInfo("  carved visual hull " + Fmt(report.carving->volume_m3) + cubed + " (voxel " +
+                      Fmt(report.carving->voxel_size) + length + ")");
       }
       if (report.materials && report.materials->HasAllThicknesses()) {
         std::optional<double> cap;
@@ -365,7 +385,10 @@ int main(int argc, char** argv) {
     }
     for (const auto& m : pugs::volume::MassEstimates(report))
       pugs::LogInfo("  mass (" + m.name + ") " + Fmt(m.mass_kg.Mid()) + " kg [" + Fmt(m.mass_kg.low) + ", " +
-                    Fmt(m.mass_kg.high) + "]");
+                    Fmt(m.mass_kg.high) + "]" +
+                    (!scale.metric && pugs::volume::MassDependsOnLengthUnit(report, m.name)
+                         ? " (unknown units: taken as metres)"
+                         : ""));
 
     const std::string json = pugs::volume::VolumeReportToJson(report);
 
@@ -381,19 +404,8 @@ int main(int argc, char** argv) {
                   : scene ? std::filesystem::absolute(scene->root).lexically_normal().filename().string()
                           : std::filesystem::absolute(input_path).parent_path().filename().string();
         if (mass.id.empty()) mass.id = input_path.stem().string();
-        if (options.metric == "yes") {
-          mass.metric_scale = true;
-          mass.scale = "metres, as given by --metric yes";
-        } else if (options.metric == "no") {
-          mass.scale = "not metric, as given by --metric no";
-        } else if (!scene) {
-          mass.scale = "unknown: no --scene (give --metric yes if the cloud is in metres)";
-        } else if (scene->source_format.rfind("transforms", 0) == 0) {
-          mass.metric_scale = true;
-          mass.scale = "metres, assumed for a transforms.json scene (" + scene->source_format + ")";
-        } else {
-          mass.scale = "arbitrary: a " + scene->source_format + " reconstruction has no metric scale";
-        }
+        mass.metric_scale = scale.metric;
+        mass.scale = scale.basis;
         mass.inputs.push_back({"gaussians", input, pugs::volume::FileSha256(input)});
         if (!options.materials.empty())
           mass.inputs.push_back({"materials", options.materials, pugs::volume::FileSha256(options.materials)});
@@ -404,7 +416,9 @@ int main(int argc, char** argv) {
                                  : std::filesystem::is_regular_file(transforms) ? pugs::volume::FileSha256(transforms)
                                                                                  : ""});
         }
-        if (report.occupancy) mass.slices = pugs::volume::OccupancySliceImages(*report.occupancy);
+        if (report.occupancy)
+          mass.slices =
+              pugs::volume::OccupancySliceImages(*report.occupancy, 240, scale.metric ? "m" : "unit");
         if (!options.material_maps.empty()) {
           std::vector<std::filesystem::path> maps;
           for (const auto& entry : std::filesystem::directory_iterator(options.material_maps)) {

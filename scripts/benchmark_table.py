@@ -41,7 +41,7 @@ def main():
         cells = []
         for e in estimates:
             entry = report.get("estimates", {}).get(e)
-            cells.append("n/a" if entry is None else
+            cells.append("n/a" if entry is None else "unknown units" if entry.get("unknown_units") else
                          f"{entry['low_kg']:.3f}-{entry['high_kg']:.3f} ({0.5 * (entry['low_kg'] + entry['high_kg']):.3f})")
         seconds = {}
         for stage in STAGES:

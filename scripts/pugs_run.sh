@@ -214,9 +214,15 @@ python3 - "$out/volume/report.json" <<'PY'
 import json, sys
 path = sys.argv[1]
 report = json.load(open(path))
-low, high = report["mass_kg"]
-print(f"pugs_run.sh: {report.get('id', '?')}: mass {low:.3f} - {high:.3f} kg "
-      f"(midpoint {0.5 * (low + high):.3f} kg); report: {path[:-len('report.json')]}report.html")
+page = path[:-len('report.json')] + "report.html"
+if report.get("mass_kg") is None:  # no densities, or no pure volume and no metric scale
+    print(f"pugs_run.sh: {report.get('id', '?')}: no mass in kg; report: {page}")
+    for warning in report.get("warnings", []):
+        print(f"pugs_run.sh: warning: {warning}")
+else:
+    low, high = report["mass_kg"]
+    print(f"pugs_run.sh: {report.get('id', '?')}: mass {low:.3f} - {high:.3f} kg "
+          f"(midpoint {0.5 * (low + high):.3f} kg); report: {page}")
 scale = report.get("scale", {})
 if scale.get("source") in ("aruco", "known_dimension", "language_model"):
     print(f"pugs_run.sh: metric scale from {scale['source']}")

@@ -90,6 +90,11 @@ std::map<std::string, MassRange> LoadPredictions(const std::filesystem::path& pa
       if (!doc.is_object() || !doc.contains("id") || !doc["id"].is_string() || !doc.contains("mass_kg"))
         throw DataError(report, "needs a string \"id\" and a \"mass_kg\" range");
       const std::string id = doc["id"];
+      if (doc["mass_kg"].is_null())
+        throw DataError(report,
+                        "no mass in kg for '" + id +
+                            "' (mass_kg is null: no densities, or no pure volume and no metric scale; "
+                            "see its warnings)");
       if (predictions.count(id)) throw DataError(report, "second prediction for '" + id + "'");
       predictions[id] = RangeFrom(doc["mass_kg"], report, id);
     }

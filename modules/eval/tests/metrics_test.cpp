@@ -63,6 +63,15 @@ TEST(EvalMetrics, ReportsFolderAndDatasetRoot) {
   std::filesystem::create_directories(dir.path / "data" / "scenes" / "s1");
   Write(dir.path / "data" / "filtered_product_weights.json", R"({"s1": 1.5})");
   EXPECT_DOUBLE_EQ(LoadGroundTruth(dir.path / "data").at("s1"), 1.5);
+  // A report without a mass in kg (pugs_volume writes mass_kg null) is named, and why.
+  Write(dir.path / "runs" / "s3" / "report.json", R"({"id": "s3", "mass_kg": null})");
+  try {
+    LoadPredictions(dir.path / "runs");
+    ADD_FAILURE() << "null mass accepted";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("s3/report.json"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("mass_kg is null"), std::string::npos) << e.what();
+  }
 }
 
 TEST(EvalMetrics, BadInputsNameTheFile) {

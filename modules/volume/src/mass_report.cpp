@@ -32,7 +32,12 @@ const ReportEstimate* MassReport::Find(const std::string& name) const {
 
 const ReportEstimate* MassReport::Primary() const {
   if (const ReportEstimate* paper = Find("paper")) return paper;
-  return Find("geometric");
+  const ReportEstimate* geometric = Find("geometric");
+  return geometric && !InUnknownUnits(*geometric) ? geometric : nullptr;
+}
+
+bool MassReport::InUnknownUnits(const ReportEstimate& e) const {
+  return !metric_scale && MassDependsOnLengthUnit(volume, e.name);
 }
 
 std::string FileSha256(const std::filesystem::path& path) { return vlm::Sha256Hex(ReadTextFile(path)); }
@@ -119,7 +124,11 @@ void FinishMassReport(MassReport& report) {
                                 "the model's pure volume x the volume-weighted mean density of the opaque Gaussians",
                                 g.MassForVolume(pure), pure});
   } else if (densities) {
-    warnings.push_back("the materials give no pure volume: no paper (PUGS) estimate; mass_kg is the geometric one");
+    warnings.push_back(std::string("the materials give no pure volume: no paper (PUGS) estimate; ") +
+                       (report.metric_scale
+                            ? "mass_kg is the geometric one"
+                            : "and with no metric scale the geometric one is in unknown units, "
+                              "so there is no mass in kg (mass_kg is null)"));
   }
   if (densities && v.surface_thickness && v.materials && v.materials->pure_volume_m3) {
     // The paper's scale with weights that do not count surface Gaussians' volume (docs/volume.md).
@@ -177,20 +186,10 @@ void FinishMassReport(MassReport& report) {
                        ": volumes scale with its cube; a marker or a measured dimension is better");
   if (report.grasp) ApplyGraspRule(report);
   // Disagreement between estimates. Without a metric scale the geometric and thickness masses
-  // scale with the unknown unit (as its cube and square), so a factor between them says nothing;
-  // so does the plate-weighted one where a bound compares plates (unit^2 x m) with a solid (unit^3).
-  const bool plates_bounded =
-      v.surface_thickness &&
-      std::any_of(v.surface_thickness->bounded_by_solid.begin(), v.surface_thickness->bounded_by_solid.end(),
-                  [](bool b) { return b; });
-  const auto depends_on_scale = [&](const ReportEstimate& e) {
-    return e.name == "geometric" || e.name == "thickness" ||
-           (e.name == "paper_surface_thickness" && plates_bounded);
-  };
+  // scale with the unknown unit (as its cube and square), so a factor between them says nothing.
   for (std::size_t i = 0; i < report.estimates.size(); ++i)
     for (std::size_t j = i + 1; j < report.estimates.size(); ++j) {
-      if (!report.metric_scale && (depends_on_scale(report.estimates[i]) || depends_on_scale(report.estimates[j])))
-        continue;
+      if (report.InUnknownUnits(report.estimates[i]) || report.InUnknownUnits(report.estimates[j])) continue;
       const double a = report.estimates[i].mass_kg.Mid(), b = report.estimates[j].mass_kg.Mid();
       if (!(a > 0.0) || !(b > 0.0)) continue;
       const double ratio = std::max(a / b, b / a);
@@ -208,7 +207,8 @@ void FinishMassReport(MassReport& report) {
     warnings.push_back("densities from the cloud's density field, not from material probabilities");
 }
 
-std::vector<ReportImage> OccupancySliceImages(const OccupancyResult& occupancy, int min_size) {
+std::vector<ReportImage> OccupancySliceImages(const OccupancyResult& occupancy, int min_size,
+                                              const std::string& length_unit) {
   std::vector<ReportImage> images;
   static const cv::Vec3b kColours[4] = {
       {255, 255, 255},  // outside (BGR)
@@ -228,8 +228,8 @@ std::vector<ReportImage> OccupancySliceImages(const OccupancyResult& occupancy, 
     cv::imencode(".png", image, png);
     const int a = s.normal_axis == 0 ? 1 : 0, b = s.normal_axis == 2 ? 1 : 2;
     ReportImage out;
-    out.caption = std::string("slice ") + AxisName(s.normal_axis) + " = " + Fmt(s.position_m, 4) + " m (horizontal " +
-                  AxisName(a) + ", vertical " + AxisName(b) + " up)";
+    out.caption = std::string("slice ") + AxisName(s.normal_axis) + " = " + Fmt(s.position_m, 4) + " " +
+                  length_unit + " (horizontal " + AxisName(a) + ", vertical " + AxisName(b) + " up)";
     out.png.assign(png.begin(), png.end());
     images.push_back(std::move(out));
   }
@@ -238,9 +238,14 @@ std::vector<ReportImage> OccupancySliceImages(const OccupancyResult& occupancy, 
 
 namespace {
 
-json EstimateJson(const ReportEstimate& e) {
-  return {{"title", e.title},     {"method", e.method},         {"low_kg", e.mass_kg.low},
-          {"high_kg", e.mass_kg.high}, {"mid_kg", e.mass_kg.Mid()}, {"volume_m3", e.volume_m3}};
+json EstimateJson(const MassReport& report, const ReportEstimate& e) {
+  return {{"title", e.title},
+          {"method", e.method},
+          {"low_kg", e.mass_kg.low},
+          {"high_kg", e.mass_kg.high},
+          {"mid_kg", e.mass_kg.Mid()},
+          {"volume_m3", e.volume_m3},
+          {"unknown_units", report.InUnknownUnits(e)}};
 }
 
 json VolumesJson(const VolumeReport& v) {
@@ -311,7 +316,7 @@ std::string MassReportToJson(const MassReport& report) {
   doc["mass_mid_kg"] = primary ? json(primary->mass_kg.Mid()) : json(nullptr);
   doc["mass_estimate"] = primary ? json(primary->name) : json(nullptr);
   json estimates = json::object();
-  for (const auto& e : report.estimates) estimates[e.name] = EstimateJson(e);
+  for (const auto& e : report.estimates) estimates[e.name] = EstimateJson(report, e);
   if (estimates.contains("geometric") && report.fill_factor) estimates["geometric"]["fill_factor"] = *report.fill_factor;
   if (estimates.contains("thickness")) {
     const ThicknessEstimate& t = *v.thickness;
@@ -440,12 +445,25 @@ std::string ImageTag(const ReportImage& image) {
 }
 
 // Horizontal bars: [low, high] as a bar, the midpoint as a tick, its value at the right.
+// Only the estimates in kg: one in unknown units would set the axis and say nothing.
 std::string BarChart(const MassReport& report) {
   if (report.estimates.empty()) return "<p>No mass estimates.</p>";
+  std::vector<const ReportEstimate*> charted;
+  std::string left_out;
+  for (const auto& e : report.estimates) {
+    if (!report.InUnknownUnits(e))
+      charted.push_back(&e);
+    else
+      left_out += (left_out.empty() ? "" : ", ") + Escape(e.title);
+  }
+  const std::string note =
+      left_out.empty() ? std::string()
+                       : "<p>Not charted, in unknown units without a metric scale: " + left_out + ".</p>";
+  if (charted.empty()) return "<p>No estimate in kg to chart.</p>" + note;
   const int width = 760, left = 200, right = 120, row = 44, top = 20;
-  const int height = top + row * static_cast<int>(report.estimates.size()) + 48;
+  const int height = top + row * static_cast<int>(charted.size()) + 48;
   double max_value = 0.0;
-  for (const auto& e : report.estimates) max_value = std::max(max_value, e.mass_kg.high);
+  for (const ReportEstimate* e : charted) max_value = std::max(max_value, e->mass_kg.high);
   if (!(max_value > 0.0)) max_value = 1.0;
   // A round axis end.
   const double magnitude = std::pow(10.0, std::floor(std::log10(max_value)));
@@ -469,8 +487,8 @@ std::string BarChart(const MassReport& report) {
   svg << "<text class=\"tick\" x=\"" << left + plot / 2 << "\" y=\"" << height - 2
       << "\" text-anchor=\"middle\">mass (kg)</text>\n";
   static const char* kColours[] = {"#1f77b4", "#2ca02c", "#d62728", "#9467bd"};
-  for (std::size_t i = 0; i < report.estimates.size(); ++i) {
-    const ReportEstimate& e = report.estimates[i];
+  for (std::size_t i = 0; i < charted.size(); ++i) {
+    const ReportEstimate& e = *charted[i];
     const double y = top + row * static_cast<double>(i);
     const double x0 = x(e.mass_kg.low), x1 = std::max(x(e.mass_kg.high), x0 + 2.0), xm = x(e.mass_kg.Mid());
     const std::string key = "/estimates/" + e.name + "/";
@@ -483,7 +501,7 @@ std::string BarChart(const MassReport& report) {
         << Fmt(e.mass_kg.Mid()) << "</tspan> kg</text>\n";
   }
   svg << "</svg>";
-  return svg.str();
+  return svg.str() + note;
 }
 
 const char* kStyle = R"css(
@@ -549,6 +567,13 @@ std::string MassReportToHtml(const MassReport& report) {
   if (const ReportEstimate* primary = report.Primary())
     h << "<p><b>Mass, " << Escape(primary->title) << " estimate: " << Num("/mass_mid_kg", primary->mass_kg.Mid()) << " kg</b>, range "
       << Num("/mass_kg/0", primary->mass_kg.low) << " to " << Num("/mass_kg/1", primary->mass_kg.high) << " kg</p>\n";
+  else if (!report.estimates.empty() && !report.metric_scale)
+    h << "<p><b>No mass in kg</b>: the estimates below depend on the scene's unknown length unit (see the "
+         "warnings).</p>\n";
+  // Lengths and volumes measured on the cloud are in its unit, metres only with a metric scale;
+  // the model's pure volume is in m^3 either way.
+  const std::string length = report.metric_scale ? "m" : "unit";
+  const std::string cubed = length + "&sup3;";
 
   h << "<p>Metric scale: <b data-scale-source=\"" << Escape(report.scale_source.source) << "\">"
     << Escape(report.scale_source.source) << "</b>";
@@ -562,14 +587,20 @@ std::string MassReportToHtml(const MassReport& report) {
   for (const auto& w : report.warnings) h << "<p class=\"warn\">" << Escape(w) << "</p>\n";
 
   h << "<h2>Mass estimates</h2>\n" << BarChart(report) << "\n";
-  if (!report.estimates.empty()) h << "<table>\n<tr><th>estimate</th><th>low (kg)</th><th>high (kg)</th><th>mid (kg)</th><th>volume (m&sup3;)</th>"
-       "<th>method</th></tr>\n";
+  if (!report.estimates.empty())
+    h << "<table>\n<tr><th>estimate</th><th>low (kg)</th><th>high (kg)</th><th>mid (kg)</th><th>volume</th>"
+         "<th>method</th></tr>\n";
   for (const auto& e : report.estimates) {
     const std::string key = "/estimates/" + e.name + "/";
     h << "<tr><td>" << Escape(e.title) << "</td><td class=\"n\">" << Num(key + "low_kg", e.mass_kg.low)
       << "</td><td class=\"n\">" << Num(key + "high_kg", e.mass_kg.high) << "</td><td class=\"n\">"
-      << Num(key + "mid_kg", e.mass_kg.Mid()) << "</td><td class=\"n\">" << Num(key + "volume_m3", e.volume_m3)
-      << "</td><td>" << Escape(e.method) << "</td></tr>\n";
+      << Num(key + "mid_kg", e.mass_kg.Mid()) << "</td><td class=\"n\">"
+      << Num(key + "volume_m3", e.volume_m3)
+      << (report.metric_scale || !MassDependsOnLengthUnit(v, e.name) ? " m&sup3;" : " (scene units)")
+      << "</td><td>" << Escape(e.method)
+      << (report.InUnknownUnits(e) ? " <i>(in unknown units, not kg: the cloud is taken to be in metres)</i>"
+                                   : "")
+      << "</td></tr>\n";
   }
   if (!report.estimates.empty()) h << "</table>\n";
   if (report.fill_factor)
@@ -579,13 +610,14 @@ std::string MassReportToHtml(const MassReport& report) {
     h << "<p>Fill factor: " << Escape(report.fill_factor_basis) << "</p>\n";
   if (v.thickness) {
     const ThicknessEstimate& t = *v.thickness;
-    h << "<p>Thickness baseline: cell " << Num("/estimates/thickness/cell_m", t.cell_m) << " m, "
-      << Num("/estimates/thickness/points", static_cast<double>(t.points), 10) << " surface cells ("
+    h << "<p>Thickness baseline: cell " << Num("/estimates/thickness/cell_m", t.cell_m) << " " << length
+      << ", " << Num("/estimates/thickness/points", static_cast<double>(t.points), 10) << " surface cells ("
       << Escape(t.points_from) << "), plate volume "
-      << Num("/estimates/thickness/plate_volume_m3", t.plate_volume_m3) << " m&sup3;";
+      << Num("/estimates/thickness/plate_volume_m3", t.plate_volume_m3) << " "
+      << (report.metric_scale ? "m&sup3;" : "unit&sup2;&middot;m");
     if (t.cap_volume_m3)
-      h << ", carved volume " << Num("/estimates/thickness/cap_volume_m3", *t.cap_volume_m3) << " m&sup3;, cap scale "
-        << Num("/estimates/thickness/cap_scale", t.cap_scale);
+      h << ", carved volume " << Num("/estimates/thickness/cap_volume_m3", *t.cap_volume_m3) << " " << cubed
+        << ", cap scale " << Num("/estimates/thickness/cap_scale", t.cap_scale);
     h << ", correction factor " << Num("/estimates/thickness/correction_factor", t.correction_factor) << ".</p>\n";
   }
 
@@ -597,8 +629,9 @@ std::string MassReportToHtml(const MassReport& report) {
       const auto& st = v.surface_thickness;
       h << "<table>\n<tr><th>material</th><th>density (kg/m&sup3;)</th><th>thickness (m)</th><th>volume "
            "fraction</th>"
-        << "<th>plate-weighted fraction</th><th>plates (m&sup3;)</th><th>labelled solid "
-           "(m&sup3;)</th></tr>\n";
+        << "<th>plate-weighted fraction</th><th>plates ("
+        << (report.metric_scale ? "m&sup3;" : "unit&sup2;&middot;m") << ")</th><th>labelled solid (" << cubed
+        << ")</th></tr>\n";
       // A cell of an optional per-material number: "-" when there is none.
       auto optional_cell = [&](const std::string& key, const std::vector<double>* values, std::size_t k) {
         h << "<td class=\"n\">";
@@ -632,17 +665,22 @@ std::string MassReportToHtml(const MassReport& report) {
 
   if (report.grasp) h << GraspHtml(*report.grasp);
 
-  h << "<h2>Volumes</h2>\n<table>\n<tr><th>volume</th><th>m&sup3;</th></tr>\n";
+  h << "<h2>Volumes</h2>\n<table>\n<tr><th>volume</th><th>" << (report.metric_scale ? "m&sup3;" : "value")
+    << "</th></tr>\n";
   const json volumes = VolumesJson(v);
   for (auto it = volumes.begin(); it != volumes.end(); ++it)
-    h << "<tr><td>" << Escape(it.key()) << "</td><td class=\"n\">" << Num("/volumes/" + it.key(), it.value().get<double>())
+    h << "<tr><td>" << Escape(it.key()) << "</td><td class=\"n\">"
+      << Num("/volumes/" + it.key(), it.value().get<double>())
+      << (report.metric_scale         ? ""
+          : it.key() == "pure_volume" ? " m&sup3;"
+                                      : " " + cubed)
       << "</td></tr>\n";
   h << "</table>\n";
   if (v.occupancy) {
     const bool capped = v.occupancy->capped;
-    h << "<h3>Occupancy convergence (voxel size halving)</h3>\n<table>\n<tr><th>voxel (m)</th><th>occupied (m&sup3;)</th>"
-         "<th>closed (m&sup3;)</th><th>enclosed (m&sup3;)</th>"
-      << (capped ? "<th>capped (m&sup3;)</th>" : "") << "<th>too small</th></tr>\n";
+    h << "<h3>Occupancy convergence (voxel size halving)</h3>\n<table>\n<tr><th>voxel (" << length
+      << ")</th><th>occupied (" << cubed << ")</th><th>closed (" << cubed << ")</th><th>enclosed (" << cubed
+      << ")</th>" << (capped ? "<th>capped (" + cubed + ")</th>" : "") << "<th>too small</th></tr>\n";
     for (std::size_t i = 0; i < v.occupancy->levels.size(); ++i) {
       const OccupancyLevel& l = v.occupancy->levels[i];
       const std::string key = "/convergence/" + std::to_string(i) + "/";
@@ -656,16 +694,16 @@ std::string MassReportToHtml(const MassReport& report) {
     // How the enclosed volume was closed, so a reader can judge what it holds.
     const OccupancyResult& o = *v.occupancy;
     h << "<p>Enclosed: the space the exterior flood fill cannot reach, gaps up to "
-      << Num("/occupancy/closing_distance_m", o.closing_distance) << " m bridged";
+      << Num("/occupancy/closing_distance_m", o.closing_distance) << " " << length << " bridged";
     if (o.free_space)
       h << "; the exterior entered only space one of "
         << Num("/occupancy/free_space/views", double(o.free_space_views), 10)
         << " views saw empty (outside its mask, or more than "
-        << Num("/occupancy/free_space/tolerance_m", o.free_space_tolerance)
-        << " m in front of the rendered surface)";
+        << Num("/occupancy/free_space/tolerance_m", o.free_space_tolerance) << " " << length
+        << " in front of the rendered surface)";
     if (o.support_axis >= 0)
       h << "; the support plane " << Escape(DirectionName(o.support_axis, o.support_negative)) << " at "
-        << Num("/occupancy/support_plane/offset_m", o.support_offset) << " m a wall";
+        << Num("/occupancy/support_plane/offset_m", o.support_offset) << " " << length << " a wall";
     if (o.capped)
       h << "; open cavities capped with the opening facing "
         << Escape(DirectionName(o.cap_up_axis, o.cap_up_negative));

@@ -2,6 +2,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+
 #include "pugs/core/app.h"
 
 namespace pugs::volume {
@@ -53,6 +55,14 @@ std::vector<MassEstimate> MassEstimates(const VolumeReport& report) {
                    "volume, x " + std::to_string(report.thickness->correction_factor).substr(0, 4),
                    report.thickness->plate_volume_m3 * report.thickness->cap_scale, report.thickness->mass_kg});
   return out;
+}
+
+bool MassDependsOnLengthUnit(const VolumeReport& report, const std::string& name) {
+  if (name == "paper") return false;
+  if (name != "paper_surface_thickness") return true;
+  const auto& bounded =
+      report.surface_thickness ? report.surface_thickness->bounded_by_solid : std::vector<bool>();
+  return std::any_of(bounded.begin(), bounded.end(), [](bool b) { return b; });
 }
 
 std::string VolumeReportToJson(const VolumeReport& report) {

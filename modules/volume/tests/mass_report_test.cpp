@@ -139,6 +139,64 @@ TEST(MassReport, GraspSectionAndScaleSource) {
   EXPECT_NE(no_young.grasp->unavailable.find("no Young's modulus"), std::string::npos);
 }
 
+TEST(MassReport, WithoutAMetricScaleTheMassesInUnknownUnitsAreNotKilograms) {
+  MassReport report = SphereReport(5e-4);
+  report.metric_scale = false;
+  report.warnings.clear();
+  FinishMassReport(report);
+  // The paper's mass (the model's pure volume in m^3) is still the mass; the geometric and
+  // thickness ones are flagged, left off the chart, and their lengths not called metres.
+  EXPECT_FALSE(report.InUnknownUnits(*report.Find("paper")));
+  EXPECT_TRUE(report.InUnknownUnits(*report.Find("geometric")));
+  EXPECT_TRUE(report.InUnknownUnits(*report.Find("thickness")));
+  EXPECT_EQ(report.Primary(), report.Find("paper"));
+  auto doc = nlohmann::json::parse(MassReportToJson(report));
+  EXPECT_FALSE(doc["estimates"]["paper"]["unknown_units"].get<bool>());
+  EXPECT_TRUE(doc["estimates"]["geometric"]["unknown_units"].get<bool>());
+  std::string html = MassReportToHtml(report);
+  EXPECT_NE(
+      html.find("Not charted, in unknown units without a metric scale: Geometric, Thickness (NeRF2Physics)."),
+      std::string::npos);
+  EXPECT_EQ(html.find("data-key=\"/estimates/geometric/mid_kg\">"),
+            html.rfind("data-key=\"/estimates/geometric/mid_kg\">"))
+      << "the geometric midpoint is in the table only, not on the chart";
+  EXPECT_NE(html.find("<th>voxel (unit)</th><th>occupied (unit&sup3;)</th>"), std::string::npos);
+  EXPECT_EQ(html.find("<th>voxel (m)</th>"), std::string::npos);
+  EXPECT_NE(html.find("slice z = "), std::string::npos);
+
+  // With a metric scale nothing is flagged and every estimate is charted.
+  report.metric_scale = true;
+  report.warnings.clear();
+  FinishMassReport(report);
+  EXPECT_FALSE(report.InUnknownUnits(*report.Find("geometric")));
+  html = MassReportToHtml(report);
+  EXPECT_EQ(html.find("Not charted"), std::string::npos);
+  EXPECT_NE(html.find("<th>voxel (m)</th><th>occupied (m&sup3;)</th>"), std::string::npos);
+  EXPECT_NE(html.find("data-key=\"/estimates/geometric/mid_kg\">"),
+            html.rfind("data-key=\"/estimates/geometric/mid_kg\">"));
+
+  // No pure volume: with a metric scale the geometric estimate is the mass; without one there
+  // is no mass in kg at all (mass_kg null), and the page and the warning say so.
+  report.volume.materials->pure_volume_m3.reset();
+  report.warnings.clear();
+  FinishMassReport(report);
+  ASSERT_TRUE(report.Primary());
+  EXPECT_EQ(report.Primary()->name, "geometric");
+  report.metric_scale = false;
+  report.warnings.clear();
+  FinishMassReport(report);
+  EXPECT_FALSE(report.Primary());
+  doc = nlohmann::json::parse(MassReportToJson(report));
+  EXPECT_TRUE(doc["mass_kg"].is_null());
+  EXPECT_TRUE(doc["mass_estimate"].is_null());
+  bool warned = false;
+  for (const auto& w : report.warnings) warned |= w.find("mass_kg is null") != std::string::npos;
+  EXPECT_TRUE(warned);
+  html = MassReportToHtml(report);
+  EXPECT_NE(html.find("<b>No mass in kg</b>"), std::string::npos);
+  EXPECT_NE(html.find("No estimate in kg to chart."), std::string::npos);
+}
+
 TEST(MassReport, ReadsTheCaptureScaleSource) {
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / (std::string("pugs_capture_scale_") += std::to_string(::getpid()));

@@ -88,8 +88,13 @@ struct MassReport {
 
   /// \brief The estimate named `name`, or null.
   const ReportEstimate* Find(const std::string& name) const;
-  /// \brief The estimate report.json's `mass_kg` gives: the paper's, else the geometric one.
+  /// \brief The estimate report.json's `mass_kg` gives: the paper's, else the geometric one
+  /// when the scale is metric; null when neither is in kg.
   const ReportEstimate* Primary() const;
+  /// \brief True when the scene has no metric scale and `e` grows with its unknown length
+  /// unit (MassDependsOnLengthUnit): its "kg" are not kilograms, so it is not compared, charted
+  /// or taken as the mass.
+  bool InUnknownUnits(const ReportEstimate& e) const;
 };
 
 /// \brief Fills estimates, fill factor and warnings from `report.volume` (set volume, id,
@@ -98,8 +103,10 @@ struct MassReport {
 void FinishMassReport(MassReport& report);
 
 /// \brief The occupancy slices of `volume` as coloured PNGs (outside white, enclosed light
-/// blue, occupied dark grey, capped cavity orange), upscaled to at least `min_size` pixels.
-std::vector<ReportImage> OccupancySliceImages(const OccupancyResult& occupancy, int min_size = 240);
+/// blue, occupied dark grey, capped cavity orange), upscaled to at least `min_size` pixels;
+/// the captions give positions in `length_unit` (the cloud's: "m" only with a metric scale).
+std::vector<ReportImage> OccupancySliceImages(const OccupancyResult& occupancy, int min_size = 240,
+                                              const std::string& length_unit = "m");
 
 /// \brief `report.json` text.
 std::string MassReportToJson(const MassReport& report);

@@ -55,6 +55,13 @@ struct MassEstimate {
 /// a pure volume; the occupancy ones only with occupancy; "thickness" only when computed).
 std::vector<MassEstimate> MassEstimates(const VolumeReport& report);
 
+/// \brief Whether the mass estimate `name` (of MassEstimates() or the report's) grows with the
+/// cloud's length unit: every one but the paper's (the model's pure volume, in m^3, times a
+/// weighted density), and the plate-weighted one only where the labelled solid bounds some
+/// material's plates (a bound comparing unit^2 x m with unit^3). Without a metric scale these
+/// are in unknown units, not kg.
+bool MassDependsOnLengthUnit(const VolumeReport& report, const std::string& name);
+
 /// \brief `volume.json` text (pretty-printed, trailing newline).
 std::string VolumeReportToJson(const VolumeReport& report);
 
