@@ -121,8 +121,9 @@ int main(int argc, char** argv) {
     timer.LogDone(sampled->size(), "sources");
     const double diagonal = sampler.getBounds().Diagonal();
     const double tolerance = options.tolerance_m > 0 ? options.tolerance_m : options.relative_tolerance * diagonal;
-    pugs::LogInfo("  robust diagonal " + Fmt(diagonal) + " m, voxel " + Fmt(sampler.getUsedVoxelSize()) +
-                  " m, occlusion tolerance " + Fmt(tolerance) + " m");
+    const std::string unit = pugs::io::JudgeSceneScale(&scene).metric ? " m" : " units";
+    pugs::LogInfo("  robust diagonal " + Fmt(diagonal) + unit + ", voxel " + Fmt(sampler.getUsedVoxelSize()) +
+                  unit + ", occlusion tolerance " + Fmt(tolerance) + unit);
 
     timer.Tic();
     pugs::LogHighlight(std::string("Visibility (") + pf::OcclusionTestName(occlusion) + ") ");

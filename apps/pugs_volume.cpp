@@ -64,22 +64,6 @@ constexpr std::size_t kMaxMaterialMaps = 12;
 
 std::string Fmt(double v) { return pugs::FormatNumber(v, 6); }
 
-// Whether the cloud is in metres, and why we think so: only when the user says so or the scene
-// is a transforms.json one (synthetic and ABO scenes are metric; COLMAP's scale is arbitrary).
-struct SceneScale {
-  bool metric = false;
-  std::string basis;
-};
-
-SceneScale JudgeScale(const std::string& metric_option, const pugs::io::Scene* scene) {
-  if (metric_option == "yes") return {true, "metres, as given by --metric yes"};
-  if (metric_option == "no") return {false, "not metric, as given by --metric no"};
-  if (!scene) return {false, "unknown: no --scene (give --metric yes if the cloud is in metres)"};
-  if (scene->source_format.rfind("transforms", 0) == 0)
-    return {true, "metres, assumed for a transforms.json scene (" + scene->source_format + ")"};
-  return {false, "arbitrary: a " + scene->source_format + " reconstruction has no metric scale"};
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -246,7 +230,7 @@ int main(int argc, char** argv) {
       report.scene_path = options.scene;
       timer.LogDone(scene->views.size(), "views");
     }
-    const SceneScale scale = JudgeScale(options.metric, scene ? &*scene : nullptr);
+    const pugs::io::SceneScale scale = pugs::io::JudgeSceneScale(scene ? &*scene : nullptr, options.metric);
     // The cloud's lengths are printed in its unit: metres only with a metric scale.
     const std::string length = scale.metric ? " m" : " units", cubed = scale.metric ? " m^3" : " units^3";
 

@@ -236,6 +236,15 @@ Scene LoadTransformsScene(const std::filesystem::path& json_path, const SceneLoa
 
 }  // namespace
 
+SceneScale JudgeSceneScale(const Scene* scene, const std::string& metric_option) {
+  if (metric_option == "yes") return {true, "metres, as given by --metric yes"};
+  if (metric_option == "no") return {false, "not metric, as given by --metric no"};
+  if (!scene) return {false, "unknown: no --scene (give --metric yes if the cloud is in metres)"};
+  if (scene->source_format.rfind("transforms", 0) == 0)
+    return {true, "metres, assumed for a transforms.json scene (" + scene->source_format + ")"};
+  return {false, "arbitrary: a " + scene->source_format + " reconstruction has no metric scale"};
+}
+
 Scene LoadScene(const std::filesystem::path& path, const SceneLoadOptions& options) {
   if (!std::filesystem::exists(path)) throw DataError(path, "no such file or folder");
   if (std::filesystem::is_regular_file(path)) {

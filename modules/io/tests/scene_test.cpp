@@ -60,6 +60,19 @@ TEST(Scene, EveryConventionProjectsToTheSamePixels) {
   }
 }
 
+TEST(Scene, ScaleIsMetricForTransformsScenesArbitraryForColmapAndTheUsersWordWins) {
+  Scene scene;
+  scene.source_format = "transforms-blender";
+  EXPECT_TRUE(JudgeSceneScale(&scene).metric);
+  EXPECT_FALSE(JudgeSceneScale(&scene, "no").metric);
+  scene.source_format = "colmap-bin";
+  EXPECT_FALSE(JudgeSceneScale(&scene).metric);
+  EXPECT_NE(JudgeSceneScale(&scene).basis.find("colmap-bin"), std::string::npos);
+  EXPECT_TRUE(JudgeSceneScale(&scene, "yes").metric);
+  EXPECT_FALSE(JudgeSceneScale(nullptr).metric);
+  EXPECT_TRUE(JudgeSceneScale(nullptr, "yes").metric);
+}
+
 TEST(Scene, BlenderFormUsesFieldOfViewImageSizeAndAddsPng) {
   TempDir dir("scene_blender");
   const Scene scene = testing::SyntheticScene(3, dir / "train", 80, 80);

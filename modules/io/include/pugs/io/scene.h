@@ -70,6 +70,17 @@ struct SceneLoadOptions {
 /// transforms.json / transforms_train.json) or a transforms*.json file. Throws DataError.
 Scene LoadScene(const std::filesystem::path& path, const SceneLoadOptions& options = {});
 
+/// \brief Whether a scene's lengths are metres, and how that was judged (for people).
+struct SceneScale {
+  bool metric = false;
+  std::string basis;
+};
+
+/// \brief Judges the units of a scene (null: none given): `metric_option` "yes" / "no" is the
+/// user's word; "auto" takes a transforms.json scene (synthetic, ABO, pugs captures) as metres
+/// and a COLMAP model's scale as arbitrary.
+SceneScale JudgeSceneScale(const Scene* scene, const std::string& metric_option = "auto");
+
 /// \brief Writes the scene's cameras as a COLMAP model (PINHOLE cameras, one per distinct
 /// intrinsics; sparse points if the scene has them).
 void WriteSceneAsColmap(const Scene& scene, const std::filesystem::path& folder, bool binary);
