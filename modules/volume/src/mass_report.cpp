@@ -509,7 +509,7 @@ body { font-family: "DejaVu Sans", Arial, sans-serif; margin: 24px; color: #222;
 h1 { font-size: 22px; margin-bottom: 4px; } h2 { font-size: 17px; margin-top: 28px; border-bottom: 1px solid #ccc; }
 table { border-collapse: collapse; margin: 8px 0; font-size: 14px; }
 th, td { border: 1px solid #ccc; padding: 4px 8px; text-align: left; vertical-align: top; }
-th { background: #f3f3f3; } td.n { text-align: right; font-variant-numeric: tabular-nums; }
+th { background: #f3f3f3; } td.n { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 .warn { background: #fff4e0; border-left: 4px solid #e69500; padding: 6px 10px; margin: 4px 0; }
 .ok { background: #eef7ee; border-left: 4px solid #2ca02c; padding: 6px 10px; }
 figure { display: inline-block; margin: 6px; text-align: center; font-size: 12px; }
