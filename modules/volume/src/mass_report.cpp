@@ -175,9 +175,10 @@ void FinishMassReport(MassReport& report) {
   if (!report.metric_scale)
     warnings.push_back(
         "the scene has no known metric scale (" + report.scale +
-        "): the geometric and thickness estimates assume the cloud is in metres, so they are not "
-        "compared with the others; the paper estimate does not depend on it, the plate-weighted one "
-        "only where the labelled solid bounds a material's plates");
+        "): the geometric and thickness estimates assume the cloud is in metres, so they are in "
+        "unknown units (unknown_units), not charted and not compared with the others; the paper "
+        "estimate does not depend on it, the plate-weighted one only where the labelled solid bounds "
+        "a material's plates");
   if (report.scale_source.source == "language_model")
     warnings.push_back("the scale to metres comes from the language model's size estimate" +
                        (report.scale_source.relative_uncertainty
