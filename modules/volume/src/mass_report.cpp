@@ -581,7 +581,8 @@ std::string MassReportToHtml(const MassReport& report) {
   if (report.scale_source.relative_uncertainty)
     h << " (relative uncertainty " << Num("/scale/relative_uncertainty", *report.scale_source.relative_uncertainty)
       << ")";
-  h << "; " << Escape(report.scale_source.detail.empty() ? report.scale : report.scale_source.detail) << ".</p>\n";
+  h << "; " << Escape(report.scale_source.detail.empty() ? report.scale : report.scale_source.detail)
+    << ".</p>\n";
   h << "<h2>Warnings</h2>\n";
   if (report.warnings.empty()) h << "<p class=\"ok\">None: the estimates agree within a factor "
                                  << Num("/disagreement_factor", report.options.disagreement_factor) << ".</p>\n";
