@@ -216,9 +216,8 @@ path = sys.argv[1]
 report = json.load(open(path))
 page = path[:-len('report.json')] + "report.html"
 if report.get("mass_kg") is None:  # no densities, or no pure volume and no metric scale
-    print(f"pugs_run.sh: {report.get('id', '?')}: no mass in kg; report: {page}")
-    for warning in report.get("warnings", []):
-        print(f"pugs_run.sh: warning: {warning}")
+    print(f"pugs_run.sh: {report.get('id', '?')}: no mass in kg (the volume stage's warnings above say why); "
+          f"report: {page}")
 else:
     low, high = report["mass_kg"]
     print(f"pugs_run.sh: {report.get('id', '?')}: mass {low:.3f} - {high:.3f} kg "
