@@ -120,9 +120,10 @@ void FinishMassReport(MassReport& report) {
   if (!densities) warnings.push_back("no densities (no --materials and no density field): no mass estimates");
   if (densities && v.materials && v.materials->pure_volume_m3) {
     const double pure = *v.materials->pure_volume_m3;
-    report.estimates.push_back({"paper", "Paper (PUGS)",
-                                "the model's pure volume x the volume-weighted mean density of the opaque Gaussians",
-                                g.MassForVolume(pure), pure});
+    report.estimates.push_back(
+        {"paper", "Paper (PUGS)",
+         "the model's pure volume x the volume-weighted mean density of the opaque Gaussians",
+         g.MassForVolume(pure), pure, true});
   } else if (densities) {
     warnings.push_back(std::string("the materials give no pure volume: no paper (PUGS) estimate; ") +
                        (report.metric_scale
@@ -138,7 +139,7 @@ void FinishMassReport(MassReport& report) {
          "the model's pure volume x the mean density weighted by surface area x the model's "
          "thickness of each material, at most the enclosed solid labelled with it (occupancy "
          "voxels, each with its nearest Gaussian's probabilities)",
-         v.surface_thickness->mean_density_kg_m3.Scaled(pure), pure});
+         v.surface_thickness->mean_density_kg_m3.Scaled(pure), pure, true});
   }
   if (densities && finest) {
     report.estimates.push_back({"geometric", "Geometric",
@@ -598,8 +599,8 @@ std::string MassReportToHtml(const MassReport& report) {
       << "</td><td class=\"n\">" << Num(key + "high_kg", e.mass_kg.high) << "</td><td class=\"n\">"
       << Num(key + "mid_kg", e.mass_kg.Mid()) << "</td><td class=\"n\">"
       << Num(key + "volume_m3", e.volume_m3)
-      << (report.metric_scale || !MassDependsOnLengthUnit(v, e.name) ? " m&sup3;" : " (scene units)")
-      << "</td><td>" << Escape(e.method)
+      << (report.metric_scale || e.volume_is_pure ? " m&sup3;" : " (scene units)") << "</td><td>"
+      << Escape(e.method)
       << (report.InUnknownUnits(e) ? " <i>(in unknown units, not kg: the cloud is taken to be in metres)</i>"
                                    : "")
       << "</td></tr>\n";

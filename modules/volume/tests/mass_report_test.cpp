@@ -163,6 +163,20 @@ TEST(MassReport, WithoutAMetricScaleTheMassesInUnknownUnitsAreNotKilograms) {
   EXPECT_NE(html.find("<th>voxel (unit)</th><th>occupied (unit&sup3;)</th>"), std::string::npos);
   EXPECT_EQ(html.find("<th>voxel (m)</th>"), std::string::npos);
   EXPECT_NE(html.find("slice z = "), std::string::npos);
+  // The plate-weighted estimate is in unknown units only where the solid bounds its plates;
+  // its volume is the model's pure volume either way, so that stays in m^3.
+  EXPECT_FALSE(report.InUnknownUnits(*report.Find("paper_surface_thickness")));
+  report.volume.surface_thickness->bounded_by_solid.assign(1, true);
+  report.warnings.clear();
+  FinishMassReport(report);
+  EXPECT_TRUE(report.InUnknownUnits(*report.Find("paper_surface_thickness")));
+  html = MassReportToHtml(report);
+  const std::size_t plate_volume = html.find("data-key=\"/estimates/paper_surface_thickness/volume_m3\">");
+  ASSERT_NE(plate_volume, std::string::npos);
+  EXPECT_EQ(html.substr(html.find("</span>", plate_volume), 15), "</span> m&sup3;");
+  const std::size_t geometric_volume = html.find("data-key=\"/estimates/geometric/volume_m3\">");
+  EXPECT_EQ(html.substr(html.find("</span>", geometric_volume), 20), "</span> (scene units");
+  report.volume.surface_thickness->bounded_by_solid.assign(1, false);
 
   // With a metric scale nothing is flagged and every estimate is charted.
   report.metric_scale = true;

@@ -33,6 +33,7 @@ struct ReportEstimate {
   Interval mass_kg;
   double volume_m3 = 0.0;  ///< The volume the estimate rests on (paper: pure; geometric:
                            ///< enclosed; thickness: the plates' volume after the cap).
+  bool volume_is_pure = false;  ///< volume_m3 is the model's pure volume (m^3 with any scale).
 };
 
 /// \brief An input file and its SHA-256 (empty for a folder).
